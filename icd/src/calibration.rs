@@ -1,0 +1,126 @@
+//! The ground calibration: the accelerometer coefficients measured before launch and
+//! loaded on board as an initialization file (TOML). The compensator inverts the sensor
+//! model with them; in-flight updates are corrections on top of them.
+//!
+//! ```toml
+//! [[accel]]
+//! sensor = 1
+//! c0_mps2 = 4.9e-3        # bias
+//! c1 = 1.2e-4             # scale-factor error
+//! c2_per_mps2 = 2.0e-6    # second-order coefficient
+//! ```
+
+use crate::ACCELS;
+use crate::scenario::InputError;
+use serde::{Deserialize, Serialize};
+
+/// Coefficients of one accelerometer: M = c0 + (1 + c1)·a + c2·a².
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AccelCoefficients {
+    pub sensor: u32,
+    pub c0_mps2: f64,
+    pub c1: f64,
+    pub c2_per_mps2: f64,
+}
+
+/// The initialization file: one entry per accelerometer, in sensor order once loaded.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroundCalibration {
+    pub accel: Vec<AccelCoefficients>,
+}
+
+/// Largest coefficients a navigation-grade accelerometer may plausibly carry.
+pub const MAX_C0_MPS2: f64 = 0.5;
+pub const MAX_C1: f64 = 0.05;
+pub const MAX_C2_PER_MPS2: f64 = 1e-3;
+
+const BUILTIN: &str = include_str!("../../scenarios/ground-calibration.toml");
+
+impl GroundCalibration {
+    /// The calibration of the hexad flown by default (`scenarios/ground-calibration.toml`).
+    pub fn builtin() -> GroundCalibration {
+        GroundCalibration::parse(BUILTIN, "built-in ground calibration").expect("built-in ground calibration is valid")
+    }
+
+    pub fn load(path: &std::path::Path) -> Result<GroundCalibration, Vec<InputError>> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| vec![InputError::new(&origin, "(file)", format!("cannot read the ground calibration: {e}"))])?;
+        GroundCalibration::parse(&text, &origin)
+    }
+
+    pub fn parse(text: &str, origin: &str) -> Result<GroundCalibration, Vec<InputError>> {
+        let mut cal: GroundCalibration =
+            toml::from_str(text).map_err(|e| vec![InputError::from_toml(origin, text, &e)])?;
+        let mut errs = Vec::new();
+        let mut seen = [false; ACCELS];
+        for (i, a) in cal.accel.iter().enumerate() {
+            let at = |k: &str| format!("accel[{}].{k}", i + 1);
+            if !(1..=ACCELS as u32).contains(&a.sensor) {
+                errs.push(InputError::new(origin, at("sensor"), format!("{}: want 1..6", a.sensor)));
+            } else if std::mem::replace(&mut seen[a.sensor as usize - 1], true) {
+                errs.push(InputError::new(origin, at("sensor"), format!("{}: given twice", a.sensor)));
+            }
+            for (k, v, max) in [
+                ("c0_mps2", a.c0_mps2, MAX_C0_MPS2),
+                ("c1", a.c1, MAX_C1),
+                ("c2_per_mps2", a.c2_per_mps2, MAX_C2_PER_MPS2),
+            ] {
+                if !(v.is_finite() && v.abs() <= max) {
+                    errs.push(InputError::new(origin, at(k), format!("{v}: want a finite value, |value| ≤ {max}")));
+                }
+            }
+        }
+        if errs.is_empty() && seen.iter().any(|s| !s) {
+            let missing: Vec<_> = (1..=ACCELS).filter(|i| !seen[i - 1]).map(|i| i.to_string()).collect();
+            errs.push(InputError::new(origin, "accel", format!("sensors {} missing: want all six", missing.join(", "))));
+        }
+        if !errs.is_empty() {
+            return Err(errs);
+        }
+        cal.accel.sort_by_key(|a| a.sensor);
+        Ok(cal)
+    }
+
+    /// Coefficients of sensor index `i` (0..5).
+    pub fn sensor(&self, i: usize) -> &AccelCoefficients {
+        &self.accel[i]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtin_is_complete_and_ordered() {
+        let cal = GroundCalibration::builtin();
+        assert_eq!(cal.accel.len(), 6);
+        for (i, a) in cal.accel.iter().enumerate() {
+            assert_eq!(a.sensor as usize, i + 1);
+        }
+    }
+
+    #[test]
+    fn missing_and_duplicate_sensors_are_errors() {
+        let one = "[[accel]]\nsensor = 1\nc0_mps2 = 0.0\nc1 = 0.0\nc2_per_mps2 = 0.0\n";
+        let e = GroundCalibration::parse(one, "g.toml").unwrap_err();
+        assert!(e[0].message.contains("2, 3, 4, 5, 6 missing"), "{}", e[0]);
+        let dup = format!("{one}{one}");
+        let e = GroundCalibration::parse(&dup, "g.toml").unwrap_err();
+        assert_eq!(e[0].field, "accel[2].sensor");
+    }
+
+    #[test]
+    fn implausible_coefficient_is_named() {
+        let mut text = String::new();
+        for s in 1..=6 {
+            let c1 = if s == 4 { 0.5 } else { 0.0 };
+            text += &format!("[[accel]]\nsensor = {s}\nc0_mps2 = 0.0\nc1 = {c1}\nc2_per_mps2 = 0.0\n");
+        }
+        let e = GroundCalibration::parse(&text, "g.toml").unwrap_err();
+        assert_eq!(e[0].field, "accel[4].c1");
+    }
+}

@@ -1,0 +1,425 @@
+//! Frames: the unit of every contract between stages (DESIGN §2).
+//!
+//! Every frame is `#[repr(C)]`, holds no pointer and no heap memory, and is written in
+//! place into loaned shared memory. Each carries `seq` (the sensor sample index), `t_ns`
+//! (simulation time at the end of the sample interval) and `t_emit_ns` (the monotonic
+//! clock when the sensor-emulator emitted the sample, copied downstream unchanged) so
+//! end-to-end latency is measured where a frame is consumed. Sizes and alignments are
+//! asserted at compile time: a change of layout is a change of contract and must be
+//! deliberate (bump the `type_name` version with it).
+
+use crate::{ACCELS, GYROS};
+use iceoryx2::prelude::ZeroCopySend;
+
+/// One bit per accelerometer: bit `i` is sensor `i + 1` in the paper's numbering.
+pub type SensorMask = u8;
+/// Every accelerometer of the hexad.
+pub const ALL_ACCELS: SensorMask = 0b11_1111;
+
+/// A sample of the inertial measurement unit as the sensors deliver it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("hexad.RawFrame.v1")]
+pub struct RawFrame {
+    pub seq: u64,
+    pub t_ns: u64,
+    pub t_emit_ns: u64,
+    /// Length of the sample interval.
+    pub dt_ns: u64,
+    /// Accelerometer outputs: the measured mean specific force along each sensing axis
+    /// over the sample interval, through the sensor's error model (c0, c1, c2, noise,
+    /// quantization).
+    pub accel_mps2: [f64; ACCELS],
+    /// Gyro outputs: the measured angle increment about each gyro axis over the interval.
+    pub gyro_rad: [f64; GYROS],
+}
+
+/// What really happened, for the report only (no stage but the supervisor reads it).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("hexad.TruthFrame.v1")]
+pub struct TruthFrame {
+    pub seq: u64,
+    pub t_ns: u64,
+    pub t_emit_ns: u64,
+    pub r_eci_m: [f64; 3],
+    pub v_eci_mps: [f64; 3],
+    /// Body-to-ECI attitude quaternion, scalar first.
+    pub q_body_to_eci: [f64; 4],
+    /// True mean specific force in body axes over the interval.
+    pub f_body_mps2: [f64; 3],
+    pub mass_kg: f64,
+    /// True accelerometer coefficients minus the ground calibration, per sensor.
+    pub c0_err_mps2: [f64; ACCELS],
+    pub c1_err: [f64; ACCELS],
+    pub c2_err_per_mps2: [f64; ACCELS],
+    /// 1 while an engine burns.
+    pub powered: u32,
+    pub _pad: u32,
+}
+
+/// A sample after compensation of the accelerometer error model.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("hexad.CompFrame.v1")]
+pub struct CompFrame {
+    pub seq: u64,
+    pub t_ns: u64,
+    pub t_emit_ns: u64,
+    pub dt_ns: u64,
+    /// Compensated specific force along each sensing axis.
+    pub accel_mps2: [f64; ACCELS],
+    /// Gyro increments, passed through (the navigator's raw gyro input).
+    pub gyro_rad: [f64; GYROS],
+    /// Version of the coefficient set applied (0 = ground calibration only).
+    pub coeff_version: u32,
+    /// Sensors whose sample is usable (finite, in range).
+    pub valid: SensorMask,
+    pub _pad: [u8; 3],
+}
+
+/// Operating mode of the detection/isolation logic, by number of sensors in use.
+#[repr(u8)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FdiMode {
+    /// Five or six sensors: detection and isolation.
+    DetectIsolate = 0,
+    /// Four sensors: a fault can be detected but not attributed.
+    DetectOnly = 1,
+    /// Three sensors: a solution but no consistency check at all.
+    NoDetection = 2,
+    /// Fewer than three sensors: no specific-force solution.
+    NoSolution = 3,
+}
+
+impl FdiMode {
+    pub fn for_sensor_count(n: u32) -> FdiMode {
+        match n {
+            5.. => FdiMode::DetectIsolate,
+            4 => FdiMode::DetectOnly,
+            3 => FdiMode::NoDetection,
+            _ => FdiMode::NoSolution,
+        }
+    }
+
+    pub fn from_code(code: u8) -> FdiMode {
+        match code {
+            0 => FdiMode::DetectIsolate,
+            1 => FdiMode::DetectOnly,
+            2 => FdiMode::NoDetection,
+            _ => FdiMode::NoSolution,
+        }
+    }
+}
+
+/// The specific-force estimate of the fdi-weigher with its integrity state.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("hexad.EstFrame.v1")]
+pub struct EstFrame {
+    pub seq: u64,
+    pub t_ns: u64,
+    pub t_emit_ns: u64,
+    pub dt_ns: u64,
+    /// (Weighted) least-squares specific force in body axes.
+    pub f_body_mps2: [f64; 3],
+    /// Gyro increments, passed through.
+    pub gyro_rad: [f64; GYROS],
+    /// Weight of each sensor in the solution (0 for an isolated or invalid sensor).
+    pub weights: [f64; ACCELS],
+    /// Each sensor's error estimated against the others: its LSE residual / (1 − P_ii).
+    pub fault_estimate_mps2: [f64; ACCELS],
+    /// Parity test statistic pᵀp/σ² (χ² with n − 3 degrees of freedom when fault-free).
+    pub parity_chi2: f64,
+    /// Sensors in the solution of this frame.
+    pub used: SensorMask,
+    /// Sensors isolated (by detection logic or by command).
+    pub isolated: SensorMask,
+    /// Sensor the parity test blames in this frame (1..6), 0 if none.
+    pub blamed: u8,
+    /// [`FdiMode`] code.
+    pub mode: u8,
+    /// 1 if the parity test fired in this frame.
+    pub detected: u8,
+    pub _pad: [u8; 3],
+}
+
+/// The navigator's output.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("hexad.NavFrame.v1")]
+pub struct NavFrame {
+    pub seq: u64,
+    pub t_ns: u64,
+    pub t_emit_ns: u64,
+    pub dt_ns: u64,
+    pub r_eci_m: [f64; 3],
+    pub v_eci_mps: [f64; 3],
+    /// Body-to-ECI attitude quaternion, scalar first.
+    pub q_body_to_eci: [f64; 4],
+    /// Weights the solution of this frame was made with (from the est frame).
+    pub weights: [f64; ACCELS],
+    pub isolated: SensorMask,
+    /// [`FdiMode`] code of the est frame.
+    pub fdi_mode: u8,
+    /// 1 when no specific force was available and the navigator coasted on gravity.
+    pub coasting: u8,
+    pub _pad: [u8; 5],
+}
+
+/// A new in-flight coefficient set from the calibrator, effective from a named frame.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("hexad.CoeffUpdate.v1")]
+pub struct CoeffUpdate {
+    /// The update applies from this frame on (inclusive), exactly.
+    pub effective_seq: u64,
+    pub t_emit_ns: u64,
+    /// Strictly increasing; the compensator rejects anything not newer than what it has.
+    pub version: u32,
+    /// Sensors whose coefficients this update changes.
+    pub sensors: SensorMask,
+    pub _pad: [u8; 3],
+    /// Corrections to add to the ground calibration (total, not incremental).
+    pub dc0_mps2: [f64; ACCELS],
+    pub dc1: [f64; ACCELS],
+    pub dc2_per_mps2: [f64; ACCELS],
+}
+
+/// State of a stage as its heartbeat tells it.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StageState {
+    Starting = 0,
+    /// Every port is created; waiting for the supervisor's go.
+    Ready = 1,
+    Running = 2,
+    /// The last frame of the flight is done.
+    Done = 3,
+    Failed = 4,
+}
+
+impl StageState {
+    pub fn from_code(code: u32) -> StageState {
+        match code {
+            1 => StageState::Ready,
+            2 => StageState::Running,
+            3 => StageState::Done,
+            4 => StageState::Failed,
+            _ => StageState::Starting,
+        }
+    }
+}
+
+/// Every stage's periodic sign of life.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("hexad.Heartbeat.v1")]
+pub struct Heartbeat {
+    /// [`crate::stage::Stage`] code.
+    pub stage: u32,
+    /// [`StageState`] code.
+    pub state: u32,
+    pub pid: u32,
+    pub _pad: u32,
+    /// Frames finished (the next frame the stage will work on is this number).
+    pub frames_done: u64,
+    pub frames_in: u64,
+    pub frames_out: u64,
+    pub t_mono_ns: u64,
+}
+
+/// Commands from the supervisor.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ControlKind {
+    None = 0,
+    /// Start the flight: every port of the graph exists.
+    Go = 1,
+    /// The flight is over and every consumer has finished: release the ports and exit.
+    Shutdown = 2,
+}
+
+impl ControlKind {
+    pub fn from_code(code: u32) -> ControlKind {
+        match code {
+            1 => ControlKind::Go,
+            2 => ControlKind::Shutdown,
+            _ => ControlKind::None,
+        }
+    }
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("hexad.Control.v1")]
+pub struct ControlFrame {
+    /// [`ControlKind`] code.
+    pub kind: u32,
+    pub _pad: u32,
+    /// Frame from which the command takes effect, where it matters.
+    pub seq: u64,
+    pub arg: i64,
+}
+
+/// Event kinds of the report (DESIGN §7), as the stages raise them.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EventKind {
+    Detected = 1,
+    Isolated = 2,
+    Reinstated = 3,
+    WeightChange = 4,
+    CoeffUpdate = 5,
+    CoeffRejected = 6,
+    Restart = 7,
+    DeadlineMiss = 8,
+    FrameGap = 9,
+    BadFrame = 10,
+}
+
+impl EventKind {
+    pub const ALL: [EventKind; 10] = [
+        EventKind::Detected,
+        EventKind::Isolated,
+        EventKind::Reinstated,
+        EventKind::WeightChange,
+        EventKind::CoeffUpdate,
+        EventKind::CoeffRejected,
+        EventKind::Restart,
+        EventKind::DeadlineMiss,
+        EventKind::FrameGap,
+        EventKind::BadFrame,
+    ];
+
+    /// The name used in `report.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            EventKind::Detected => "detected",
+            EventKind::Isolated => "isolated",
+            EventKind::Reinstated => "reinstated",
+            EventKind::WeightChange => "weight_change",
+            EventKind::CoeffUpdate => "coeff_update",
+            EventKind::CoeffRejected => "coeff_rejected",
+            EventKind::Restart => "restart",
+            EventKind::DeadlineMiss => "deadline_miss",
+            EventKind::FrameGap => "frame_gap",
+            EventKind::BadFrame => "bad_frame",
+        }
+    }
+
+    pub fn from_code(code: u32) -> Option<EventKind> {
+        EventKind::ALL.into_iter().find(|k| *k as u32 == code)
+    }
+}
+
+/// Something a stage noticed, for the flight's event log.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("hexad.Event.v1")]
+pub struct EventFrame {
+    pub seq: u64,
+    pub t_ns: u64,
+    /// [`crate::stage::Stage`] code of the stage that raised it.
+    pub stage: u32,
+    /// [`EventKind`] code.
+    pub kind: u32,
+    /// Sensor concerned (1..6), 0 if none.
+    pub sensor: u32,
+    pub _pad: u32,
+    /// Kind-specific figures (see the raising stage's design note).
+    pub value: f64,
+    pub value2: f64,
+}
+
+impl EventFrame {
+    pub fn new(kind: EventKind, stage: crate::stage::Stage, seq: u64, t_ns: u64) -> Self {
+        EventFrame {
+            seq,
+            t_ns,
+            stage: stage as u32,
+            kind: kind as u32,
+            ..Default::default()
+        }
+    }
+
+    pub fn with_sensor(mut self, sensor_index: usize) -> Self {
+        self.sensor = sensor_index as u32 + 1;
+        self
+    }
+
+    pub fn with_values(mut self, value: f64, value2: f64) -> Self {
+        self.value = value;
+        self.value2 = value2;
+        self
+    }
+}
+
+/// Monotonic clock in nanoseconds (CLOCK_MONOTONIC is shared by every process of the machine,
+/// so stamps taken in one process can be compared in another).
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes one timespec into memory we own.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+macro_rules! assert_layout {
+    ($t:ty, $size:expr, $align:expr) => {
+        const _: () = assert!(core::mem::size_of::<$t>() == $size);
+        const _: () = assert!(core::mem::align_of::<$t>() == $align);
+    };
+}
+assert_layout!(RawFrame, 104, 8);
+assert_layout!(TruthFrame, 288, 8);
+assert_layout!(CompFrame, 112, 8);
+assert_layout!(EstFrame, 192, 8);
+assert_layout!(NavFrame, 168, 8);
+assert_layout!(CoeffUpdate, 168, 8);
+assert_layout!(Heartbeat, 48, 8);
+assert_layout!(ControlFrame, 24, 8);
+assert_layout!(EventFrame, 48, 8);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn event_kinds_round_trip_and_match_the_report_names() {
+        for k in EventKind::ALL {
+            assert_eq!(EventKind::from_code(k as u32), Some(k));
+        }
+        let names: Vec<_> = EventKind::ALL.iter().map(|k| k.name()).collect();
+        assert_eq!(
+            names,
+            [
+                "detected",
+                "isolated",
+                "reinstated",
+                "weight_change",
+                "coeff_update",
+                "coeff_rejected",
+                "restart",
+                "deadline_miss",
+                "frame_gap",
+                "bad_frame"
+            ]
+        );
+    }
+
+    #[test]
+    fn fdi_mode_follows_sensor_count() {
+        assert_eq!(FdiMode::for_sensor_count(6), FdiMode::DetectIsolate);
+        assert_eq!(FdiMode::for_sensor_count(5), FdiMode::DetectIsolate);
+        assert_eq!(FdiMode::for_sensor_count(4), FdiMode::DetectOnly);
+        assert_eq!(FdiMode::for_sensor_count(3), FdiMode::NoDetection);
+        assert_eq!(FdiMode::for_sensor_count(2), FdiMode::NoSolution);
+    }
+
+    #[test]
+    fn monotonic_clock_advances() {
+        let a = monotonic_ns();
+        let b = monotonic_ns();
+        assert!(b >= a && a > 0);
+    }
+}

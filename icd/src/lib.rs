@@ -1,0 +1,30 @@
+//! The interface control document of hexad: everything two processes must agree on.
+//!
+//! * [`frames`] — the fixed-layout frames that cross iceoryx2 shared memory.
+//! * [`services`] — service names under a per-run prefix, and their quality of service.
+//! * [`scenario`] — the scenario file (DESIGN §7), parsed strictly.
+//! * [`calibration`] — the ground calibration (initialization) file.
+//! * [`run`] — what the supervisor hands every stage at launch.
+//! * [`geometry`] — the skewed hexad of accelerometers and the gyro triad.
+//! * [`earth`] — the Earth model (constants, J2 gravity) and orbital elements.
+//! * [`stage`] — the names of the processes of the graph.
+
+pub mod calibration;
+pub mod earth;
+pub mod frames;
+pub mod geometry;
+pub mod run;
+pub mod scenario;
+pub mod services;
+pub mod stage;
+
+/// Number of accelerometers in the hexad.
+pub const ACCELS: usize = 6;
+/// Number of gyros in the triad.
+pub const GYROS: usize = 3;
+/// Standard gravity, the unit behind every g, mg and µg in the contracts.
+pub const G0_MPS2: f64 = 9.80665;
+/// One micro-g in m/s².
+pub const UG_MPS2: f64 = 1e-6 * G0_MPS2;
+/// One milli-g in m/s².
+pub const MG_MPS2: f64 = 1e-3 * G0_MPS2;

@@ -1,0 +1,73 @@
+//! What the supervisor hands every stage at launch: one JSON file (`run.json`) in the
+//! run's private folder, whose path is the stage's only argument. JSON because its f64
+//! text round-trips exactly, so every process starts from bit-identical numbers.
+
+use crate::calibration::GroundCalibration;
+use crate::scenario::Scenario;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Pace {
+    /// As fast as the pipeline goes, back-pressured, nothing dropped, deterministic.
+    Fast,
+    /// The emulator emits on the wall clock at the sensor rate.
+    Realtime,
+}
+
+impl Pace {
+    pub fn name(self) -> &'static str {
+        match self {
+            Pace::Fast => "fast",
+            Pace::Realtime => "realtime",
+        }
+    }
+}
+
+/// The state the INS is aligned to on the pad (given by the ground before launch).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Alignment {
+    pub r_eci_m: [f64; 3],
+    pub v_eci_mps: [f64; 3],
+    /// Body-to-ECI attitude quaternion, scalar first.
+    pub q_body_to_eci: [f64; 4],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunConfig {
+    /// Short unique id; the iceoryx2 prefix of every file of the run.
+    pub run_id: String,
+    /// The run's private folder (iceoryx2 root path, run.json).
+    pub run_dir: PathBuf,
+    pub pace: Pace,
+    /// Frames per iceoryx2 sample (a slice): large in fast pace, 1 in realtime.
+    pub batch_frames: u32,
+    pub scenario: Scenario,
+    pub ground: GroundCalibration,
+    pub alignment: Alignment,
+}
+
+impl RunConfig {
+    pub const FILE_NAME: &'static str = "run.json";
+
+    pub fn path(&self) -> PathBuf {
+        self.run_dir.join(Self::FILE_NAME)
+    }
+
+    pub fn write(&self) -> std::io::Result<PathBuf> {
+        let path = self.path();
+        let text = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
+        std::fs::write(&path, text)?;
+        Ok(path)
+    }
+
+    pub fn read(path: &Path) -> Result<RunConfig, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    pub fn frames_total(&self) -> u64 {
+        self.scenario.frame_count()
+    }
+}

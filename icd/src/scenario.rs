@@ -1,0 +1,613 @@
+//! The scenario file (DESIGN §7), parsed strictly: an unknown key, a wrong kind of value
+//! or a value out of range is an [`InputError`] naming the file and the field, never
+//! silently ignored. Built-in scenarios are the files of `scenarios/`, compiled in.
+
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A bad input file: which file, which field, and what is allowed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InputError {
+    pub file: String,
+    pub field: String,
+    pub message: String,
+}
+
+impl std::fmt::Display for InputError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}: {}", self.file, self.field, self.message)
+    }
+}
+
+impl std::error::Error for InputError {}
+
+impl InputError {
+    pub fn new(file: &str, field: impl Into<String>, message: impl Into<String>) -> Self {
+        InputError { file: file.to_string(), field: field.into(), message: message.into() }
+    }
+
+    /// Wraps a TOML/serde error; the offending key is the text the error points at.
+    pub fn from_toml(file: &str, text: &str, err: &toml::de::Error) -> Self {
+        let field = err
+            .span()
+            .and_then(|s| text.get(s))
+            .map(|s| s.trim().trim_matches('"').to_string())
+            .filter(|s| !s.is_empty() && s.len() < 80 && !s.contains('\n'))
+            .unwrap_or_else(|| "(file)".to_string());
+        let message = err.message().trim().to_string();
+        let line = err.span().map(|s| text[..s.start].lines().count().max(1));
+        let message = match line {
+            Some(l) => format!("{message} (line {l})"),
+            None => message,
+        };
+        InputError { file: file.to_string(), field, message }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Profile {
+    /// Guided ascent from a low-latitude site into a geostationary transfer orbit.
+    Gto,
+    /// Ascent into a near-circular sun-synchronous polar orbit.
+    Polar,
+    /// 3 Hz sinusoidal acceleration on a stationary test stand (the paper's figure 4).
+    Sine,
+    /// At rest on the test stand.
+    Static,
+}
+
+impl Profile {
+    pub fn name(self) -> &'static str {
+        match self {
+            Profile::Gto => "gto",
+            Profile::Polar => "polar",
+            Profile::Sine => "sine",
+            Profile::Static => "static",
+        }
+    }
+
+    /// The profile's own flight duration (for an ascent: burn-out, i.e. injection).
+    pub fn default_duration_s(self) -> f64 {
+        match self {
+            Profile::Gto => 1200.0,
+            Profile::Polar => 1000.0,
+            Profile::Sine => 200.0,
+            Profile::Static => 300.0,
+        }
+    }
+
+    /// Whether the profile ends in an orbit (an injection to report).
+    pub fn reaches_orbit(self) -> bool {
+        matches!(self, Profile::Gto | Profile::Polar)
+    }
+}
+
+/// `[scheme]`: the classical scheme has both switches off, the proposed one both on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scheme {
+    pub in_flight_calibration: bool,
+    pub weighted_lse: bool,
+}
+
+impl Default for Scheme {
+    fn default() -> Self {
+        Scheme { in_flight_calibration: true, weighted_lse: true }
+    }
+}
+
+impl Scheme {
+    pub const CLASSICAL: Scheme = Scheme { in_flight_calibration: false, weighted_lse: false };
+    pub const PROPOSED: Scheme = Scheme { in_flight_calibration: true, weighted_lse: true };
+}
+
+/// `[sensors]`: the error budget of the IMU. Every zero turns a source off.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorSpec {
+    /// Accelerometer white noise density (µg/√Hz).
+    pub accel_noise_ug_rthz: f64,
+    /// Accelerometer bias instability: σ of a first-order Gauss–Markov bias (µg).
+    pub accel_bias_instability_ug: f64,
+    /// Correlation time of that bias (s).
+    pub accel_bias_correlation_s: f64,
+    /// Quantization step of the accelerometer output (µg); the remainder is carried.
+    pub accel_quantization_ug: f64,
+    /// Gyro angle random walk (°/√h).
+    pub gyro_noise_deg_rth: f64,
+    /// σ of each gyro's constant bias (°/h), drawn once per flight from the seed.
+    pub gyro_bias_deg_h: f64,
+}
+
+impl Default for SensorSpec {
+    fn default() -> Self {
+        SensorSpec {
+            accel_noise_ug_rthz: 20.0,
+            accel_bias_instability_ug: 10.0,
+            accel_bias_correlation_s: 300.0,
+            accel_quantization_ug: 1.0,
+            gyro_noise_deg_rth: 0.0002,
+            gyro_bias_deg_h: 0.001,
+        }
+    }
+}
+
+/// `[fdi]`: detection and isolation settings (hexad addition to DESIGN §7).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FdiSpec {
+    /// False-alarm probability of the per-sample χ² parity test.
+    pub false_alarm_probability: f64,
+    /// The classical scheme isolates a sensor only when its estimated error passes this (mg).
+    pub classical_isolation_mg: f64,
+    /// … in this many consecutive samples in which the parity test blames it.
+    pub isolation_persistence_samples: u32,
+}
+
+impl Default for FdiSpec {
+    fn default() -> Self {
+        FdiSpec {
+            false_alarm_probability: 1e-7,
+            classical_isolation_mg: 30.0,
+            isolation_persistence_samples: 10,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FaultKind {
+    /// Bias jump (mg).
+    Bias,
+    /// Scale-factor error (ppm).
+    Scale,
+    /// Second-order coefficient error (µg/g²).
+    SecondOrder,
+    /// Bias ramp (µg/s).
+    Drift,
+    /// Extra white noise (µg/√Hz).
+    Noise,
+    /// Output frozen at its last value.
+    Stuck,
+    /// Output zero.
+    Dead,
+    /// One sample off by the magnitude (mg).
+    Spike,
+}
+
+impl FaultKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            FaultKind::Bias => "bias",
+            FaultKind::Scale => "scale",
+            FaultKind::SecondOrder => "second_order",
+            FaultKind::Drift => "drift",
+            FaultKind::Noise => "noise",
+            FaultKind::Stuck => "stuck",
+            FaultKind::Dead => "dead",
+            FaultKind::Spike => "spike",
+        }
+    }
+
+    /// The unit of `magnitude` for this kind, `None` where the kind takes none.
+    pub fn unit(self) -> Option<&'static str> {
+        match self {
+            FaultKind::Bias | FaultKind::Spike => Some("mg"),
+            FaultKind::Scale => Some("ppm"),
+            FaultKind::SecondOrder => Some("µg/g²"),
+            FaultKind::Drift => Some("µg/s"),
+            FaultKind::Noise => Some("µg/√Hz"),
+            FaultKind::Stuck | FaultKind::Dead => None,
+        }
+    }
+
+    /// Largest |magnitude| accepted, in the kind's unit.
+    fn max_magnitude(self) -> f64 {
+        match self {
+            FaultKind::Bias | FaultKind::Spike => 10_000.0,
+            FaultKind::Scale => 1e6,
+            FaultKind::SecondOrder => 1e6,
+            FaultKind::Drift => 1e5,
+            FaultKind::Noise => 1e6,
+            FaultKind::Stuck | FaultKind::Dead => 0.0,
+        }
+    }
+}
+
+/// `[[fault]]`: a sensor fault on its schedule.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorFault {
+    /// Accelerometer 1..6, as the paper numbers them.
+    pub sensor: u32,
+    pub kind: FaultKind,
+    pub start_s: f64,
+    /// In the unit of the kind; absent for stuck and dead.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub magnitude: Option<f64>,
+    /// The fault clears at this time (hexad addition); by default it lasts to the end.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub end_s: Option<f64>,
+}
+
+impl SensorFault {
+    /// Sensor index 0..5.
+    pub fn index(&self) -> usize {
+        self.sensor as usize - 1
+    }
+
+    /// Magnitude in SI: m/s² (bias, spike), 1 (scale), 1/(m/s²) (second order),
+    /// m/s³ (drift), m/s²·√s (noise density), 0 for stuck and dead.
+    pub fn magnitude_si(&self) -> f64 {
+        let m = self.magnitude.unwrap_or(0.0);
+        match self.kind {
+            FaultKind::Bias | FaultKind::Spike => m * crate::MG_MPS2,
+            FaultKind::Scale => m * 1e-6,
+            FaultKind::SecondOrder => m * crate::UG_MPS2 / (crate::G0_MPS2 * crate::G0_MPS2),
+            FaultKind::Drift => m * crate::UG_MPS2,
+            FaultKind::Noise => m * crate::UG_MPS2,
+            FaultKind::Stuck | FaultKind::Dead => 0.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ProcessAction {
+    /// SIGKILL.
+    Kill,
+    /// SIGSTOP.
+    Hang,
+    /// The stage is slowed down.
+    Slow,
+}
+
+/// `[[process_fault]]`: a process fault, for drills.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProcessFault {
+    pub process: String,
+    pub at_s: f64,
+    pub action: ProcessAction,
+}
+
+/// A scenario: what to fly and what goes wrong on the way.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub name: String,
+    pub profile: Profile,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration_s: Option<f64>,
+    #[serde(default = "default_rate_hz")]
+    pub rate_hz: u32,
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    #[serde(default)]
+    pub scheme: Scheme,
+    #[serde(default)]
+    pub sensors: SensorSpec,
+    #[serde(default)]
+    pub fdi: FdiSpec,
+    /// Path of the ground calibration (initialization) file, relative to the scenario
+    /// file; the built-in ground calibration when absent (hexad addition).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ground_calibration: Option<String>,
+    #[serde(default, rename = "fault")]
+    pub faults: Vec<SensorFault>,
+    #[serde(default, rename = "process_fault")]
+    pub process_faults: Vec<ProcessFault>,
+}
+
+fn default_rate_hz() -> u32 {
+    400
+}
+fn default_seed() -> u64 {
+    1
+}
+
+/// Built-in scenarios: the files of `scenarios/`, compiled in.
+pub const BUILTIN: &[(&str, &str)] = &[
+    ("gto-nominal", include_str!("../../scenarios/gto-nominal.toml")),
+    ("gto-bias-10mg", include_str!("../../scenarios/gto-bias-10mg.toml")),
+    ("polar-nominal", include_str!("../../scenarios/polar-nominal.toml")),
+    ("sine-bias-3mg", include_str!("../../scenarios/sine-bias-3mg.toml")),
+];
+
+/// The scenario `supervisor run` flies when given none.
+pub const DEFAULT_SCENARIO: &str = "gto-bias-10mg";
+
+/// Accepted sample rates (Hz).
+pub const RATE_RANGE_HZ: std::ops::RangeInclusive<u32> = 10..=20_000;
+
+impl Scenario {
+    /// Parses and validates a scenario text; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Scenario, Vec<InputError>> {
+        let scenario: Scenario =
+            toml::from_str(text).map_err(|e| vec![InputError::from_toml(origin, text, &e)])?;
+        let errors = scenario.validate(origin);
+        if errors.is_empty() { Ok(scenario) } else { Err(errors) }
+    }
+
+    /// Loads a built-in scenario by name or a TOML file by path. Returns the scenario and
+    /// the folder relative paths inside it resolve against.
+    pub fn load(name_or_path: &str) -> Result<(Scenario, Option<PathBuf>), Vec<InputError>> {
+        if let Some((_, text)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
+            let origin = format!("built-in scenario {name_or_path}");
+            return Scenario::parse(text, &origin).map(|s| (s, None));
+        }
+        let path = Path::new(name_or_path);
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            let names: Vec<_> = BUILTIN.iter().map(|(n, _)| *n).collect();
+            vec![InputError::new(
+                name_or_path,
+                "(file)",
+                format!("cannot read it ({e}); a scenario is a TOML file or one of the built-ins: {}", names.join(", ")),
+            )]
+        })?;
+        let dir = path.parent().map(Path::to_path_buf);
+        Scenario::parse(&text, name_or_path).map(|s| (s, dir))
+    }
+
+    pub fn duration_s(&self) -> f64 {
+        self.duration_s.unwrap_or_else(|| self.profile.default_duration_s())
+    }
+
+    /// Number of sensor samples (frames) the flight has.
+    pub fn frame_count(&self) -> u64 {
+        (self.duration_s() * self.rate_hz as f64).round() as u64
+    }
+
+    /// Sample interval in nanoseconds (rates are chosen so it is whole).
+    pub fn dt_ns(&self) -> u64 {
+        1_000_000_000 / self.rate_hz as u64
+    }
+
+    /// Every problem of the scenario, each naming its field.
+    pub fn validate(&self, origin: &str) -> Vec<InputError> {
+        let mut errs = Vec::new();
+        let mut bad = |field: &str, msg: String| errs.push(InputError::new(origin, field, msg));
+
+        if self.name.is_empty()
+            || self.name.len() > 64
+            || !self.name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+        {
+            bad("name", format!("{:?}: want 1 to 64 characters of A-Z a-z 0-9 - _ .", self.name));
+        }
+        if let Some(d) = self.duration_s {
+            if !(d.is_finite() && d > 0.0 && d <= 86_400.0) {
+                bad("duration_s", format!("{d}: want a duration in seconds, > 0 and ≤ 86400"));
+            }
+        }
+        if !RATE_RANGE_HZ.contains(&self.rate_hz) || 1_000_000_000 % self.rate_hz as u64 != 0 {
+            bad(
+                "rate_hz",
+                format!(
+                    "{}: want {}..={} Hz with a whole number of nanoseconds per sample (e.g. 100, 400, 1000, 10000)",
+                    self.rate_hz,
+                    RATE_RANGE_HZ.start(),
+                    RATE_RANGE_HZ.end()
+                ),
+            );
+        }
+        let s = &self.sensors;
+        for (field, value, max) in [
+            ("sensors.accel_noise_ug_rthz", s.accel_noise_ug_rthz, 1e5),
+            ("sensors.accel_bias_instability_ug", s.accel_bias_instability_ug, 1e5),
+            ("sensors.accel_quantization_ug", s.accel_quantization_ug, 1e4),
+            ("sensors.gyro_noise_deg_rth", s.gyro_noise_deg_rth, 10.0),
+            ("sensors.gyro_bias_deg_h", s.gyro_bias_deg_h, 100.0),
+        ] {
+            if !(value.is_finite() && (0.0..=max).contains(&value)) {
+                bad(field, format!("{value}: want a value ≥ 0 and ≤ {max} (0 turns the source off)"));
+            }
+        }
+        if !(s.accel_bias_correlation_s.is_finite() && s.accel_bias_correlation_s > 0.0) {
+            bad(
+                "sensors.accel_bias_correlation_s",
+                format!("{}: want a correlation time > 0 s", s.accel_bias_correlation_s),
+            );
+        }
+        let f = &self.fdi;
+        if !(f.false_alarm_probability > 0.0 && f.false_alarm_probability <= 0.01) {
+            bad(
+                "fdi.false_alarm_probability",
+                format!("{}: want a probability in (0, 0.01]", f.false_alarm_probability),
+            );
+        }
+        if !(f.classical_isolation_mg.is_finite() && f.classical_isolation_mg > 0.0) {
+            bad("fdi.classical_isolation_mg", format!("{}: want a threshold > 0 mg", f.classical_isolation_mg));
+        }
+        if f.isolation_persistence_samples == 0 || f.isolation_persistence_samples > 100_000 {
+            bad(
+                "fdi.isolation_persistence_samples",
+                format!("{}: want 1..=100000 samples", f.isolation_persistence_samples),
+            );
+        }
+        let duration = self.duration_s();
+        for (i, fault) in self.faults.iter().enumerate() {
+            let at = |k: &str| format!("fault[{}].{k}", i + 1);
+            if !(1..=6).contains(&fault.sensor) {
+                bad(&at("sensor"), format!("{}: want an accelerometer 1..6", fault.sensor));
+            }
+            if !(fault.start_s.is_finite() && fault.start_s >= 0.0 && fault.start_s < duration) {
+                bad(&at("start_s"), format!("{}: want a time in [0, {duration}) s", fault.start_s));
+            }
+            if let Some(end) = fault.end_s {
+                if !(end.is_finite() && end > fault.start_s) {
+                    bad(&at("end_s"), format!("{end}: want a time after start_s ({})", fault.start_s));
+                }
+            }
+            match (fault.kind.unit(), fault.magnitude) {
+                (None, Some(m)) => bad(
+                    &at("magnitude"),
+                    format!("{m}: kind {} takes no magnitude", fault.kind.name()),
+                ),
+                (Some(unit), None) => bad(
+                    &at("magnitude"),
+                    format!("missing: kind {} needs a magnitude in {unit}", fault.kind.name()),
+                ),
+                (Some(unit), Some(m)) => {
+                    let max = fault.kind.max_magnitude();
+                    let sign_ok = fault.kind != FaultKind::Noise || m > 0.0;
+                    if !(m.is_finite() && m != 0.0 && m.abs() <= max && sign_ok) {
+                        let want = if fault.kind == FaultKind::Noise { "> 0" } else { "non-zero" };
+                        bad(&at("magnitude"), format!("{m}: want a {want} value in {unit}, |value| ≤ {max}"));
+                    }
+                }
+                (None, None) => {}
+            }
+        }
+        for (i, pf) in self.process_faults.iter().enumerate() {
+            let at = |k: &str| format!("process_fault[{}].{k}", i + 1);
+            let stages: Vec<_> = crate::stage::Stage::GRAPH.iter().map(|s| s.name()).collect();
+            if !stages.contains(&pf.process.as_str()) {
+                bad(&at("process"), format!("{:?}: want one of {}", pf.process, stages.join(", ")));
+            }
+            if !(pf.at_s.is_finite() && pf.at_s >= 0.0 && pf.at_s < duration) {
+                bad(&at("at_s"), format!("{}: want a time in [0, {duration}) s", pf.at_s));
+            }
+        }
+        errs
+    }
+
+    /// A one-paragraph statement of what the scenario flies (for `supervisor check`).
+    pub fn describe(&self) -> String {
+        let mut out = format!(
+            "{}: profile {}, {} s at {} Hz ({} frames), seed {}, scheme {}\n",
+            self.name,
+            self.profile.name(),
+            self.duration_s(),
+            self.rate_hz,
+            self.frame_count(),
+            self.seed,
+            match (self.scheme.in_flight_calibration, self.scheme.weighted_lse) {
+                (false, false) => "classical".to_string(),
+                (true, true) => "proposed (in-flight calibration + weighted LSE)".to_string(),
+                (c, w) => format!("mixed (in-flight calibration {c}, weighted LSE {w})"),
+            }
+        );
+        let s = &self.sensors;
+        out += &format!(
+            "  accelerometers: noise {} µg/√Hz, bias instability {} µg ({} s), quantization {} µg; gyros: ARW {} °/√h, bias {} °/h\n",
+            s.accel_noise_ug_rthz,
+            s.accel_bias_instability_ug,
+            s.accel_bias_correlation_s,
+            s.accel_quantization_ug,
+            s.gyro_noise_deg_rth,
+            s.gyro_bias_deg_h
+        );
+        out += &format!(
+            "  detection: P_FA {:e} per sample; classical isolation past {} mg for {} samples\n",
+            self.fdi.false_alarm_probability, self.fdi.classical_isolation_mg, self.fdi.isolation_persistence_samples
+        );
+        match &self.ground_calibration {
+            Some(p) => out += &format!("  ground calibration: {p}\n"),
+            None => out += "  ground calibration: built-in\n",
+        }
+        if self.faults.is_empty() {
+            out += "  sensor faults: none\n";
+        }
+        for f in &self.faults {
+            let mag = match (f.magnitude, f.kind.unit()) {
+                (Some(m), Some(u)) => format!(" {m} {u}"),
+                _ => String::new(),
+            };
+            let end = f.end_s.map(|e| format!(" until {e} s")).unwrap_or_default();
+            out += &format!("  sensor fault: accelerometer {} {}{mag} from {} s{end}\n", f.sensor, f.kind.name(), f.start_s);
+        }
+        for p in &self.process_faults {
+            out += &format!("  process fault: {:?} {} at {} s\n", p.action, p.process, p.at_s);
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn errors_of(text: &str) -> Vec<InputError> {
+        Scenario::parse(text, "t.toml").expect_err("must be rejected")
+    }
+
+    #[test]
+    fn every_builtin_parses() {
+        for (name, _) in BUILTIN {
+            let (s, _) = Scenario::load(name).unwrap_or_else(|e| panic!("{name}: {e:?}"));
+            assert_eq!(&s.name, name);
+        }
+        assert!(BUILTIN.iter().any(|(n, _)| *n == DEFAULT_SCENARIO));
+    }
+
+    #[test]
+    fn defaults_are_the_design_defaults() {
+        let s = Scenario::parse("name = \"x\"\nprofile = \"gto\"\n", "t.toml").unwrap();
+        assert_eq!(s.rate_hz, 400);
+        assert_eq!(s.duration_s(), 1200.0);
+        assert_eq!(s.frame_count(), 480_000);
+        assert_eq!(s.scheme, Scheme::PROPOSED);
+        assert_eq!(s.sensors.accel_noise_ug_rthz, 20.0);
+        assert_eq!(s.sensors.accel_bias_instability_ug, 10.0);
+        assert_eq!(s.sensors.accel_quantization_ug, 1.0);
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let e = errors_of("name = \"x\"\nprofile = \"gto\"\nrat_hz = 400\n");
+        assert_eq!(e[0].field, "rat_hz");
+        assert!(e[0].message.contains("unknown field"), "{}", e[0].message);
+        assert_eq!(e[0].file, "t.toml");
+    }
+
+    #[test]
+    fn unknown_key_in_a_table_is_named() {
+        let e = errors_of("name = \"x\"\nprofile = \"gto\"\n[sensors]\naccel_noise = 3.0\n");
+        assert_eq!(e[0].field, "accel_noise");
+    }
+
+    #[test]
+    fn wrong_kind_is_an_error() {
+        let e = errors_of("name = \"x\"\nprofile = \"gto\"\nrate_hz = \"fast\"\n");
+        assert!(e[0].message.contains("invalid type"), "{}", e[0].message);
+        let e = errors_of("name = \"x\"\nprofile = \"moon\"\n");
+        assert_eq!(e[0].field, "moon");
+        assert!(e[0].message.contains("gto"), "{}", e[0].message);
+    }
+
+    #[test]
+    fn out_of_range_values_are_named() {
+        let e = errors_of(
+            "name = \"x\"\nprofile = \"gto\"\nrate_hz = 3\n[[fault]]\nsensor = 7\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 10.0\n",
+        );
+        let fields: Vec<_> = e.iter().map(|e| e.field.as_str()).collect();
+        assert_eq!(fields, ["rate_hz", "fault[1].sensor"]);
+    }
+
+    #[test]
+    fn magnitude_rules_follow_the_kind() {
+        let e = errors_of("name = \"x\"\nprofile = \"gto\"\n[[fault]]\nsensor = 1\nkind = \"dead\"\nstart_s = 1.0\nmagnitude = 1.0\n");
+        assert_eq!(e[0].field, "fault[1].magnitude");
+        let e = errors_of("name = \"x\"\nprofile = \"gto\"\n[[fault]]\nsensor = 1\nkind = \"bias\"\nstart_s = 1.0\n");
+        assert!(e[0].message.contains("mg"), "{}", e[0].message);
+        let e = errors_of("name = \"x\"\nprofile = \"gto\"\n[[fault]]\nsensor = 1\nkind = \"bias\"\nstart_s = 5000.0\nmagnitude = 1.0\n");
+        assert_eq!(e[0].field, "fault[1].start_s");
+    }
+
+    #[test]
+    fn process_fault_names_a_stage() {
+        let e = errors_of("name = \"x\"\nprofile = \"gto\"\n[[process_fault]]\nprocess = \"gyro\"\nat_s = 3.0\naction = \"kill\"\n");
+        assert_eq!(e[0].field, "process_fault[1].process");
+    }
+
+    #[test]
+    fn fault_magnitudes_convert_to_si() {
+        let f = |kind, m| SensorFault { sensor: 1, kind, start_s: 0.0, magnitude: Some(m), end_s: None };
+        assert!((f(FaultKind::Bias, 10.0).magnitude_si() - 0.0980665).abs() < 1e-15);
+        assert!((f(FaultKind::Scale, 1000.0).magnitude_si() - 1e-3).abs() < 1e-18);
+        // 1 µg/g² at 1 g is 1 µg.
+        let c2 = f(FaultKind::SecondOrder, 1.0).magnitude_si();
+        assert!((c2 * crate::G0_MPS2 * crate::G0_MPS2 - crate::UG_MPS2).abs() < 1e-18);
+    }
+}

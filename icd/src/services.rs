@@ -1,0 +1,93 @@
+//! Service names and quality of service. Every name sits under `hexad/<run id>/`, and
+//! every iceoryx2 file of a run carries the run id as its prefix, so parallel runs and
+//! parallel tests never meet.
+//!
+//! Each pub/sub service has consumers; a producer wakes each consumer through that
+//! consumer's own wake event (`wake/<stage>`) after it sends, so a stage blocks on one
+//! listener whatever number of inputs it has.
+
+use crate::stage::Stage;
+
+/// A publish/subscribe service of the graph.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ServiceSpec {
+    pub topic: &'static str,
+    /// Publishers admitted: one for every stream of the graph.
+    pub max_publishers: usize,
+    pub max_subscribers: usize,
+    /// Samples (slices) a subscriber can hold before the publisher waits.
+    pub buffer_samples: usize,
+    /// true: the oldest sample is overwritten when a buffer is full (status streams);
+    /// false: the publisher waits (frame streams: nothing is ever dropped).
+    pub safe_overflow: bool,
+    /// The stages woken when something is sent (the supervisor counts as one).
+    pub consumers: &'static [Stage],
+}
+
+const fn stream(topic: &'static str, consumers: &'static [Stage]) -> ServiceSpec {
+    ServiceSpec { topic, max_publishers: 1, max_subscribers: 4, buffer_samples: 16, safe_overflow: false, consumers }
+}
+
+pub const RAW: ServiceSpec = stream("raw", &[Stage::Compensator]);
+pub const TRUTH: ServiceSpec = stream("truth", &[Stage::Supervisor]);
+pub const COMP: ServiceSpec = stream("comp", &[Stage::FdiWeigher, Stage::Calibrator]);
+pub const EST: ServiceSpec = stream("est", &[Stage::Navigator, Stage::Calibrator]);
+pub const NAV: ServiceSpec = stream("nav", &[Stage::Supervisor]);
+pub const COEFF: ServiceSpec = stream("coeff", &[Stage::Compensator]);
+pub const CONTROL: ServiceSpec = ServiceSpec {
+    topic: "control",
+    max_publishers: 1,
+    max_subscribers: 8,
+    buffer_samples: 16,
+    safe_overflow: false,
+    consumers: &Stage::GRAPH,
+};
+pub const HEARTBEAT: ServiceSpec = ServiceSpec {
+    topic: "heartbeat",
+    max_publishers: 8,
+    max_subscribers: 4,
+    buffer_samples: 64,
+    safe_overflow: true,
+    consumers: &[],
+};
+pub const EVENTS: ServiceSpec = ServiceSpec {
+    topic: "events",
+    max_publishers: 8,
+    max_subscribers: 4,
+    buffer_samples: 256,
+    safe_overflow: false,
+    consumers: &[Stage::Supervisor],
+};
+
+/// Full service name of a topic in a run.
+pub fn service_name(run_id: &str, topic: &str) -> String {
+    format!("hexad/{run_id}/{topic}")
+}
+
+/// Name of a stage's wake event service.
+pub fn wake_name(run_id: &str, stage: Stage) -> String {
+    format!("hexad/{run_id}/wake/{}", stage.name())
+}
+
+/// Largest number of frames in one sample (slice).
+pub const MAX_BATCH_FRAMES: usize = 64;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_under_the_run_prefix() {
+        assert_eq!(service_name("r1", RAW.topic), "hexad/r1/raw");
+        assert_eq!(wake_name("r1", Stage::FdiWeigher), "hexad/r1/wake/fdi-weigher");
+    }
+
+    #[test]
+    fn frame_streams_never_overflow_and_have_one_publisher() {
+        for s in [RAW, TRUTH, COMP, EST, NAV, COEFF, CONTROL, EVENTS] {
+            assert!(!s.safe_overflow, "{}", s.topic);
+            assert_eq!(s.max_publishers, if s.topic == "events" { 8 } else { 1 });
+            assert!(s.consumers.len() <= s.max_subscribers);
+        }
+    }
+}
