@@ -1,0 +1,319 @@
+//! Ascent profiles (gto, polar): a staged point-mass vehicle under thrust and J2 gravity,
+//! integrated with RK4 in ECI, steps split exactly at every staging event.
+//!
+//! Steering: the thrust turns in a plane fixed in inertial space (spanned by the pad's
+//! vertical and the launch azimuth), by the pitch-over angle θ(t) from the vertical:
+//! vertical rise, then θ(t) = θ_A(1 − e^{−(t−t_v)/τ}) + θ_B (t − t_v)/(T − t_v). The body
+//! x axis follows the thrust and the body rotates about the plane's normal (body z), so
+//! the specific force is [T/m, 0, 0] in body axes and the attitude is known in closed form.
+//!
+//! The steering is *solved*: θ_A, θ_B, the upper-stage throttle and the azimuth are found by
+//! a damped Newton shooting method on a coarse-step copy of the same dynamics, so that the
+//! vehicle arrives at burn-out at the target altitude, speed, zero flight-path angle
+//! (injection at perigee) and inclination.
+
+use crate::motion::{Motion, Trajectory};
+use crate::vehicle::{Vehicle, gto_vehicle, polar_vehicle};
+use icd::earth::{MU_M3PS2, OMEGA_E_RADPS, RE_M, gravity_j2, orbit_elements};
+use nalgebra::{Matrix4, UnitQuaternion, Vector3, Vector4};
+
+/// Sriharikota (geocentric latitude and longitude, degrees): a low-latitude site.
+pub const LAUNCH_SITE_DEG: (f64, f64) = (13.72, 80.23);
+const VERTICAL_RISE_S: f64 = 12.0;
+const PITCH_TAU_S: f64 = 100.0;
+
+/// The orbit an ascent is steered to, at burn-out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InjectionTarget {
+    pub altitude_m: f64,
+    pub speed_mps: f64,
+    pub flight_path_deg: f64,
+    pub inclination_deg: f64,
+}
+
+impl InjectionTarget {
+    /// Injection at perigee of an orbit with the given apogee and perigee altitudes.
+    pub fn at_perigee(perigee_km: f64, apogee_km: f64, inclination_deg: f64) -> Self {
+        let rp = RE_M + perigee_km * 1e3;
+        let ra = RE_M + apogee_km * 1e3;
+        let a = 0.5 * (rp + ra);
+        InjectionTarget {
+            altitude_m: perigee_km * 1e3,
+            speed_mps: (MU_M3PS2 * (2.0 / rp - 1.0 / a)).sqrt(),
+            flight_path_deg: 0.0,
+            inclination_deg,
+        }
+    }
+}
+
+/// Solved steering parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Steering {
+    pub theta_a_rad: f64,
+    pub theta_b_rad: f64,
+    pub end_s: f64,
+}
+
+impl Steering {
+    /// Pitch-over angle from the pad vertical, in the steering plane.
+    pub fn pitch_rad(&self, t: f64) -> f64 {
+        if t <= VERTICAL_RISE_S {
+            return 0.0;
+        }
+        let s = t - VERTICAL_RISE_S;
+        self.theta_a_rad * (1.0 - (-s / PITCH_TAU_S).exp()) + self.theta_b_rad * s / (self.end_s - VERTICAL_RISE_S)
+    }
+}
+
+/// The pad and the steering plane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Plane {
+    r0: Vector3<f64>,
+    v0: Vector3<f64>,
+    up: Vector3<f64>,
+    downrange: Vector3<f64>,
+    q0: UnitQuaternion<f64>,
+}
+
+impl Plane {
+    fn new(azimuth_rad: f64) -> Plane {
+        let (lat, lon) = (LAUNCH_SITE_DEG.0.to_radians(), LAUNCH_SITE_DEG.1.to_radians());
+        let up = Vector3::new(lat.cos() * lon.cos(), lat.cos() * lon.sin(), lat.sin());
+        let east = Vector3::z().cross(&up).normalize();
+        let north = up.cross(&east);
+        let downrange = north * azimuth_rad.cos() + east * azimuth_rad.sin();
+        let normal = up.cross(&downrange);
+        let r0 = up * RE_M;
+        let v0 = Vector3::new(0.0, 0.0, OMEGA_E_RADPS).cross(&r0);
+        // Body axes at θ = 0: x up (along the thrust), y downrange, z the plane normal.
+        let rot = nalgebra::Rotation3::from_basis_unchecked(&[up, downrange, normal]);
+        Plane { r0, v0, up, downrange, q0: UnitQuaternion::from_rotation_matrix(&rot) }
+    }
+
+    fn thrust_dir(&self, theta: f64) -> Vector3<f64> {
+        self.up * theta.cos() + self.downrange * theta.sin()
+    }
+
+    fn attitude(&self, theta: f64) -> UnitQuaternion<f64> {
+        self.q0 * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta)
+    }
+}
+
+/// An ascent's truth state and the integrator around it.
+#[derive(Debug, Clone)]
+pub struct Ascent {
+    vehicle: Vehicle,
+    steering: Steering,
+    plane: Plane,
+    events: Vec<f64>,
+    max_step_s: f64,
+    r: Vector3<f64>,
+    v: Vector3<f64>,
+}
+
+impl Ascent {
+    fn build(vehicle: Vehicle, steering: Steering, azimuth_rad: f64, max_step_s: f64) -> Ascent {
+        let plane = Plane::new(azimuth_rad);
+        let mut events = vehicle.events_s();
+        events.push(VERTICAL_RISE_S);
+        events.sort_by(f64::total_cmp);
+        Ascent { vehicle, steering, plane, events, max_step_s, r: plane.r0, v: plane.v0 }
+    }
+
+    /// The gto profile: ~180 × ~36 000 km at ~19.4°, steering solved.
+    pub fn gto(max_step_s: f64) -> Ascent {
+        Ascent::solved(gto_vehicle(), InjectionTarget::at_perigee(180.0, 36_000.0, 19.4), max_step_s)
+    }
+
+    /// The polar profile: ~820 km circular at ~98.7°, steering solved.
+    pub fn polar(max_step_s: f64) -> Ascent {
+        Ascent::solved(polar_vehicle(), InjectionTarget::at_perigee(820.0, 820.0, 98.7), max_step_s)
+    }
+
+    pub fn steering(&self) -> Steering {
+        self.steering
+    }
+
+    pub fn vehicle(&self) -> &Vehicle {
+        &self.vehicle
+    }
+
+    fn accel(&self, t: f64, r: &Vector3<f64>, burn: &crate::vehicle::Burn, t_burn: f64) -> Vector3<f64> {
+        let thrust = if burn.thrust_n > 0.0 {
+            self.plane.thrust_dir(self.steering.pitch_rad(t)) * burn.accel_at(t - t_burn)
+        } else {
+            Vector3::zeros()
+        };
+        gravity_j2(r) + thrust
+    }
+
+    /// RK4 over [t0, t1], an interval with no event inside.
+    fn rk4(&mut self, t0: f64, t1: f64) {
+        let burn = self.vehicle.burn_at(t0);
+        let n = ((t1 - t0) / self.max_step_s).ceil().max(1.0) as usize;
+        let h = (t1 - t0) / n as f64;
+        for k in 0..n {
+            let t = t0 + k as f64 * h;
+            let (r, v) = (self.r, self.v);
+            let a1 = self.accel(t, &r, &burn, t0);
+            let r2 = r + v * (0.5 * h);
+            let v2 = v + a1 * (0.5 * h);
+            let a2 = self.accel(t + 0.5 * h, &r2, &burn, t0);
+            let r3 = r + v2 * (0.5 * h);
+            let v3 = v + a2 * (0.5 * h);
+            let a3 = self.accel(t + 0.5 * h, &r3, &burn, t0);
+            let r4 = r + v3 * h;
+            let v4 = v + a3 * h;
+            let a4 = self.accel(t + h, &r4, &burn, t0);
+            self.r = r + (v + v2 * 2.0 + v3 * 2.0 + v4) * (h / 6.0);
+            self.v = v + (a1 + a2 * 2.0 + a3 * 2.0 + a4) * (h / 6.0);
+        }
+    }
+
+    /// Splits [t0, t1] at events; returns the thrust velocity increment ∫T/m dt.
+    fn propagate(&mut self, t0: f64, t1: f64) -> f64 {
+        let mut dv = 0.0;
+        let mut a = t0;
+        while a < t1 {
+            let b = self.events.iter().copied().find(|&e| e > a && e < t1).unwrap_or(t1);
+            dv += self.vehicle.burn_at(a).delta_v(b - a);
+            self.rk4(a, b);
+            a = b;
+        }
+        dv
+    }
+
+    fn solved(mut vehicle: Vehicle, target: InjectionTarget, max_step_s: f64) -> Ascent {
+        let x = solve_steering(&vehicle, &target);
+        vehicle.upper_throttle = x[2];
+        let steering = Steering { theta_a_rad: x[0], theta_b_rad: x[1], end_s: vehicle.burnout_s() };
+        Ascent::build(vehicle, steering, x[3], max_step_s)
+    }
+}
+
+impl Trajectory for Ascent {
+    fn initial(&self) -> (Vector3<f64>, Vector3<f64>, UnitQuaternion<f64>) {
+        (self.plane.r0, self.plane.v0, self.plane.attitude(0.0))
+    }
+
+    fn advance(&mut self, t0: f64, t1: f64) -> Motion {
+        let dv = self.propagate(t0, t1);
+        let (th0, th1) = (self.steering.pitch_rad(t0), self.steering.pitch_rad(t1));
+        let burn = self.vehicle.burn_at(t1);
+        Motion {
+            r_eci_m: self.r,
+            v_eci_mps: self.v,
+            q_body_to_eci: self.plane.attitude(th1),
+            f_body_mean_mps2: Vector3::new(dv / (t1 - t0), 0.0, 0.0),
+            dtheta_body_rad: Vector3::new(0.0, 0.0, th1 - th0),
+            mass_kg: burn.mass_kg,
+            powered: dv > 0.0,
+        }
+    }
+
+    fn injection_s(&self) -> Option<f64> {
+        Some(self.vehicle.burnout_s())
+    }
+}
+
+/// Flies the coarse copy of an ascent with unknowns x = [θ_A, θ_B, throttle, azimuth]
+/// and returns the scaled miss [altitude/1 km, speed/1 m/s, γ/0.01°, i/0.01°].
+fn miss(vehicle: &Vehicle, target: &InjectionTarget, x: &Vector4<f64>) -> Option<Vector4<f64>> {
+    let mut v = vehicle.clone();
+    v.upper_throttle = x[2];
+    if !v.propellant_suffices() {
+        return None;
+    }
+    let steering = Steering { theta_a_rad: x[0], theta_b_rad: x[1], end_s: v.burnout_s() };
+    let end = v.burnout_s();
+    let mut ascent = Ascent::build(v, steering, x[3], 0.5);
+    let mut t = 0.0;
+    while t < end {
+        let t1 = (t + 10.0).min(end);
+        ascent.propagate(t, t1);
+        if ascent.r.norm() < RE_M - 1.0 {
+            return None;
+        }
+        t = t1;
+    }
+    let el = orbit_elements(&ascent.r, &ascent.v);
+    Some(Vector4::new(
+        (ascent.r.norm() - RE_M - target.altitude_m) / 1e3,
+        ascent.v.norm() - target.speed_mps,
+        (el.flight_path_angle_deg - target.flight_path_deg) / 0.01,
+        (el.inclination_deg - target.inclination_deg) / 0.01,
+    ))
+}
+
+/// Damped Newton shooting on the coarse ascent. Deterministic: same vehicle and target,
+/// same answer, in every process.
+fn solve_steering(vehicle: &Vehicle, target: &InjectionTarget) -> Vector4<f64> {
+    let (lat, _) = LAUNCH_SITE_DEG;
+    let sin_az = (target.inclination_deg.to_radians().cos() / lat.to_radians().cos()).clamp(-1.0, 1.0);
+    // Northern-hemisphere site: prograde orbits head east of north, retrograde ones south-west.
+    let az = if sin_az >= 0.0 { sin_az.asin() } else { std::f64::consts::PI - sin_az.asin() };
+    let mut x = Vector4::new(1.0, 1.2, 0.95, az);
+    let mut f = miss(vehicle, target, &x).expect("steering initial guess must fly");
+    let steps = Vector4::new(1e-5, 1e-5, 1e-5, 1e-6);
+    for _ in 0..60 {
+        if f.abs().max() < 0.05 {
+            break;
+        }
+        let mut jac = Matrix4::zeros();
+        for j in 0..4 {
+            let mut xp = x;
+            xp[j] += steps[j];
+            let fp = miss(vehicle, target, &xp).expect("steering perturbation must fly");
+            jac.set_column(j, &((fp - f) / steps[j]));
+        }
+        let dx = jac.lu().solve(&(-f)).expect("steering Jacobian is regular");
+        let mut lambda = 1.0;
+        loop {
+            let mut xn = x + dx * lambda;
+            xn[2] = xn[2].clamp(0.3, 1.0);
+            if let Some(fn_) = miss(vehicle, target, &xn) {
+                if fn_.norm() < f.norm() || lambda < 1e-3 {
+                    x = xn;
+                    f = fn_;
+                    break;
+                }
+            }
+            lambda *= 0.5;
+            assert!(lambda > 1e-6, "steering solution stalled at {x:?}, miss {f:?}");
+        }
+    }
+    assert!(f.abs().max() < 0.5, "steering did not converge: x = {x:?}, miss = {f:?}");
+    x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fly(mut a: Ascent, rate_hz: f64) -> (Vector3<f64>, Vector3<f64>) {
+        let end = a.injection_s().unwrap();
+        let n = (end * rate_hz).round() as usize;
+        for k in 0..n {
+            a.advance(k as f64 / rate_hz, (k + 1) as f64 / rate_hz);
+        }
+        (a.r, a.v)
+    }
+
+    #[test]
+    fn gto_truth_reaches_the_transfer_orbit() {
+        let (r, v) = fly(Ascent::gto(1.0 / 800.0), 400.0);
+        let el = orbit_elements(&r, &v);
+        assert!((150.0..=250.0).contains(&el.perigee_km), "{el:?}");
+        assert!((33_000.0..=39_000.0).contains(&el.apogee_km), "{el:?}");
+        assert!((17.0..=22.0).contains(&el.inclination_deg), "{el:?}");
+    }
+
+    #[test]
+    fn polar_truth_reaches_the_polar_orbit() {
+        let (r, v) = fly(Ascent::polar(1.0 / 800.0), 400.0);
+        let el = orbit_elements(&r, &v);
+        assert!((780.0..=880.0).contains(&el.perigee_km), "{el:?}");
+        assert!((780.0..=880.0).contains(&el.apogee_km), "{el:?}");
+        assert!((97.5..=100.0).contains(&el.inclination_deg), "{el:?}");
+    }
+}

@@ -1,0 +1,302 @@
+//! The IMU error model and the sensor fault schedule.
+//!
+//! Accelerometer i measures the mean specific force along its axis, a = h_iᵀ f̄, as
+//! `M = c0 + (1 + c1)·a + c2·a² + b(t) + n`, where c0, c1, c2 are the ground calibration
+//! plus whatever the fault schedule adds, b(t) a first-order Gauss–Markov bias (bias
+//! instability) and n white noise of density N (per-sample σ = N·√f_s). The output is
+//! quantized with the remainder carried to the next sample, as a pulse-counting
+//! accelerometer does, so quantization never biases the integrated velocity.
+//!
+//! Each sensor draws from its own random streams, and fault noise from yet another, so a
+//! flight with a fault sees exactly the same sensor noise as the same flight without it.
+
+use icd::calibration::GroundCalibration;
+use icd::geometry::{gyro_triad, hexad_h};
+use icd::scenario::{FaultKind, Scenario, SensorFault};
+use icd::{ACCELS, GYROS, UG_MPS2};
+use nalgebra::{Matrix3, SMatrix, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+
+/// Random streams (ChaCha stream ids) of the emulator.
+const STREAM_WHITE: u64 = 10;
+const STREAM_BIAS: u64 = 20;
+const STREAM_FAULT: u64 = 30;
+const STREAM_GYRO: u64 = 40;
+const STREAM_GYRO_BIAS: u64 = 50;
+
+fn stream(seed: u64, id: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(id);
+    rng
+}
+
+/// Coefficient errors of one sensor against its ground calibration.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CoeffError {
+    pub dc0_mps2: f64,
+    pub dc1: f64,
+    pub dc2_per_mps2: f64,
+}
+
+/// What the IMU outputs for one sample, and the truth about its coefficients.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImuSample {
+    pub accel_mps2: [f64; ACCELS],
+    pub gyro_rad: [f64; GYROS],
+    pub coeff_error: [CoeffError; ACCELS],
+}
+
+pub struct Imu {
+    h: SMatrix<f64, ACCELS, 3>,
+    g: Matrix3<f64>,
+    ground: GroundCalibration,
+    faults: Vec<SensorFault>,
+    spiked: Vec<bool>,
+    white_sigma: f64,
+    bias_phi: f64,
+    bias_drive: f64,
+    bias: [f64; ACCELS],
+    quant_step: f64,
+    quant_carry: [f64; ACCELS],
+    last_out: [f64; ACCELS],
+    stuck_at: [Option<f64>; ACCELS],
+    gyro_sigma: f64,
+    gyro_bias_radps: [f64; GYROS],
+    rng_white: Vec<ChaCha8Rng>,
+    rng_bias: Vec<ChaCha8Rng>,
+    rng_fault: Vec<ChaCha8Rng>,
+    rng_gyro: Vec<ChaCha8Rng>,
+    rate_hz: f64,
+}
+
+impl Imu {
+    pub fn new(scenario: &Scenario, ground: &GroundCalibration) -> Imu {
+        let s = &scenario.sensors;
+        let seed = scenario.seed;
+        let rate = scenario.rate_hz as f64;
+        let dt = 1.0 / rate;
+        let bias_sigma = s.accel_bias_instability_ug * UG_MPS2;
+        let bias_phi = (-dt / s.accel_bias_correlation_s).exp();
+        let mut rng_bias: Vec<_> = (0..ACCELS as u64).map(|i| stream(seed, STREAM_BIAS + i)).collect();
+        let mut bias = [0.0; ACCELS];
+        for (b, rng) in bias.iter_mut().zip(rng_bias.iter_mut()) {
+            *b = bias_sigma * rng.sample::<f64, _>(StandardNormal);
+        }
+        let mut rng_gb = stream(seed, STREAM_GYRO_BIAS);
+        let gyro_bias_sigma = s.gyro_bias_deg_h.to_radians() / 3600.0;
+        let gyro_bias_radps = std::array::from_fn(|_| gyro_bias_sigma * rng_gb.sample::<f64, _>(StandardNormal));
+        Imu {
+            h: hexad_h(),
+            g: gyro_triad(),
+            ground: ground.clone(),
+            faults: scenario.faults.clone(),
+            spiked: vec![false; scenario.faults.len()],
+            white_sigma: s.accel_noise_ug_rthz * UG_MPS2 * rate.sqrt(),
+            bias_phi,
+            bias_drive: bias_sigma * (1.0 - bias_phi * bias_phi).sqrt(),
+            bias,
+            quant_step: s.accel_quantization_ug * UG_MPS2,
+            quant_carry: [0.0; ACCELS],
+            last_out: [0.0; ACCELS],
+            stuck_at: [None; ACCELS],
+            gyro_sigma: s.gyro_noise_deg_rth.to_radians() / 60.0 * dt.sqrt(),
+            gyro_bias_radps,
+            rng_white: (0..ACCELS as u64).map(|i| stream(seed, STREAM_WHITE + i)).collect(),
+            rng_bias,
+            rng_fault: (0..ACCELS as u64).map(|i| stream(seed, STREAM_FAULT + i)).collect(),
+            rng_gyro: (0..GYROS as u64).map(|i| stream(seed, STREAM_GYRO + i)).collect(),
+            rate_hz: rate,
+        }
+    }
+
+    fn active(f: &SensorFault, t1: f64) -> bool {
+        t1 > f.start_s && f.end_s.is_none_or(|e| t1 <= e)
+    }
+
+    /// Measures one sample interval ending at `t1` with mean body specific force `f_body`
+    /// and body rotation `dtheta_body`.
+    pub fn measure(&mut self, t1: f64, dt: f64, f_body: &Vector3<f64>, dtheta_body: &Vector3<f64>) -> ImuSample {
+        let mut err = [CoeffError::default(); ACCELS];
+        let mut extra_noise_sigma = [0.0f64; ACCELS];
+        let mut spike = [0.0; ACCELS];
+        let mut stuck = [false; ACCELS];
+        let mut dead = [false; ACCELS];
+        for (k, f) in self.faults.iter().enumerate() {
+            if !Imu::active(f, t1) {
+                continue;
+            }
+            let i = f.index();
+            let m = f.magnitude_si();
+            match f.kind {
+                FaultKind::Bias => err[i].dc0_mps2 += m,
+                FaultKind::Drift => {
+                    let until = f.end_s.map_or(t1, |e| t1.min(e));
+                    err[i].dc0_mps2 += m * (until - f.start_s);
+                }
+                FaultKind::Scale => err[i].dc1 += m,
+                FaultKind::SecondOrder => err[i].dc2_per_mps2 += m,
+                FaultKind::Noise => extra_noise_sigma[i] = extra_noise_sigma[i].hypot(m * self.rate_hz.sqrt()),
+                FaultKind::Stuck => stuck[i] = true,
+                FaultKind::Dead => dead[i] = true,
+                FaultKind::Spike => {
+                    if !std::mem::replace(&mut self.spiked[k], true) {
+                        spike[i] += m;
+                    }
+                }
+            }
+        }
+
+        let a = self.h * f_body;
+        let mut accel = [0.0; ACCELS];
+        for i in 0..ACCELS {
+            let g = self.ground.sensor(i);
+            let (c0, c1, c2) = (g.c0_mps2 + err[i].dc0_mps2, g.c1 + err[i].dc1, g.c2_per_mps2 + err[i].dc2_per_mps2);
+            let white: f64 = self.rng_white[i].sample(StandardNormal);
+            let drive: f64 = self.rng_bias[i].sample(StandardNormal);
+            self.bias[i] = self.bias_phi * self.bias[i] + self.bias_drive * drive;
+            let fault_noise = if extra_noise_sigma[i] > 0.0 {
+                extra_noise_sigma[i] * self.rng_fault[i].sample::<f64, _>(StandardNormal)
+            } else {
+                0.0
+            };
+            let m = c0 + (1.0 + c1) * a[i] + c2 * a[i] * a[i] + self.bias[i] + self.white_sigma * white + fault_noise + spike[i];
+            let out = if self.quant_step > 0.0 {
+                let y = m + self.quant_carry[i];
+                let q = (y / self.quant_step).round() * self.quant_step;
+                self.quant_carry[i] = y - q;
+                q
+            } else {
+                m
+            };
+            let out = if dead[i] {
+                0.0
+            } else if stuck[i] {
+                *self.stuck_at[i].get_or_insert(self.last_out[i])
+            } else {
+                self.stuck_at[i] = None;
+                out
+            };
+            self.last_out[i] = out;
+            accel[i] = out;
+        }
+
+        let w = self.g * dtheta_body;
+        let gyro = std::array::from_fn(|j| {
+            let n: f64 = self.rng_gyro[j].sample(StandardNormal);
+            w[j] + self.gyro_bias_radps[j] * dt + self.gyro_sigma * n
+        });
+        ImuSample { accel_mps2: accel, gyro_rad: gyro, coeff_error: err }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ideal(faults: &str) -> Scenario {
+        let text = format!(
+            "name = \"t\"\nprofile = \"static\"\n[sensors]\naccel_noise_ug_rthz = 0.0\naccel_bias_instability_ug = 0.0\naccel_quantization_ug = 0.0\ngyro_noise_deg_rth = 0.0\ngyro_bias_deg_h = 0.0\n{faults}"
+        );
+        Scenario::parse(&text, "t").unwrap()
+    }
+
+    fn zero_ground() -> GroundCalibration {
+        let mut g = GroundCalibration::builtin();
+        for a in &mut g.accel {
+            a.c0_mps2 = 0.0;
+            a.c1 = 0.0;
+            a.c2_per_mps2 = 0.0;
+        }
+        g
+    }
+
+    #[test]
+    fn an_ideal_sensor_measures_its_axis_component() {
+        let mut imu = Imu::new(&ideal(""), &zero_ground());
+        let f = Vector3::new(9.0, -2.0, 1.0);
+        let s = imu.measure(0.0025, 0.0025, &f, &Vector3::new(1e-4, 0.0, -2e-4));
+        let want = hexad_h() * f;
+        for i in 0..ACCELS {
+            assert!((s.accel_mps2[i] - want[i]).abs() < 1e-15);
+        }
+        let body = gyro_triad().transpose() * Vector3::from(s.gyro_rad);
+        assert!((body - Vector3::new(1e-4, 0.0, -2e-4)).norm() < 1e-18);
+    }
+
+    #[test]
+    fn the_coefficient_model_is_applied() {
+        let mut g = zero_ground();
+        g.accel[1].c0_mps2 = 0.01;
+        g.accel[1].c1 = 1e-3;
+        g.accel[1].c2_per_mps2 = 1e-4;
+        let mut imu = Imu::new(&ideal(""), &g);
+        let f = Vector3::new(20.0, 0.0, 0.0);
+        let a = (hexad_h() * f)[1];
+        let s = imu.measure(0.0025, 0.0025, &f, &Vector3::zeros());
+        assert!((s.accel_mps2[1] - (0.01 + 1.001 * a + 1e-4 * a * a)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_bias_fault_starts_on_schedule() {
+        let mut imu = Imu::new(&ideal("[[fault]]\nsensor = 3\nkind = \"bias\"\nstart_s = 0.005\nmagnitude = 10.0\n"), &zero_ground());
+        let f = Vector3::new(10.0, 0.0, 0.0);
+        let a = (hexad_h() * f)[2];
+        let before = imu.measure(0.005, 0.0025, &f, &Vector3::zeros());
+        let after = imu.measure(0.0075, 0.0025, &f, &Vector3::zeros());
+        assert_eq!(before.accel_mps2[2], a);
+        assert!((after.accel_mps2[2] - a - 0.0980665).abs() < 1e-12);
+        assert!((after.coeff_error[2].dc0_mps2 - 0.0980665).abs() < 1e-15);
+        assert_eq!(after.accel_mps2[0], before.accel_mps2[0]);
+    }
+
+    #[test]
+    fn stuck_dead_and_spike_outputs() {
+        let faults = "[[fault]]\nsensor = 1\nkind = \"stuck\"\nstart_s = 0.004\n\
+                      [[fault]]\nsensor = 2\nkind = \"dead\"\nstart_s = 0.004\n\
+                      [[fault]]\nsensor = 4\nkind = \"spike\"\nstart_s = 0.004\nmagnitude = 100.0\n";
+        let mut imu = Imu::new(&ideal(faults), &zero_ground());
+        let s1 = imu.measure(0.0025, 0.0025, &Vector3::new(5.0, 0.0, 0.0), &Vector3::zeros());
+        let s2 = imu.measure(0.005, 0.0025, &Vector3::new(7.0, 0.0, 0.0), &Vector3::zeros());
+        let s3 = imu.measure(0.0075, 0.0025, &Vector3::new(9.0, 0.0, 0.0), &Vector3::zeros());
+        assert_eq!(s2.accel_mps2[0], s1.accel_mps2[0]);
+        assert_eq!(s3.accel_mps2[0], s1.accel_mps2[0]);
+        assert_eq!(s2.accel_mps2[1], 0.0);
+        let a4 = |f: f64| (hexad_h() * Vector3::new(f, 0.0, 0.0))[3];
+        assert!((s2.accel_mps2[3] - a4(7.0) - 0.980665).abs() < 1e-12);
+        assert!((s3.accel_mps2[3] - a4(9.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn white_noise_has_the_specified_density() {
+        let scn = Scenario::parse("name = \"t\"\nprofile = \"static\"\n[sensors]\naccel_bias_instability_ug = 0.0\naccel_quantization_ug = 0.0\n", "t").unwrap();
+        let mut imu = Imu::new(&scn, &zero_ground());
+        let n = 40_000;
+        let mut sum2 = 0.0;
+        for k in 0..n {
+            let s = imu.measure((k + 1) as f64 * 0.0025, 0.0025, &Vector3::zeros(), &Vector3::zeros());
+            sum2 += s.accel_mps2[0] * s.accel_mps2[0];
+        }
+        let sigma = (sum2 / n as f64).sqrt();
+        let want = 20.0 * UG_MPS2 * 400f64.sqrt();
+        assert!((sigma / want - 1.0).abs() < 0.02, "σ {sigma} want {want}");
+    }
+
+    #[test]
+    fn quantization_carries_its_remainder() {
+        let scn = Scenario::parse("name = \"t\"\nprofile = \"static\"\n[sensors]\naccel_noise_ug_rthz = 0.0\naccel_bias_instability_ug = 0.0\naccel_quantization_ug = 1.0\n", "t").unwrap();
+        let mut imu = Imu::new(&scn, &zero_ground());
+        let f = Vector3::new(1.234_567_89, 0.0, 0.0);
+        let a = (hexad_h() * f)[0];
+        let mut total = 0.0;
+        let n = 1000;
+        for k in 0..n {
+            let s = imu.measure((k + 1) as f64 * 0.0025, 0.0025, &f, &Vector3::zeros());
+            assert!((s.accel_mps2[0] / UG_MPS2 - (s.accel_mps2[0] / UG_MPS2).round()).abs() < 1e-6);
+            total += s.accel_mps2[0];
+        }
+        // Sum of outputs is off by less than one quantum, however many samples.
+        assert!((total - a * n as f64).abs() <= UG_MPS2);
+    }
+}

@@ -1,0 +1,164 @@
+//! The staged point-mass vehicle: each stage burns at constant thrust and mass flow
+//! between its ignition and burn-out, and its dry mass (with any propellant left) is
+//! dropped at burn-out, except the last stage, which stays with the payload.
+
+use icd::G0_MPS2;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StageDef {
+    pub ignition_s: f64,
+    pub burnout_s: f64,
+    /// Vacuum thrust at full throttle.
+    pub thrust_n: f64,
+    pub isp_s: f64,
+    pub dry_mass_kg: f64,
+    /// Propellant loaded; a throttled stage ends with some left.
+    pub propellant_kg: f64,
+}
+
+impl StageDef {
+    pub fn mass_flow_kgps(&self, throttle: f64) -> f64 {
+        self.thrust_n * throttle / (self.isp_s * G0_MPS2)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Vehicle {
+    pub payload_kg: f64,
+    pub stages: Vec<StageDef>,
+    /// Throttle of the last stage (the energy trim of the steering solution).
+    pub upper_throttle: f64,
+}
+
+/// What the engines do over a time interval in which no stage event happens.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Burn {
+    /// Mass at the start of the interval.
+    pub mass_kg: f64,
+    pub thrust_n: f64,
+    pub mass_flow_kgps: f64,
+}
+
+impl Burn {
+    pub fn mass_at(&self, dt: f64) -> f64 {
+        self.mass_kg - self.mass_flow_kgps * dt
+    }
+
+    pub fn accel_at(&self, dt: f64) -> f64 {
+        self.thrust_n / self.mass_at(dt)
+    }
+
+    /// ∫ T/m dt over [0, dt]: the thrust velocity increment, exactly (the rocket equation).
+    pub fn delta_v(&self, dt: f64) -> f64 {
+        if self.thrust_n == 0.0 {
+            0.0
+        } else {
+            self.thrust_n / self.mass_flow_kgps * (self.mass_kg / self.mass_at(dt)).ln()
+        }
+    }
+}
+
+impl Vehicle {
+    fn throttle(&self, i: usize) -> f64 {
+        if i + 1 == self.stages.len() { self.upper_throttle } else { 1.0 }
+    }
+
+    /// Times at which thrust or mass jumps; integration steps are split exactly there.
+    pub fn events_s(&self) -> Vec<f64> {
+        let mut ev: Vec<f64> = self.stages.iter().flat_map(|s| [s.ignition_s, s.burnout_s]).collect();
+        ev.sort_by(f64::total_cmp);
+        ev.dedup();
+        ev
+    }
+
+    pub fn burnout_s(&self) -> f64 {
+        self.stages.last().map(|s| s.burnout_s).unwrap_or(0.0)
+    }
+
+    /// Engine state valid on the open interval starting at `t` up to the next event.
+    /// At an event time the state after the event is returned.
+    pub fn burn_at(&self, t: f64) -> Burn {
+        let mut mass = self.payload_kg;
+        let mut thrust = 0.0;
+        let mut flow = 0.0;
+        let last = self.stages.len() - 1;
+        for (i, s) in self.stages.iter().enumerate() {
+            let dropped = i < last && t >= s.burnout_s;
+            if dropped {
+                continue;
+            }
+            let mdot = s.mass_flow_kgps(self.throttle(i));
+            let burning_s = (t.min(s.burnout_s) - s.ignition_s).max(0.0);
+            mass += s.dry_mass_kg + s.propellant_kg - mdot * burning_s;
+            if t >= s.ignition_s && t < s.burnout_s {
+                thrust += s.thrust_n * self.throttle(i);
+                flow += mdot;
+            }
+        }
+        Burn { mass_kg: mass, thrust_n: thrust, mass_flow_kgps: flow }
+    }
+
+    /// Whether every stage has the propellant its burn needs.
+    pub fn propellant_suffices(&self) -> bool {
+        self.stages
+            .iter()
+            .enumerate()
+            .all(|(i, s)| s.mass_flow_kgps(self.throttle(i)) * (s.burnout_s - s.ignition_s) <= s.propellant_kg * (1.0 + 1e-12))
+    }
+}
+
+/// Three stages into GTO, burn-out at 1200 s: a solid-like first stage (~1.3 g at
+/// lift-off, ~4 g at its burn-out), a storable second stage and a long cryogenic upper stage.
+pub fn gto_vehicle() -> Vehicle {
+    Vehicle {
+        payload_kg: 2_300.0,
+        stages: vec![
+            StageDef { ignition_s: 0.0, burnout_s: 140.0, thrust_n: 3.5e6, isp_s: 280.0, dry_mass_kg: 20_000.0, propellant_kg: 180_000.0 },
+            StageDef { ignition_s: 140.0, burnout_s: 310.0, thrust_n: 8.0e5, isp_s: 300.0, dry_mass_kg: 5_000.0, propellant_kg: 46_500.0 },
+            StageDef { ignition_s: 310.0, burnout_s: 1200.0, thrust_n: 8.2e4, isp_s: 450.0, dry_mass_kg: 2_400.0, propellant_kg: 16_600.0 },
+        ],
+        upper_throttle: 0.95,
+    }
+}
+
+/// Three stages into a ~820 km polar orbit, burn-out at 1000 s.
+pub fn polar_vehicle() -> Vehicle {
+    Vehicle {
+        payload_kg: 3_500.0,
+        stages: vec![
+            StageDef { ignition_s: 0.0, burnout_s: 140.0, thrust_n: 3.5e6, isp_s: 280.0, dry_mass_kg: 20_000.0, propellant_kg: 180_000.0 },
+            StageDef { ignition_s: 140.0, burnout_s: 310.0, thrust_n: 8.0e5, isp_s: 300.0, dry_mass_kg: 5_000.0, propellant_kg: 46_500.0 },
+            StageDef { ignition_s: 310.0, burnout_s: 1000.0, thrust_n: 8.2e4, isp_s: 450.0, dry_mass_kg: 2_400.0, propellant_kg: 13_000.0 },
+        ],
+        upper_throttle: 0.95,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn staging_drops_the_spent_stage() {
+        let v = gto_vehicle();
+        let s1 = v.stages[0];
+        let just_before = v.burn_at(s1.burnout_s - 1e-9);
+        let after = v.burn_at(s1.burnout_s);
+        let left_in_s1 = s1.propellant_kg - s1.mass_flow_kgps(1.0) * s1.burnout_s;
+        let dropped = just_before.mass_kg - after.mass_kg;
+        assert!((dropped - s1.dry_mass_kg - left_in_s1).abs() < 1e-3, "dropped {dropped}");
+        assert_eq!(after.thrust_n, v.stages[1].thrust_n);
+        assert_eq!(v.burn_at(v.burnout_s()).thrust_n, 0.0);
+        assert!(v.propellant_suffices());
+        assert!(polar_vehicle().propellant_suffices());
+    }
+
+    #[test]
+    fn rocket_equation_matches_quadrature() {
+        let b = gto_vehicle().burn_at(10.0);
+        let dt = 2.0;
+        let n = 20_000;
+        let quad: f64 = (0..n).map(|k| b.accel_at((k as f64 + 0.5) * dt / n as f64) * dt / n as f64).sum();
+        assert!((b.delta_v(dt) - quad).abs() < 1e-8);
+    }
+}
