@@ -1,0 +1,279 @@
+//! The compensator stage: turns raw accelerometer outputs into specific force by inverting
+//! the sensor model `M = c0 + (1 + c1)·a + c2·a²` with the current coefficient set — the
+//! ground calibration plus the newest accepted in-flight correction. A correction
+//! ([`CoeffUpdate`]) names the frame from which it applies; the set is swapped exactly
+//! there, so the feedback loop is deterministic however the processes are scheduled.
+//!
+//! See `DESIGN.md` beside this file for the requirements this stage meets.
+
+use icd::calibration::{GroundCalibration, MAX_C0_MPS2, MAX_C1, MAX_C2_PER_MPS2};
+use icd::frames::{CoeffUpdate, CompFrame, EventFrame, EventKind, RawFrame, SensorMask, SeqGuard, SeqVerdict};
+use icd::stage::Stage;
+use icd::{ACCELS, G0_MPS2};
+use std::collections::VecDeque;
+
+/// Outputs beyond this are outside any accelerometer's range: the sample is unusable.
+pub const ACCEL_RANGE_MPS2: f64 = 50.0 * G0_MPS2;
+
+/// Why an update was refused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Rejection {
+    NotFinite,
+    /// Total coefficients would leave the plausible range of the ground calibration file.
+    BeyondLimits { sensor: usize },
+    /// Not newer than the newest update already accepted.
+    Stale { have: u32 },
+    /// Takes effect at a frame already compensated.
+    TooLate { next_seq: u64 },
+}
+
+/// Total coefficients of the six sensors.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoeffSet {
+    pub version: u32,
+    pub c0_mps2: [f64; ACCELS],
+    pub c1: [f64; ACCELS],
+    pub c2_per_mps2: [f64; ACCELS],
+}
+
+impl CoeffSet {
+    fn from_ground(g: &GroundCalibration) -> CoeffSet {
+        CoeffSet {
+            version: 0,
+            c0_mps2: std::array::from_fn(|i| g.sensor(i).c0_mps2),
+            c1: std::array::from_fn(|i| g.sensor(i).c1),
+            c2_per_mps2: std::array::from_fn(|i| g.sensor(i).c2_per_mps2),
+        }
+    }
+
+    fn with_correction(g: &GroundCalibration, u: &CoeffUpdate) -> CoeffSet {
+        let base = CoeffSet::from_ground(g);
+        CoeffSet {
+            version: u.version,
+            c0_mps2: std::array::from_fn(|i| base.c0_mps2[i] + u.dc0_mps2[i]),
+            c1: std::array::from_fn(|i| base.c1[i] + u.dc1[i]),
+            c2_per_mps2: std::array::from_fn(|i| base.c2_per_mps2[i] + u.dc2_per_mps2[i]),
+        }
+    }
+
+    /// Inverts the sensor model for sensor `i`: the root of c2·a² + (1 + c1)·a + c0 − M = 0
+    /// that tends to (M − c0)/(1 + c1) as c2 → 0, in the cancellation-free form.
+    pub fn invert(&self, i: usize, m: f64) -> Option<f64> {
+        let d = m - self.c0_mps2[i];
+        let b = 1.0 + self.c1[i];
+        let c2 = self.c2_per_mps2[i];
+        if c2 == 0.0 {
+            return Some(d / b);
+        }
+        let disc = b * b + 4.0 * c2 * d;
+        (disc >= 0.0).then(|| 2.0 * d / (b + disc.sqrt()))
+    }
+}
+
+pub struct Compensator {
+    ground: GroundCalibration,
+    current: CoeffSet,
+    /// Accepted updates not yet in effect, in effective-seq order.
+    pending: VecDeque<CoeffUpdate>,
+    newest_version: u32,
+    seq: SeqGuard,
+    /// Sensors that were unusable in the previous frame (one event per episode).
+    was_invalid: SensorMask,
+}
+
+impl Compensator {
+    pub fn new(ground: &GroundCalibration) -> Compensator {
+        Compensator {
+            ground: ground.clone(),
+            current: CoeffSet::from_ground(ground),
+            pending: VecDeque::new(),
+            newest_version: 0,
+            seq: SeqGuard::default(),
+            was_invalid: 0,
+        }
+    }
+
+    pub fn coefficients(&self) -> &CoeffSet {
+        &self.current
+    }
+
+    /// Validates an in-flight update and queues it for its effective frame.
+    pub fn offer(&mut self, u: &CoeffUpdate) -> Result<(), Rejection> {
+        let all = u.dc0_mps2.iter().chain(&u.dc1).chain(&u.dc2_per_mps2);
+        if !all.clone().all(|x| x.is_finite()) {
+            return Err(Rejection::NotFinite);
+        }
+        if u.version <= self.newest_version {
+            return Err(Rejection::Stale { have: self.newest_version });
+        }
+        if u.effective_seq < self.seq.next() {
+            return Err(Rejection::TooLate { next_seq: self.seq.next() });
+        }
+        let total = CoeffSet::with_correction(&self.ground, u);
+        for i in 0..ACCELS {
+            if total.c0_mps2[i].abs() > MAX_C0_MPS2 || total.c1[i].abs() > MAX_C1 || total.c2_per_mps2[i].abs() > MAX_C2_PER_MPS2 {
+                return Err(Rejection::BeyondLimits { sensor: i });
+            }
+        }
+        self.newest_version = u.version;
+        let at = self.pending.partition_point(|p| p.effective_seq <= u.effective_seq);
+        self.pending.insert(at, *u);
+        Ok(())
+    }
+
+    /// Like [`Compensator::offer`], raising `coeff_rejected` for a refused update.
+    pub fn offer_logged(&mut self, u: &CoeffUpdate, events: &mut Vec<EventFrame>) {
+        if let Err(why) = self.offer(u) {
+            let sensor = match why {
+                Rejection::BeyondLimits { sensor } => sensor as u32 + 1,
+                _ => 0,
+            };
+            tracing::warn!(version = u.version, effective_seq = u.effective_seq, ?why, "coefficient update rejected");
+            let mut e = EventFrame::new(EventKind::CoeffRejected, Stage::Compensator, u.effective_seq, 0)
+                .with_values(u.version as f64, u.effective_seq as f64);
+            e.sensor = sensor;
+            events.push(e);
+        }
+    }
+
+    /// Compensates one raw frame; `None` for a repeated frame (already compensated).
+    pub fn step(&mut self, raw: &RawFrame, events: &mut Vec<EventFrame>) -> Option<CompFrame> {
+        match self.seq.check(raw.seq) {
+            SeqVerdict::Repeat => {
+                events.push(EventFrame::new(EventKind::BadFrame, Stage::Compensator, raw.seq, raw.t_ns).with_values(raw.seq as f64, 0.0));
+                return None;
+            }
+            SeqVerdict::Gap { missing } => {
+                events.push(EventFrame::new(EventKind::FrameGap, Stage::Compensator, raw.seq, raw.t_ns).with_values(missing as f64, 0.0));
+            }
+            SeqVerdict::Next => {}
+        }
+        while self.pending.front().is_some_and(|u| u.effective_seq <= raw.seq) {
+            let u = self.pending.pop_front().expect("front exists");
+            self.current = CoeffSet::with_correction(&self.ground, &u);
+            events.push(
+                EventFrame::new(EventKind::CoeffUpdate, Stage::Compensator, raw.seq, raw.t_ns).with_values(u.version as f64, u.sensors as f64),
+            );
+        }
+        let mut accel = [0.0; ACCELS];
+        let mut valid: SensorMask = 0;
+        for (i, a) in accel.iter_mut().enumerate() {
+            let m = raw.accel_mps2[i];
+            match self.current.invert(i, m).filter(|x| m.is_finite() && x.abs() <= ACCEL_RANGE_MPS2) {
+                Some(x) => {
+                    *a = x;
+                    valid |= 1 << i;
+                }
+                None => *a = 0.0,
+            }
+        }
+        let invalid = !valid & icd::frames::ALL_ACCELS;
+        let newly = invalid & !self.was_invalid;
+        for i in (0..ACCELS).filter(|i| newly & (1 << i) != 0) {
+            events.push(
+                EventFrame::new(EventKind::BadFrame, Stage::Compensator, raw.seq, raw.t_ns).with_sensor(i).with_values(raw.accel_mps2[i], 0.0),
+            );
+        }
+        self.was_invalid = invalid;
+        let gyro_ok = raw.gyro_rad.iter().all(|g| g.is_finite());
+        Some(CompFrame {
+            seq: raw.seq,
+            t_ns: raw.t_ns,
+            t_emit_ns: raw.t_emit_ns,
+            dt_ns: raw.dt_ns,
+            accel_mps2: accel,
+            gyro_rad: if gyro_ok { raw.gyro_rad } else { [0.0; 3] },
+            coeff_version: self.current.version,
+            valid,
+            _pad: [0; 3],
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn raw(seq: u64, accel: [f64; 6]) -> RawFrame {
+        RawFrame { seq, t_ns: (seq + 1) * 2_500_000, t_emit_ns: 0, dt_ns: 2_500_000, accel_mps2: accel, gyro_rad: [0.0; 3] }
+    }
+
+    fn forward(c: &CoeffSet, i: usize, a: f64) -> f64 {
+        c.c0_mps2[i] + (1.0 + c.c1[i]) * a + c.c2_per_mps2[i] * a * a
+    }
+
+    #[test]
+    fn inversion_undoes_the_sensor_model() {
+        let comp = Compensator::new(&GroundCalibration::builtin());
+        let c = comp.coefficients();
+        for i in 0..ACCELS {
+            for a in [-300.0, -9.8, 0.0, 1e-3, 23.0, 400.0] {
+                let back = c.invert(i, forward(c, i, a)).unwrap();
+                assert!((back - a).abs() <= 1e-12 * a.abs().max(1.0), "sensor {i} a {a} back {back}");
+            }
+        }
+    }
+
+    #[test]
+    fn an_update_applies_exactly_at_its_frame() {
+        let mut comp = Compensator::new(&GroundCalibration::builtin());
+        let mut ev = Vec::new();
+        let mut u = CoeffUpdate { effective_seq: 3, version: 1, sensors: 0b100, ..Default::default() };
+        u.dc0_mps2[2] = 0.01;
+        comp.offer(&u).unwrap();
+        let m = [1.0; 6];
+        let outs: Vec<_> = (0..5).map(|k| comp.step(&raw(k, m), &mut ev).unwrap()).collect();
+        let base = outs[0].accel_mps2[2];
+        assert_eq!(outs[2].accel_mps2[2], base);
+        assert_eq!(outs[2].coeff_version, 0);
+        assert_eq!(outs[3].coeff_version, 1);
+        // 0.01 m/s² more bias removed, divided by the scale factor of sensor 3.
+        let c1 = GroundCalibration::builtin().sensor(2).c1;
+        assert!((base - outs[3].accel_mps2[2] - 0.01 / (1.0 + c1)).abs() < 1e-6);
+        assert_eq!(outs[4].accel_mps2[0], outs[0].accel_mps2[0]);
+        assert_eq!(ev.iter().filter(|e| e.kind == EventKind::CoeffUpdate as u32).count(), 1);
+        assert_eq!(ev[0].seq, 3);
+    }
+
+    #[test]
+    fn bad_updates_are_rejected_with_an_event() {
+        let mut comp = Compensator::new(&GroundCalibration::builtin());
+        let mut ev = Vec::new();
+        let mut huge = CoeffUpdate { effective_seq: 10, version: 1, sensors: 1, ..Default::default() };
+        huge.dc0_mps2[0] = 5.0;
+        assert_eq!(comp.offer(&huge), Err(Rejection::BeyondLimits { sensor: 0 }));
+        let mut nan = CoeffUpdate { effective_seq: 10, version: 1, ..Default::default() };
+        nan.dc1[3] = f64::NAN;
+        assert_eq!(comp.offer(&nan), Err(Rejection::NotFinite));
+        let ok = CoeffUpdate { effective_seq: 10, version: 2, ..Default::default() };
+        comp.offer(&ok).unwrap();
+        assert_eq!(comp.offer(&CoeffUpdate { version: 2, effective_seq: 11, ..Default::default() }), Err(Rejection::Stale { have: 2 }));
+        comp.step(&raw(0, [0.0; 6]), &mut ev);
+        assert_eq!(comp.offer(&CoeffUpdate { version: 3, effective_seq: 0, ..Default::default() }), Err(Rejection::TooLate { next_seq: 1 }));
+        comp.offer_logged(&huge, &mut ev);
+        assert_eq!(ev.last().unwrap().kind, EventKind::CoeffRejected as u32);
+    }
+
+    #[test]
+    fn nan_and_out_of_range_samples_are_flagged_once() {
+        let mut comp = Compensator::new(&GroundCalibration::builtin());
+        let mut ev = Vec::new();
+        let c = comp.step(&raw(0, [1.0, f64::NAN, 1.0, 1e6, 1.0, 1.0]), &mut ev).unwrap();
+        assert_eq!(c.valid, 0b11_0101);
+        assert_eq!(ev.len(), 2);
+        comp.step(&raw(1, [1.0, f64::NAN, 1.0, 1e6, 1.0, 1.0]), &mut ev).unwrap();
+        assert_eq!(ev.len(), 2, "a persisting bad sensor is one event");
+    }
+
+    #[test]
+    fn gaps_are_reported_and_repeats_dropped() {
+        let mut comp = Compensator::new(&GroundCalibration::builtin());
+        let mut ev = Vec::new();
+        comp.step(&raw(0, [1.0; 6]), &mut ev).unwrap();
+        assert!(comp.step(&raw(0, [1.0; 6]), &mut ev).is_none());
+        comp.step(&raw(5, [1.0; 6]), &mut ev).unwrap();
+        let kinds: Vec<_> = ev.iter().map(|e| e.kind).collect();
+        assert_eq!(kinds, [EventKind::BadFrame as u32, EventKind::FrameGap as u32]);
+        assert_eq!(ev[1].value, 4.0);
+    }
+}

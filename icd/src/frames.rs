@@ -423,3 +423,57 @@ mod tests {
         assert!(b >= a && a > 0);
     }
 }
+
+/// What a stage should do with an incoming frame, by its `seq`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SeqVerdict {
+    /// The expected next frame.
+    Next,
+    /// Frames were skipped: `missing` of them, before this one (which is still used).
+    Gap { missing: u64 },
+    /// A frame already consumed (a repeat or a stale one): ignore it.
+    Repeat,
+}
+
+/// Sequence continuity of one input stream: the graph promises every frame once, in order;
+/// this is how a stage notices when that promise is broken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SeqGuard {
+    next: u64,
+}
+
+impl SeqGuard {
+    pub fn starting_at(next: u64) -> Self {
+        SeqGuard { next }
+    }
+
+    /// The seq expected next.
+    pub fn next(&self) -> u64 {
+        self.next
+    }
+
+    pub fn check(&mut self, seq: u64) -> SeqVerdict {
+        if seq < self.next {
+            return SeqVerdict::Repeat;
+        }
+        let missing = seq - self.next;
+        self.next = seq + 1;
+        if missing == 0 { SeqVerdict::Next } else { SeqVerdict::Gap { missing } }
+    }
+}
+
+#[cfg(test)]
+mod seq_tests {
+    use super::*;
+
+    #[test]
+    fn gaps_and_repeats_are_told_apart() {
+        let mut g = SeqGuard::default();
+        assert_eq!(g.check(0), SeqVerdict::Next);
+        assert_eq!(g.check(1), SeqVerdict::Next);
+        assert_eq!(g.check(1), SeqVerdict::Repeat);
+        assert_eq!(g.check(4), SeqVerdict::Gap { missing: 2 });
+        assert_eq!(g.check(3), SeqVerdict::Repeat);
+        assert_eq!(g.next(), 5);
+    }
+}

@@ -1,0 +1,189 @@
+//! The navigator stage: strapdown inertial navigation in the Earth-centred inertial frame.
+//!
+//! Per frame, with the gyro angle increment α (body axes, Gᵀ times the gyro outputs) and
+//! the velocity increment Δv = f̂·dt of the fdi-weigher's specific force:
+//! * velocity: ΔV = C(q_k)·(Δv + ½ α×Δv) — the rotation correction removes the first-order
+//!   error of resolving Δv with the attitude at the start of the interval;
+//! * gravity (J2) by the trapezoid rule: r_{k+1} = r_k + (v_k + ½ΔV + ½g_k dt)·dt,
+//!   v_{k+1} = v_k + ΔV + ½(g_k + g_{k+1})·dt;
+//! * attitude: q_{k+1} = q_k ⊗ exp(α).
+//!
+//! Without a specific-force solution (fewer than three sensors) the navigator coasts on
+//! gravity alone and flags it. Its whole state is in the nav frame it publishes, so a
+//! restarted navigator resumes from its last frame bit for bit.
+//!
+//! See `DESIGN.md` beside this file for the requirements this stage meets.
+
+use icd::earth::{OrbitElements, gravity_j2, orbit_elements};
+use icd::frames::{EstFrame, EventFrame, EventKind, FdiMode, NavFrame, SeqGuard, SeqVerdict};
+use icd::geometry::gyro_triad;
+use icd::run::Alignment;
+use icd::stage::Stage;
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+
+pub struct Navigator {
+    r: Vector3<f64>,
+    v: Vector3<f64>,
+    q: UnitQuaternion<f64>,
+    g: Vector3<f64>,
+    gyro_to_body: Matrix3<f64>,
+    seq: SeqGuard,
+}
+
+fn quat(q: &[f64; 4]) -> UnitQuaternion<f64> {
+    UnitQuaternion::new_normalize(Quaternion::new(q[0], q[1], q[2], q[3]))
+}
+
+impl Navigator {
+    pub fn new(a: &Alignment) -> Navigator {
+        Navigator::at(Vector3::from(a.r_eci_m), Vector3::from(a.v_eci_mps), quat(&a.q_body_to_eci), SeqGuard::default())
+    }
+
+    /// Resumes from the last nav frame published (after a restart).
+    pub fn restore(last: &NavFrame) -> Navigator {
+        Navigator::at(
+            Vector3::from(last.r_eci_m),
+            Vector3::from(last.v_eci_mps),
+            quat(&last.q_body_to_eci),
+            SeqGuard::starting_at(last.seq + 1),
+        )
+    }
+
+    fn at(r: Vector3<f64>, v: Vector3<f64>, q: UnitQuaternion<f64>, seq: SeqGuard) -> Navigator {
+        Navigator { r, v, q, g: gravity_j2(&r), gyro_to_body: gyro_triad().transpose(), seq }
+    }
+
+    pub fn position(&self) -> Vector3<f64> {
+        self.r
+    }
+
+    pub fn velocity(&self) -> Vector3<f64> {
+        self.v
+    }
+
+    pub fn elements(&self) -> OrbitElements {
+        orbit_elements(&self.r, &self.v)
+    }
+
+    /// One frame; `None` for a repeated frame.
+    pub fn step(&mut self, e: &EstFrame, events: &mut Vec<EventFrame>) -> Option<NavFrame> {
+        match self.seq.check(e.seq) {
+            SeqVerdict::Repeat => {
+                events.push(EventFrame::new(EventKind::BadFrame, Stage::Navigator, e.seq, e.t_ns).with_values(e.seq as f64, 0.0));
+                return None;
+            }
+            SeqVerdict::Gap { missing } => {
+                events.push(EventFrame::new(EventKind::FrameGap, Stage::Navigator, e.seq, e.t_ns).with_values(missing as f64, 0.0));
+            }
+            SeqVerdict::Next => {}
+        }
+        let dt = e.dt_ns as f64 * 1e-9;
+        let alpha = self.gyro_to_body * Vector3::from(e.gyro_rad);
+        let coasting = FdiMode::from_code(e.mode) == FdiMode::NoSolution;
+        let dv_body = if coasting { Vector3::zeros() } else { Vector3::from(e.f_body_mps2) * dt };
+        let dv_eci = self.q * (dv_body + alpha.cross(&dv_body) * 0.5);
+        let r_next = self.r + (self.v + dv_eci * 0.5 + self.g * (0.5 * dt)) * dt;
+        let g_next = gravity_j2(&r_next);
+        self.v += dv_eci + (self.g + g_next) * (0.5 * dt);
+        self.r = r_next;
+        self.g = g_next;
+        self.q = UnitQuaternion::new_normalize(self.q.into_inner() * UnitQuaternion::from_scaled_axis(alpha).into_inner());
+        let q = self.q;
+        Some(NavFrame {
+            seq: e.seq,
+            t_ns: e.t_ns,
+            t_emit_ns: e.t_emit_ns,
+            dt_ns: e.dt_ns,
+            r_eci_m: self.r.into(),
+            v_eci_mps: self.v.into(),
+            q_body_to_eci: [q.w, q.i, q.j, q.k],
+            weights: e.weights,
+            isolated: e.isolated,
+            fdi_mode: e.mode,
+            coasting: coasting as u8,
+            _pad: [0; 5],
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use icd::earth::{MU_M3PS2, RE_M};
+
+    fn circular(alt_m: f64) -> Alignment {
+        let r = RE_M + alt_m;
+        let v = (MU_M3PS2 / r).sqrt();
+        Alignment { r_eci_m: [r, 0.0, 0.0], v_eci_mps: [0.0, v, 0.0], q_body_to_eci: [1.0, 0.0, 0.0, 0.0] }
+    }
+
+    fn est(seq: u64, f: [f64; 3], gyro: [f64; 3]) -> EstFrame {
+        EstFrame { seq, t_ns: (seq + 1) * 2_500_000, dt_ns: 2_500_000, f_body_mps2: f, gyro_rad: gyro, ..Default::default() }
+    }
+
+    #[test]
+    fn free_fall_conserves_the_orbit() {
+        let mut nav = Navigator::new(&circular(500e3));
+        let before = nav.elements();
+        let mut ev = Vec::new();
+        for k in 0..400 * 600 {
+            nav.step(&est(k, [0.0; 3], [0.0; 3]), &mut ev).unwrap();
+        }
+        let after = nav.elements();
+        // J2 makes the osculating elements breathe by a few km; the integrator adds far less.
+        assert!((after.semi_major_axis_m - before.semi_major_axis_m).abs() < 15e3, "{before:?} {after:?}");
+        assert!(ev.is_empty());
+    }
+
+    #[test]
+    fn constant_thrust_along_a_rotating_body_axis() {
+        // Body turning at a constant rate about z while thrusting along body x: the
+        // rotation correction keeps the velocity error second order in the step.
+        let mut nav = Navigator::new(&circular(200e3));
+        let (w, f, dt) = (0.01, 20.0, 0.0025);
+        let mut ev = Vec::new();
+        let g_triad = gyro_triad();
+        let gyro: [f64; 3] = (g_triad * Vector3::new(0.0, 0.0, w * dt)).into();
+        let n = 4000;
+        let v0 = nav.velocity();
+        let mut gravity_dv = Vector3::zeros();
+        for k in 0..n {
+            let g = gravity_j2(&nav.position());
+            nav.step(&est(k, [f, 0.0, 0.0], gyro), &mut ev).unwrap();
+            gravity_dv += (g + gravity_j2(&nav.position())) * (0.5 * dt);
+        }
+        let t = n as f64 * dt;
+        // Exact thrust Δv: ∫ f·[cos ωt, sin ωt, 0] dt.
+        let exact = Vector3::new((w * t).sin(), 1.0 - (w * t).cos(), 0.0) * (f / w);
+        let got = nav.velocity() - v0 - gravity_dv;
+        assert!((got - exact).norm() < 1e-7, "error {}", (got - exact).norm());
+    }
+
+    #[test]
+    fn restore_resumes_bit_for_bit() {
+        let mut a = Navigator::new(&circular(300e3));
+        let mut ev = Vec::new();
+        let frames: Vec<_> = (0..100).map(|k| est(k, [1.0, 0.2, -0.1], [1e-5, 2e-5, -1e-5])).collect();
+        let mut last = None;
+        for f in &frames[..50] {
+            last = a.step(f, &mut ev);
+        }
+        let mut b = Navigator::restore(&last.unwrap());
+        for f in &frames[50..] {
+            assert_eq!(a.step(f, &mut ev), b.step(f, &mut ev));
+        }
+    }
+
+    #[test]
+    fn no_solution_means_coasting() {
+        let mut nav = Navigator::new(&circular(300e3));
+        let mut ev = Vec::new();
+        let mut e = est(0, [50.0, 0.0, 0.0], [0.0; 3]);
+        e.mode = FdiMode::NoSolution as u8;
+        let out = nav.step(&e, &mut ev).unwrap();
+        assert_eq!(out.coasting, 1);
+        let mut free = Navigator::new(&circular(300e3));
+        let free_out = free.step(&est(0, [0.0; 3], [0.0; 3]), &mut ev).unwrap();
+        assert_eq!(out.v_eci_mps, free_out.v_eci_mps);
+    }
+}

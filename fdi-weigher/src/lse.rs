@@ -1,0 +1,103 @@
+//! Least squares on any subset of the hexad, with its residuals and the diagonal of the
+//! projector P = H(HᵀH)⁻¹Hᵀ, which turns a residual into a per-sensor error estimate.
+
+use icd::ACCELS;
+use icd::frames::SensorMask;
+use nalgebra::{Matrix3, SMatrix, Vector3};
+
+/// The solution of one frame on one subset of sensors.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Solution {
+    /// Specific force in body axes.
+    pub x: Vector3<f64>,
+    /// M − H·X, 0 for sensors outside the subset.
+    pub residual: [f64; ACCELS],
+    /// P_ii of the *unweighted* projector of the subset (0 outside it).
+    pub p_diag: [f64; ACCELS],
+}
+
+impl Solution {
+    /// Each sensor's error estimated against the others: r_i / (1 − P_ii). A bias b on
+    /// sensor i alone shows as exactly b here (and as only b·(1 − P_ii) = b/2 in r_i).
+    pub fn error_estimate(&self, used: SensorMask) -> [f64; ACCELS] {
+        std::array::from_fn(|i| {
+            if used & (1 << i) != 0 && self.p_diag[i] < 1.0 - 1e-9 {
+                self.residual[i] / (1.0 - self.p_diag[i])
+            } else {
+                0.0
+            }
+        })
+    }
+
+    /// Sum of squared residuals: equals pᵀp for any orthonormal parity matrix of the subset.
+    pub fn parity_norm2(&self) -> f64 {
+        self.residual.iter().map(|r| r * r).sum()
+    }
+}
+
+/// Weighted LSE X = (HᵀWH)⁻¹HᵀW·M over the sensors of `used`; `None` if fewer than three
+/// sensors (or a degenerate subset) leave the normal matrix singular.
+pub fn solve(h: &SMatrix<f64, ACCELS, 3>, m: &[f64; ACCELS], used: SensorMask, weights: &[f64; ACCELS]) -> Option<Solution> {
+    let mut normal_w = Matrix3::zeros();
+    let mut rhs_w = Vector3::zeros();
+    let mut normal = Matrix3::zeros();
+    for i in (0..ACCELS).filter(|i| used & (1 << i) != 0) {
+        let hi = h.row(i).transpose();
+        normal_w += hi * hi.transpose() * weights[i];
+        rhs_w += hi * (weights[i] * m[i]);
+        normal += hi * hi.transpose();
+    }
+    let normal_w_inv = normal_w.try_inverse().filter(|_| used.count_ones() >= 3)?;
+    let normal_inv = normal.try_inverse()?;
+    let x = normal_w_inv * rhs_w;
+    let mut residual = [0.0; ACCELS];
+    let mut p_diag = [0.0; ACCELS];
+    for i in (0..ACCELS).filter(|i| used & (1 << i) != 0) {
+        let hi = h.row(i).transpose();
+        residual[i] = m[i] - hi.dot(&x);
+        p_diag[i] = hi.dot(&(normal_inv * hi));
+    }
+    Some(Solution { x, residual, p_diag })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use icd::frames::ALL_ACCELS;
+    use icd::geometry::hexad_h;
+
+    #[test]
+    fn full_hexad_lse_is_half_h_transpose() {
+        let h = hexad_h();
+        let m = [0.3, -1.2, 4.0, 2.2, 0.0, 9.1];
+        let s = solve(&h, &m, ALL_ACCELS, &[1.0; 6]).unwrap();
+        let want = h.transpose() * SMatrix::<f64, 6, 1>::from_row_slice(&m) * 0.5;
+        assert!((s.x - want).norm() < 1e-12);
+        assert!(s.p_diag.iter().all(|p| (p - 0.5).abs() < 1e-12));
+    }
+
+    #[test]
+    fn a_single_bias_is_estimated_exactly_against_the_others() {
+        let h = hexad_h();
+        let f = Vector3::new(20.0, 1.0, -3.0);
+        for k in 0..ACCELS {
+            let mut m: [f64; 6] = std::array::from_fn(|i| h.row(i).transpose().dot(&f));
+            m[k] += 0.098;
+            let s = solve(&h, &m, ALL_ACCELS, &[1.0; 6]).unwrap();
+            assert!((s.residual[k] - 0.049).abs() < 1e-12, "own residual shows b/2");
+            let e = s.error_estimate(ALL_ACCELS);
+            assert!((e[k] - 0.098).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn three_sensors_solve_exactly_and_two_do_not() {
+        let h = hexad_h();
+        let f = Vector3::new(1.0, 2.0, 3.0);
+        let m: [f64; 6] = std::array::from_fn(|i| h.row(i).transpose().dot(&f));
+        let s = solve(&h, &m, 0b000_111, &[1.0; 6]).unwrap();
+        assert!((s.x - f).norm() < 1e-12);
+        assert!(s.parity_norm2() < 1e-20);
+        assert!(solve(&h, &m, 0b000_011, &[1.0; 6]).is_none());
+    }
+}
