@@ -1,0 +1,25 @@
+//! The transport of hexad: iceoryx2 made into the few things a stage needs.
+//!
+//! * [`Bus`] — a node of the run (config with the run's prefix and private root folder).
+//! * [`Outbox`] — a frame stream: a slice publisher that waits (never drops) when a
+//!   consumer is full, and wakes every consumer after each send.
+//! * [`Inbox`] — the subscriber side; drained after each wake-up.
+//! * [`Waker`] — the stage's own wake event: it blocks on one listener, with a timeout,
+//!   since a notification can be lost (iceoryx2 #925, #1811).
+//! * [`stage_loop`] — ready → go → run → done → shutdown, with heartbeats, common to
+//!   every stage binary.
+//!
+//! No algorithm lives here; stage libraries never see this crate.
+
+pub mod ports;
+pub mod signals;
+pub mod stage_loop;
+
+pub use ports::{Bus, BusError, Inbox, Outbox, Waker};
+pub use stage_loop::{Counters, StageContext, Tick, Work, pump};
+
+/// Sets up `tracing` for a binary: RUST_LOG decides, `info` by default, to stderr.
+pub fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+}

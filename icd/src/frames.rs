@@ -226,6 +226,8 @@ pub struct Heartbeat {
     pub frames_done: u64,
     pub frames_in: u64,
     pub frames_out: u64,
+    /// Frames emitted later than their deadline (realtime pace, sensor-emulator).
+    pub deadline_misses: u64,
     pub t_mono_ns: u64,
 }
 
@@ -376,7 +378,7 @@ assert_layout!(CompFrame, 112, 8);
 assert_layout!(EstFrame, 192, 8);
 assert_layout!(NavFrame, 168, 8);
 assert_layout!(CoeffUpdate, 168, 8);
-assert_layout!(Heartbeat, 48, 8);
+assert_layout!(Heartbeat, 56, 8);
 assert_layout!(ControlFrame, 24, 8);
 assert_layout!(EventFrame, 48, 8);
 
@@ -423,6 +425,16 @@ mod tests {
         assert!(b >= a && a > 0);
     }
 }
+
+/// A frame of a stream: it knows its place in the flight.
+pub trait Sequenced {
+    fn seq(&self) -> u64;
+}
+
+macro_rules! sequenced {
+    ($($t:ty),*) => { $(impl Sequenced for $t { fn seq(&self) -> u64 { self.seq } })* };
+}
+sequenced!(RawFrame, TruthFrame, CompFrame, EstFrame, NavFrame, EventFrame);
 
 /// What a stage should do with an incoming frame, by its `seq`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,1 +1,86 @@
-fn main() {}
+//! hexad-sensor-emulator: emits raw and truth frames, as fast as the graph takes them
+//! (fast pace) or on the wall clock at the sensor rate (realtime pace). All physics is in
+//! the library; this loop only paces, stamps and sends.
+
+use bus::{BusError, StageContext, Work};
+use icd::frames::{EventFrame, EventKind, RawFrame, TruthFrame, monotonic_ns};
+use icd::run::Pace;
+use icd::services::{RAW, TRUTH};
+use icd::stage::Stage;
+use sensor_emulator::Emulator;
+use std::process::ExitCode;
+use std::time::Duration;
+
+fn main() -> ExitCode {
+    let ctx = match StageContext::from_args(Stage::SensorEmulator) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("hexad-sensor-emulator: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let batch = ctx.run.batch_frames as usize;
+    let pace = ctx.run.pace;
+    let ports = || -> Result<_, BusError> { Ok((ctx.bus.outbox::<RawFrame>(&RAW, batch)?, ctx.bus.outbox::<TruthFrame>(&TRUTH, batch)?)) };
+    let (raw_out, truth_out) = match ports() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("hexad-sensor-emulator: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let mut emu = Emulator::new(&ctx.run.scenario, &ctx.run.ground);
+    let dt_ns = ctx.run.scenario.dt_ns();
+    let mut raws = Vec::with_capacity(batch);
+    let mut truths = Vec::with_capacity(batch);
+    let mut start_ns = None;
+    let mut late_episode = false;
+    ctx.run(move |tick| {
+        let c = &mut *tick.counters;
+        let now = monotonic_ns();
+        let t0 = *start_ns.get_or_insert(now);
+        let mut events = Vec::new();
+        while raws.len() < batch.max(1) {
+            if pace == Pace::Realtime {
+                let due = t0 + (c.frames_done + 1) * dt_ns;
+                if due > now {
+                    break;
+                }
+                let late = now - due > dt_ns;
+                if late {
+                    c.deadline_misses += 1;
+                    if !late_episode {
+                        let e = EventFrame::new(EventKind::DeadlineMiss, Stage::SensorEmulator, c.frames_done, (c.frames_done + 1) * dt_ns);
+                        events.push(e.with_values((now - due) as f64 * 1e-3, 0.0));
+                    }
+                }
+                late_episode = late;
+            }
+            let Some((raw, truth)) = emu.step() else { break };
+            raws.push(raw);
+            truths.push(truth);
+            c.frames_done += 1;
+        }
+        let stamp = monotonic_ns();
+        for (r, t) in raws.iter_mut().zip(truths.iter_mut()) {
+            r.t_emit_ns = stamp;
+            t.t_emit_ns = stamp;
+        }
+        raw_out.send(&raws)?;
+        truth_out.send(&truths)?;
+        tick.events.send(&events)?;
+        c.frames_out += raws.len() as u64;
+        raws.clear();
+        truths.clear();
+        if c.frames_done >= emu.frames_total() {
+            return Ok(Work::Finished);
+        }
+        Ok(match pace {
+            Pace::Fast => Work::Busy,
+            Pace::Realtime => {
+                let due = t0 + (c.frames_done + 1) * dt_ns;
+                Work::Sleep(Duration::from_nanos(due.saturating_sub(monotonic_ns())))
+            }
+        })
+    })
+}

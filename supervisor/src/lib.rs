@@ -1,0 +1,31 @@
+//! The supervisor: launches the graph of stage processes, flies a scenario through it (or
+//! through the in-process reference pipeline), and reports.
+//!
+//! * [`plan`] — scenario + options → the run configuration every stage starts from.
+//! * [`graph`] — one OS process per stage over iceoryx2: spawn, start, watch, stop, clean.
+//! * [`inproc`] — the same stages as threads over crossbeam channels.
+//! * [`record`] — the flight recorder both feed; [`report`] — report.json and its tables.
+
+pub mod graph;
+pub mod inproc;
+pub mod plan;
+pub mod record;
+pub mod report;
+
+use plan::FlightPlan;
+use report::Report;
+
+/// How to fly a plan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Transport {
+    /// One OS process per stage, frames over iceoryx2 shared memory.
+    Graph,
+    /// One thread per stage in this process, frames over crossbeam channels.
+    InProcess,
+}
+
+/// Flies a plan in process and reports.
+pub fn fly_inproc(plan: &FlightPlan) -> Report {
+    let (recorder, counts) = inproc::fly(&plan.run);
+    recorder.report(&counts, "in-process (crossbeam)", plan.notes.clone())
+}

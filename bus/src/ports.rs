@@ -1,0 +1,265 @@
+//! Ports of the graph over iceoryx2.
+
+use crate::signals;
+use icd::services::{self, ServiceSpec};
+use icd::stage::Stage;
+use iceoryx2::port::BackpressureAction;
+use iceoryx2::port::backpressure_strategy::BackpressureStrategy;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use std::fmt::Debug;
+use std::time::Duration;
+
+type Svc = ipc::Service;
+
+/// A transport failure, with what was being done.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BusError(pub String);
+
+impl std::fmt::Display for BusError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for BusError {}
+
+fn ctx<E: Debug>(what: impl Into<String>) -> impl FnOnce(E) -> BusError {
+    let what = what.into();
+    move |e| BusError(format!("{what}: {e:?}"))
+}
+
+/// The iceoryx2 configuration of a run: every file carries the run's prefix and lives
+/// under the run's private root folder, so runs never meet and cleanup is one folder
+/// plus the prefixed shared-memory files.
+pub fn run_config(run_id: &str, run_dir: &std::path::Path) -> Result<Config, BusError> {
+    let mut config = Config::default();
+    config.global.prefix = FileName::new(iox_prefix(run_id).as_bytes()).map_err(ctx("iceoryx2 prefix"))?;
+    let mut root = run_dir.join("iceoryx2").display().to_string();
+    root.push('/');
+    config.global.set_root_path(&Path::new(root.as_bytes()).map_err(ctx("iceoryx2 root path"))?);
+    Ok(config)
+}
+
+/// The prefix of every iceoryx2 file (in /dev/shm too) of a run.
+pub fn iox_prefix(run_id: &str) -> String {
+    format!("hexad_{run_id}_")
+}
+
+/// One node of a run.
+pub struct Bus {
+    node: Node<Svc>,
+    run_id: String,
+}
+
+impl Bus {
+    pub fn open(run_id: &str, run_dir: &std::path::Path, node_name: &str) -> Result<Bus, BusError> {
+        let config = run_config(run_id, run_dir)?;
+        let name = NodeName::new(node_name).map_err(ctx("node name"))?;
+        let node = NodeBuilder::new().name(&name).config(&config).create::<Svc>().map_err(ctx(format!("creating node {node_name}")))?;
+        Ok(Bus { node, run_id: run_id.to_string() })
+    }
+
+    pub fn node(&self) -> &Node<Svc> {
+        &self.node
+    }
+
+    fn pubsub<T: ZeroCopySend + Debug + Copy + 'static>(
+        &self,
+        spec: &ServiceSpec,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, [T], ()>, BusError> {
+        let name = services::service_name(&self.run_id, spec.topic);
+        self.node
+            .service_builder(&name.as_str().try_into().map_err(ctx("service name"))?)
+            .publish_subscribe::<[T]>()
+            .max_publishers(spec.max_publishers)
+            .max_subscribers(spec.max_subscribers)
+            .subscriber_max_buffer_size(spec.buffer_samples)
+            .subscriber_max_borrowed_samples(2)
+            .history_size(0)
+            .enable_safe_overflow(spec.safe_overflow)
+            .max_nodes(16)
+            .open_or_create()
+            .map_err(ctx(format!("service {name}")))
+    }
+
+    fn wake_event(&self, stage: Stage) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, BusError> {
+        let name = services::wake_name(&self.run_id, stage);
+        self.node
+            .service_builder(&name.as_str().try_into().map_err(ctx("service name"))?)
+            .event()
+            .max_notifiers(16)
+            .max_listeners(2)
+            .max_nodes(16)
+            .open_or_create()
+            .map_err(ctx(format!("event {name}")))
+    }
+
+    /// Publisher of a stream; `max_frames` is the largest slice sent at once.
+    pub fn outbox<T: ZeroCopySend + Debug + Copy + 'static>(&self, spec: &ServiceSpec, max_frames: usize) -> Result<Outbox<T>, BusError> {
+        let strategy = if spec.safe_overflow { BackpressureStrategy::DiscardData } else { BackpressureStrategy::RetryUntilDelivered };
+        let publisher = self
+            .pubsub::<T>(spec)?
+            .publisher_builder()
+            .initial_max_slice_len(max_frames.max(1))
+            .allocation_strategy(AllocationStrategy::Static)
+            .max_loaned_samples(2)
+            .backpressure_strategy(strategy)
+            // A full consumer makes us wait (adaptive: yield, then sleep) — unless we are
+            // asked to terminate, which must never hang on a consumer that is gone.
+            .set_backpressure_handler(move |_| {
+                if signals::terminated() {
+                    BackpressureAction::DiscardDataAndFail
+                } else if strategy == BackpressureStrategy::DiscardData {
+                    BackpressureAction::DiscardData
+                } else {
+                    BackpressureAction::Retry
+                }
+            })
+            .create()
+            .map_err(ctx(format!("publisher on {}", spec.topic)))?;
+        let wake = spec
+            .consumers
+            .iter()
+            .map(|s| self.wake_event(*s)?.notifier_builder().create().map_err(ctx(format!("notifier for {s}"))))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Outbox { publisher, wake, max_frames: max_frames.max(1), topic: spec.topic })
+    }
+
+    pub fn inbox<T: ZeroCopySend + Debug + Copy + 'static>(&self, spec: &ServiceSpec) -> Result<Inbox<T>, BusError> {
+        let subscriber = self
+            .pubsub::<T>(spec)?
+            .subscriber_builder()
+            .buffer_size(spec.buffer_samples)
+            .create()
+            .map_err(ctx(format!("subscriber on {}", spec.topic)))?;
+        Ok(Inbox { subscriber, topic: spec.topic })
+    }
+
+    /// The stage's own wake event.
+    pub fn waker(&self, stage: Stage) -> Result<Waker, BusError> {
+        let listener = self.wake_event(stage)?.listener_builder().create().map_err(ctx(format!("listener of {stage}")))?;
+        Ok(Waker { listener })
+    }
+
+    /// Creates every service of the graph and holds it open, so that no stage ever races
+    /// another to create one. The supervisor keeps this for the whole flight.
+    pub fn create_graph_services(&self) -> Result<GraphServices, BusError> {
+        use icd::frames::*;
+        use icd::services::*;
+        let mut held: Vec<Box<dyn std::any::Any>> = Vec::new();
+        held.push(Box::new(self.pubsub::<RawFrame>(&RAW)?));
+        held.push(Box::new(self.pubsub::<TruthFrame>(&TRUTH)?));
+        held.push(Box::new(self.pubsub::<CompFrame>(&COMP)?));
+        held.push(Box::new(self.pubsub::<EstFrame>(&EST)?));
+        held.push(Box::new(self.pubsub::<NavFrame>(&NAV)?));
+        held.push(Box::new(self.pubsub::<CoeffUpdate>(&COEFF)?));
+        held.push(Box::new(self.pubsub::<ControlFrame>(&CONTROL)?));
+        held.push(Box::new(self.pubsub::<Heartbeat>(&HEARTBEAT)?));
+        held.push(Box::new(self.pubsub::<EventFrame>(&EVENTS)?));
+        for s in Stage::GRAPH.into_iter().chain([Stage::Supervisor]) {
+            held.push(Box::new(self.wake_event(s)?));
+        }
+        Ok(GraphServices { _held: held })
+    }
+}
+
+/// Every service of a run, held open.
+pub struct GraphServices {
+    _held: Vec<Box<dyn std::any::Any>>,
+}
+
+/// Sending side of a frame stream.
+pub struct Outbox<T: ZeroCopySend + Debug + Copy + 'static> {
+    publisher: Publisher<Svc, [T], ()>,
+    wake: Vec<Notifier<Svc>>,
+    max_frames: usize,
+    topic: &'static str,
+}
+
+impl<T: ZeroCopySend + Debug + Copy + 'static> Outbox<T> {
+    /// Sends the frames (as few slices as the slice limit allows), written into loaned
+    /// shared memory, then wakes every consumer. Waits while a consumer is full.
+    pub fn send(&self, frames: &[T]) -> Result<(), BusError> {
+        if frames.is_empty() {
+            return Ok(());
+        }
+        for chunk in frames.chunks(self.max_frames) {
+            let sample = self.publisher.loan_slice_uninit(chunk.len()).map_err(ctx(format!("loan on {}", self.topic)))?;
+            sample.write_from_slice(chunk).send().map_err(ctx(format!("send on {}", self.topic)))?;
+        }
+        self.notify()
+    }
+
+    /// Wakes every consumer (also used to repeat a wake-up that may have been lost).
+    pub fn notify(&self) -> Result<(), BusError> {
+        for n in &self.wake {
+            n.notify().map_err(ctx(format!("notify for {}", self.topic)))?;
+        }
+        Ok(())
+    }
+
+    /// Connects to subscribers that appeared since the last send.
+    pub fn update_connections(&self) -> Result<(), BusError> {
+        self.publisher.update_connections().map_err(ctx(format!("connections of {}", self.topic)))
+    }
+}
+
+/// Receiving side of a frame stream.
+pub struct Inbox<T: ZeroCopySend + Debug + Copy + 'static> {
+    subscriber: Subscriber<Svc, [T], ()>,
+    topic: &'static str,
+}
+
+impl<T: ZeroCopySend + Debug + Copy + 'static> Inbox<T> {
+    /// Hands every frame waiting, in order, to `f`; returns how many.
+    pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, BusError> {
+        let mut n = 0;
+        while let Some(sample) = self.subscriber.receive().map_err(ctx(format!("receive on {}", self.topic)))? {
+            for frame in sample.payload() {
+                f(frame);
+                n += 1;
+            }
+        }
+        Ok(n)
+    }
+
+    /// Like [`Inbox::drain`], but stops after the sample in which `f` returned false
+    /// (the rest waits for the next call).
+    pub fn drain_while(&self, mut f: impl FnMut(&T) -> bool) -> Result<usize, BusError> {
+        let mut n = 0;
+        while let Some(sample) = self.subscriber.receive().map_err(ctx(format!("receive on {}", self.topic)))? {
+            let mut go_on = true;
+            for frame in sample.payload() {
+                go_on &= f(frame);
+                n += 1;
+            }
+            if !go_on {
+                break;
+            }
+        }
+        Ok(n)
+    }
+}
+
+/// The listener a stage blocks on.
+pub struct Waker {
+    listener: Listener<Svc>,
+}
+
+impl Waker {
+    /// Blocks until woken or `timeout` passes, then swallows every pending wake-up (the
+    /// caller drains all its inboxes next, so one wake-up covers them all).
+    pub fn wait(&self, timeout: Duration) -> Result<(), BusError> {
+        match self.listener.timed_wait(|_| {}, timeout) {
+            Ok(_) => Ok(()),
+            // A signal interrupting the wait is how termination arrives; the loop checks it.
+            Err(_) if signals::terminated() => Ok(()),
+            Err(e) => Err(BusError(format!("waiting for a wake-up: {e:?}"))),
+        }
+    }
+}

@@ -1,0 +1,204 @@
+//! The life of every stage process: create ports → Ready → wait for Go → run → Done →
+//! wait for Shutdown → release ports and exit. Heartbeats tell the supervisor where the
+//! stage is; SIGTERM/SIGINT end the loop cleanly at any point.
+
+use crate::ports::{Bus, BusError, Inbox, Outbox, Waker};
+use crate::signals;
+use icd::frames::{ControlFrame, ControlKind, EventFrame, Heartbeat, Sequenced, StageState, monotonic_ns};
+use icd::run::RunConfig;
+use icd::services;
+use icd::stage::Stage;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// Counters every stage reports in its heartbeat and the report's `processes`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Frames finished: the next frame the stage works on has this seq.
+    pub frames_done: u64,
+    pub frames_in: u64,
+    pub frames_out: u64,
+    pub deadline_misses: u64,
+}
+
+/// What one call of a stage's work did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Work {
+    /// Something was done; call again at once.
+    Busy,
+    /// Nothing to do until woken.
+    Idle,
+    /// Nothing to do for at most this long (a paced emitter).
+    Sleep(Duration),
+    /// The stage has done the last frame of the flight.
+    Finished,
+}
+
+/// What a stage's work sees on each call.
+pub struct Tick<'a> {
+    pub counters: &'a mut Counters,
+    /// Control frames received since the last call.
+    pub controls: &'a [ControlFrame],
+    /// Where the stage raises events.
+    pub events: &'a Outbox<EventFrame>,
+}
+
+/// Longest block on the wake event: a lost notification costs at most this.
+pub const WAKE_TIMEOUT: Duration = Duration::from_millis(5);
+const HEARTBEAT_PERIOD: Duration = Duration::from_millis(50);
+
+pub struct StageContext {
+    pub stage: Stage,
+    pub run: RunConfig,
+    pub bus: Bus,
+    heartbeat: Outbox<Heartbeat>,
+    control: Inbox<ControlFrame>,
+    waker: Waker,
+    events: Outbox<EventFrame>,
+}
+
+impl StageContext {
+    /// Reads `run.json` (the only argument), sets up logging, signals and the stage's
+    /// common ports.
+    pub fn from_args(stage: Stage) -> Result<StageContext, String> {
+        crate::init_tracing();
+        signals::install();
+        let path = std::env::args().nth(1).ok_or_else(|| format!("usage: {} RUN.json (started by the supervisor)", stage.executable()))?;
+        let run = RunConfig::read(std::path::Path::new(&path))?;
+        let bus = Bus::open(&run.run_id, &run.run_dir, stage.name()).map_err(|e| e.to_string())?;
+        let heartbeat = bus.outbox::<Heartbeat>(&services::HEARTBEAT, 1).map_err(|e| e.to_string())?;
+        let control = bus.inbox::<ControlFrame>(&services::CONTROL).map_err(|e| e.to_string())?;
+        let waker = bus.waker(stage).map_err(|e| e.to_string())?;
+        let events = bus.outbox::<EventFrame>(&services::EVENTS, 64).map_err(|e| e.to_string())?;
+        Ok(StageContext { stage, run, bus, heartbeat, control, waker, events })
+    }
+
+    fn beat(&self, state: StageState, c: &Counters) -> Result<(), BusError> {
+        self.heartbeat.send(&[Heartbeat {
+            stage: self.stage as u32,
+            state: state as u32,
+            pid: std::process::id(),
+            _pad: 0,
+            frames_done: c.frames_done,
+            frames_in: c.frames_in,
+            frames_out: c.frames_out,
+            deadline_misses: c.deadline_misses,
+            t_mono_ns: monotonic_ns(),
+        }])
+    }
+
+    fn controls(&self) -> Result<Vec<ControlFrame>, BusError> {
+        let mut v = Vec::new();
+        self.control.drain(|c| v.push(*c))?;
+        Ok(v)
+    }
+
+    /// Runs the stage: `work` is called whenever something may have arrived.
+    pub fn run(self, mut work: impl FnMut(&mut Tick) -> Result<Work, BusError>) -> ExitCode {
+        let stage = self.stage;
+        match self.run_inner(&mut work) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                tracing::error!(%stage, "stage failed: {e}");
+                let _ = self.beat(StageState::Failed, &Counters::default());
+                ExitCode::FAILURE
+            }
+        }
+    }
+
+    fn run_inner(&self, work: &mut impl FnMut(&mut Tick) -> Result<Work, BusError>) -> Result<(), BusError> {
+        let mut counters = Counters::default();
+        // Ready until Go: every port of this stage exists.
+        let mut pending = Vec::new();
+        loop {
+            if signals::terminated() {
+                tracing::info!(stage = %self.stage, "terminated before the flight started");
+                return Ok(());
+            }
+            self.beat(StageState::Ready, &counters)?;
+            let controls = self.controls()?;
+            if controls.iter().any(|c| ControlKind::from_code(c.kind) == ControlKind::Shutdown) {
+                return Ok(());
+            }
+            if let Some(go) = controls.iter().position(|c| ControlKind::from_code(c.kind) == ControlKind::Go) {
+                pending.extend_from_slice(&controls[go + 1..]);
+                break;
+            }
+            self.waker.wait(Duration::from_millis(20))?;
+        }
+        tracing::debug!(stage = %self.stage, "go");
+        let mut state = StageState::Running;
+        let mut last_beat = Instant::now();
+        self.beat(state, &counters)?;
+        loop {
+            if signals::terminated() {
+                tracing::info!(stage = %self.stage, frames = counters.frames_done, "terminated by signal {}", signals::signal());
+                break;
+            }
+            let mut controls = std::mem::take(&mut pending);
+            controls.extend(self.controls()?);
+            if controls.iter().any(|c| ControlKind::from_code(c.kind) == ControlKind::Shutdown) {
+                break;
+            }
+            let before = state;
+            let next = if state == StageState::Done {
+                Work::Idle
+            } else {
+                work(&mut Tick { counters: &mut counters, controls: &controls, events: &self.events })?
+            };
+            match next {
+                Work::Busy => {}
+                Work::Idle => self.waker.wait(WAKE_TIMEOUT)?,
+                Work::Sleep(d) => self.waker.wait(d.min(WAKE_TIMEOUT))?,
+                Work::Finished => {
+                    state = StageState::Done;
+                    self.waker.wait(WAKE_TIMEOUT)?;
+                }
+            }
+            if state != before || last_beat.elapsed() >= HEARTBEAT_PERIOD {
+                self.beat(state, &counters)?;
+                last_beat = Instant::now();
+            }
+        }
+        self.beat(state, &counters)?;
+        Ok(())
+    }
+}
+
+/// The body of a one-input, one-output stage: drains `inbox` (about `max` frames at a
+/// time), steps each frame, sends what came out and the events raised. Returns what
+/// the stage loop should do next.
+pub fn pump<I, O>(
+    tick: &mut Tick,
+    inbox: &Inbox<I>,
+    outbox: &Outbox<O>,
+    max: usize,
+    total: u64,
+    mut step: impl FnMut(&I, &mut Vec<EventFrame>) -> Option<O>,
+) -> Result<Work, BusError>
+where
+    I: iceoryx2::prelude::ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    O: iceoryx2::prelude::ZeroCopySend + std::fmt::Debug + Copy + Sequenced + 'static,
+{
+    let c = &mut *tick.counters;
+    let mut out = Vec::with_capacity(max);
+    let mut raised = Vec::new();
+    inbox.drain_while(|frame| {
+        c.frames_in += 1;
+        if let Some(o) = step(frame, &mut raised) {
+            c.frames_done = o.seq() + 1;
+            out.push(o);
+        }
+        out.len() < max
+    })?;
+    outbox.send(&out)?;
+    tick.events.send(&raised)?;
+    c.frames_out += out.len() as u64;
+    Ok(if c.frames_done >= total {
+        Work::Finished
+    } else if out.is_empty() {
+        Work::Idle
+    } else {
+        Work::Busy
+    })
+}

@@ -1,0 +1,171 @@
+//! The in-process reference pipeline: the same stage state machines as the process graph,
+//! one thread each, joined by bounded crossbeam channels carrying the same slices of
+//! frames. Same scenario and seed in fast pace ⇒ bit-identical navigation to the graph.
+
+use crate::record::{FlightRecorder, ProcessCounters};
+use calibrator::Calibrator;
+use compensator::Compensator;
+use crossbeam_channel::{Receiver, Sender, bounded, select};
+use fdi_weigher::{Weigher, WeigherConfig};
+use icd::frames::{CoeffUpdate, CompFrame, EstFrame, EventFrame, NavFrame, RawFrame, TruthFrame};
+use icd::run::RunConfig;
+use icd::stage::Stage;
+use navigator::Navigator;
+use sensor_emulator::Emulator;
+use std::thread;
+
+/// Slices in flight per channel, as the graph's subscriber buffers.
+const CHANNEL_SLICES: usize = icd::services::RAW.buffer_samples;
+
+type Counts = (Stage, ProcessCounters);
+
+fn send_all<T>(txs: &[&Sender<Vec<T>>], batch: &[T]) -> bool
+where
+    T: Clone,
+{
+    txs.iter().all(|tx| tx.send(batch.to_vec()).is_ok())
+}
+
+/// Flies the scenario of `run` in this process; returns the recorder and each stage's counters.
+pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
+    let batch = run.batch_frames.max(1) as usize;
+    let emu = Emulator::new(&run.scenario, &run.ground);
+    let mut recorder = FlightRecorder::new(run, emu.injection_s());
+    let (raw_tx, raw_rx) = bounded::<Vec<RawFrame>>(CHANNEL_SLICES);
+    let (truth_tx, truth_rx) = bounded::<Vec<TruthFrame>>(CHANNEL_SLICES);
+    let (comp_fdi_tx, comp_fdi_rx) = bounded::<Vec<CompFrame>>(CHANNEL_SLICES);
+    let (comp_cal_tx, comp_cal_rx) = bounded::<Vec<CompFrame>>(CHANNEL_SLICES);
+    let (est_nav_tx, est_nav_rx) = bounded::<Vec<EstFrame>>(CHANNEL_SLICES);
+    let (est_cal_tx, est_cal_rx) = bounded::<Vec<EstFrame>>(CHANNEL_SLICES);
+    let (nav_tx, nav_rx) = bounded::<Vec<NavFrame>>(CHANNEL_SLICES);
+    let (coeff_tx, coeff_rx) = bounded::<Vec<CoeffUpdate>>(CHANNEL_SLICES);
+    let (ev_tx, ev_rx) = bounded::<Vec<EventFrame>>(1024);
+
+    let emulator = thread::spawn(move || {
+        let mut emu = emu;
+        let mut c = ProcessCounters::default();
+        loop {
+            let mut raws = Vec::with_capacity(batch);
+            let mut truths = Vec::with_capacity(batch);
+            while raws.len() < batch {
+                let Some((r, t)) = emu.step() else { break };
+                raws.push(r);
+                truths.push(t);
+            }
+            if raws.is_empty() {
+                break;
+            }
+            c.frames_out += raws.len() as u64;
+            if raw_tx.send(raws).is_err() || truth_tx.send(truths).is_err() {
+                break;
+            }
+        }
+        (Stage::SensorEmulator, c)
+    });
+
+    let ground = run.ground.clone();
+    let ev = ev_tx.clone();
+    let compensator = thread::spawn(move || {
+        let mut comp = Compensator::new(&ground);
+        let mut c = ProcessCounters::default();
+        for raws in raw_rx {
+            let mut events = Vec::new();
+            while let Ok(updates) = coeff_rx.try_recv() {
+                for u in &updates {
+                    comp.offer_logged(u, &mut events);
+                }
+            }
+            c.frames_in += raws.len() as u64;
+            let out: Vec<_> = raws.iter().filter_map(|r| comp.step(r, &mut events)).collect();
+            c.frames_out += out.len() as u64;
+            if !events.is_empty() {
+                let _ = ev.send(events);
+            }
+            if !send_all(&[&comp_fdi_tx, &comp_cal_tx], &out) {
+                break;
+            }
+        }
+        (Stage::Compensator, c)
+    });
+
+    let cfg = WeigherConfig::from_scenario(&run.scenario);
+    let ev = ev_tx.clone();
+    let weigher = thread::spawn(move || {
+        let mut w = Weigher::new(cfg);
+        let mut c = ProcessCounters::default();
+        for comps in comp_fdi_rx {
+            let mut events = Vec::new();
+            c.frames_in += comps.len() as u64;
+            let out: Vec<_> = comps.iter().filter_map(|f| w.step(f, &mut events)).collect();
+            c.frames_out += out.len() as u64;
+            if !events.is_empty() {
+                let _ = ev.send(events);
+            }
+            if !send_all(&[&est_nav_tx, &est_cal_tx], &out) {
+                break;
+            }
+        }
+        (Stage::FdiWeigher, c)
+    });
+
+    let calibrator = thread::spawn(move || calibrate(comp_cal_rx, est_cal_rx, coeff_tx));
+
+    let alignment = run.alignment;
+    let ev = ev_tx;
+    let navigator = thread::spawn(move || {
+        let mut nav = Navigator::new(&alignment);
+        let mut c = ProcessCounters::default();
+        for ests in est_nav_rx {
+            let mut events = Vec::new();
+            c.frames_in += ests.len() as u64;
+            let out: Vec<_> = ests.iter().filter_map(|e| nav.step(e, &mut events)).collect();
+            c.frames_out += out.len() as u64;
+            if !events.is_empty() {
+                let _ = ev.send(events);
+            }
+            if nav_tx.send(out).is_err() {
+                break;
+            }
+        }
+        (Stage::Navigator, c)
+    });
+
+    let (mut truth_open, mut nav_open, mut ev_open) = (true, true, true);
+    while truth_open || nav_open || ev_open {
+        select! {
+            recv(truth_rx) -> m => match m { Ok(b) => b.iter().for_each(|t| recorder.on_truth(t)), Err(_) => truth_open = false },
+            recv(nav_rx) -> m => match m { Ok(b) => b.iter().for_each(|n| recorder.on_nav(n)), Err(_) => nav_open = false },
+            recv(ev_rx) -> m => match m { Ok(b) => b.iter().for_each(|e| recorder.on_event(e)), Err(_) => ev_open = false },
+        }
+    }
+    let counts = [emulator, compensator, weigher, calibrator, navigator].map(|h| h.join().expect("stage thread panicked"));
+    (recorder, counts.to_vec())
+}
+
+fn calibrate(comp_rx: Receiver<Vec<CompFrame>>, est_rx: Receiver<Vec<EstFrame>>, coeff_tx: Sender<Vec<CoeffUpdate>>) -> Counts {
+    let mut cal = Calibrator::new();
+    let mut c = ProcessCounters::default();
+    let (mut comp_open, mut est_open) = (true, true);
+    let mut updates = Vec::new();
+    while comp_open || est_open {
+        select! {
+            recv(comp_rx) -> m => match m {
+                Ok(b) => { c.frames_in += b.len() as u64; b.iter().for_each(|f| cal.push_comp(f)) }
+                Err(_) => comp_open = false,
+            },
+            recv(est_rx) -> m => match m {
+                Ok(b) => { c.frames_in += b.len() as u64; b.iter().for_each(|f| cal.push_est(f)) }
+                Err(_) => est_open = false,
+            },
+        }
+        cal.drain(&mut updates);
+        if !updates.is_empty() {
+            c.frames_out += updates.len() as u64;
+            if coeff_tx.send(std::mem::take(&mut updates)).is_err() {
+                // The compensator has finished: later updates would apply past the flight.
+                updates.clear();
+            }
+        }
+    }
+    (Stage::Calibrator, c)
+}

@@ -1,0 +1,228 @@
+//! The flight recorder: what the supervisor keeps of the truth, navigation and event
+//! streams while a flight goes, and the report it makes of them at the end. Both the
+//! process graph and the in-process pipeline feed the same recorder, so their reports
+//! are comparable field for field.
+
+use crate::report::*;
+use icd::earth::orbit_elements;
+use icd::frames::{EventFrame, EventKind, NavFrame, TruthFrame, monotonic_ns};
+use icd::run::RunConfig;
+use icd::stage::Stage;
+use icd::{ACCELS, MG_MPS2};
+use nalgebra::Vector3;
+
+pub struct FlightRecorder {
+    run: RunConfig,
+    injection: Option<(u64, f64)>,
+    truth_at_injection: Option<TruthFrame>,
+    nav_at_injection: Option<NavFrame>,
+    last_truth: Option<TruthFrame>,
+    last_nav: Option<NavFrame>,
+    truth_count: u64,
+    nav_count: u64,
+    events: Vec<EventFrame>,
+    latency_ns: hdrhistogram::Histogram<u64>,
+    digest: u64,
+    started: std::time::Instant,
+}
+
+const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+const FNV_PRIME: u64 = 0x0000_0100_0000_01b3;
+
+fn fnv(mut h: u64, x: f64) -> u64 {
+    for b in x.to_bits().to_le_bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(FNV_PRIME);
+    }
+    h
+}
+
+/// Counters of one process at the end of the flight.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ProcessCounters {
+    pub restarts: u32,
+    pub frames_in: u64,
+    pub frames_out: u64,
+    pub deadline_misses: u64,
+}
+
+impl FlightRecorder {
+    /// `injection_s`: end of powered flight, if the profile has one.
+    pub fn new(run: &RunConfig, injection_s: Option<f64>) -> FlightRecorder {
+        let rate = run.scenario.rate_hz as f64;
+        let duration = run.scenario.duration_s();
+        // The injection frame is the one whose interval ends at burn-out.
+        let injection = injection_s.filter(|t| *t <= duration + 1e-9).map(|t| (((t * rate).round() as u64).saturating_sub(1), t));
+        FlightRecorder {
+            run: run.clone(),
+            injection,
+            truth_at_injection: None,
+            nav_at_injection: None,
+            last_truth: None,
+            last_nav: None,
+            truth_count: 0,
+            nav_count: 0,
+            events: Vec::new(),
+            latency_ns: hdrhistogram::Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("histogram bounds"),
+            digest: FNV_OFFSET,
+            started: std::time::Instant::now(),
+        }
+    }
+
+    pub fn navigated(&self) -> u64 {
+        self.nav_count
+    }
+
+    pub fn truths(&self) -> u64 {
+        self.truth_count
+    }
+
+    /// Simulated time of the last nav frame (s).
+    pub fn nav_time_s(&self) -> f64 {
+        self.last_nav.map_or(0.0, |n| n.t_ns as f64 * 1e-9)
+    }
+
+    pub fn on_truth(&mut self, t: &TruthFrame) {
+        self.truth_count += 1;
+        if self.injection.is_some_and(|(seq, _)| seq == t.seq) {
+            self.truth_at_injection = Some(*t);
+        }
+        self.last_truth = Some(*t);
+    }
+
+    pub fn on_nav(&mut self, n: &NavFrame) {
+        self.nav_count += 1;
+        if n.t_emit_ns > 0 {
+            let lat = monotonic_ns().saturating_sub(n.t_emit_ns).max(1);
+            let _ = self.latency_ns.record(lat.min(60_000_000_000));
+        }
+        for x in n.r_eci_m.iter().chain(&n.v_eci_mps).chain(&n.q_body_to_eci) {
+            self.digest = fnv(self.digest, *x);
+        }
+        if self.injection.is_some_and(|(seq, _)| seq == n.seq) {
+            self.nav_at_injection = Some(*n);
+        }
+        self.last_nav = Some(*n);
+    }
+
+    pub fn on_event(&mut self, e: &EventFrame) {
+        self.events.push(*e);
+    }
+
+    pub fn nav_digest(&self) -> String {
+        format!("{:016x}", self.digest)
+    }
+
+    fn elements(r: &[f64; 3], v: &[f64; 3]) -> Elements {
+        let el = orbit_elements(&Vector3::from(*r), &Vector3::from(*v));
+        Elements { apogee_km: el.apogee_km, perigee_km: el.perigee_km, inclination_deg: el.inclination_deg, r_eci_m: *r, v_eci_mps: *v }
+    }
+
+    fn pct(&self, q: f64) -> f64 {
+        if self.latency_ns.is_empty() { 0.0 } else { self.latency_ns.value_at_quantile(q) as f64 / 1e3 }
+    }
+
+    fn event(e: &EventFrame) -> Event {
+        let kind = EventKind::from_code(e.kind);
+        let detail = match kind {
+            Some(EventKind::Detected) => {
+                let who = if e.sensor > 0 { format!(", sensor {} blamed, its estimated error {:.3} mg", e.sensor, e.value / MG_MPS2) } else { String::new() };
+                format!("parity χ² {:.1}{who}", e.value2)
+            }
+            Some(EventKind::Isolated) => format!("estimated error {:.3} mg (parity χ² {:.1})", e.value / MG_MPS2, e.value2),
+            Some(EventKind::CoeffUpdate) => format!("coefficient set version {} in effect", e.value as u64),
+            Some(EventKind::CoeffRejected) => format!("update version {} (effective frame {}) rejected", e.value as u64, e.value2 as u64),
+            Some(EventKind::FrameGap) => format!("{} frame(s) missing before frame {}", e.value as u64, e.seq),
+            Some(EventKind::BadFrame) if e.sensor > 0 => format!("unusable sample {}", e.value),
+            Some(EventKind::BadFrame) => format!("repeated frame {} dropped", e.value as u64),
+            Some(EventKind::DeadlineMiss) => format!("emitted {:.0} µs after its deadline", e.value),
+            Some(k) => k.name().to_string(),
+            None => format!("unknown event code {}", e.kind),
+        };
+        Event {
+            t_s: e.t_ns as f64 * 1e-9,
+            kind: kind.map_or("unknown", |k| k.name()).to_string(),
+            sensor: (e.sensor > 0).then_some(e.sensor),
+            process: Stage::from_code(e.stage).map(|s| s.name().to_string()),
+            detail,
+            seq: e.seq,
+        }
+    }
+
+    /// The report of the flight; `processes` in graph order, `transport` says how it flew.
+    pub fn report(&self, processes: &[(Stage, ProcessCounters)], transport: &str, notes: Vec<String>) -> Report {
+        let s = &self.run.scenario;
+        let emitted = processes.iter().find(|(st, _)| *st == Stage::SensorEmulator).map_or(self.truth_count, |(_, c)| c.frames_out);
+        let injection = match (self.injection, self.truth_at_injection, self.nav_at_injection) {
+            (Some((_, t_s)), Some(t), Some(n)) => {
+                let truth = Self::elements(&t.r_eci_m, &t.v_eci_mps);
+                let ins = Self::elements(&n.r_eci_m, &n.v_eci_mps);
+                let dr = Vector3::from(n.r_eci_m) - Vector3::from(t.r_eci_m);
+                let dv = Vector3::from(n.v_eci_mps) - Vector3::from(t.v_eci_mps);
+                Some(Injection {
+                    t_s,
+                    error: InjectionError {
+                        apogee_km: ins.apogee_km - truth.apogee_km,
+                        perigee_km: ins.perigee_km - truth.perigee_km,
+                        inclination_deg: ins.inclination_deg - truth.inclination_deg,
+                        position_m: dr.norm(),
+                        velocity_mps: dv.norm(),
+                    },
+                    truth,
+                    ins,
+                })
+            }
+            _ => None,
+        };
+        let final_nav_error = match (self.last_truth, self.last_nav) {
+            (Some(t), Some(n)) if t.seq == n.seq => NavError {
+                position_m: (Vector3::from(n.r_eci_m) - Vector3::from(t.r_eci_m)).norm(),
+                velocity_mps: (Vector3::from(n.v_eci_mps) - Vector3::from(t.v_eci_mps)).norm(),
+            },
+            _ => NavError { position_m: f64::MAX, velocity_mps: f64::MAX },
+        };
+        let last_truth = self.last_truth.unwrap_or_default();
+        let last_nav = self.last_nav.unwrap_or_default();
+        let sensors = (0..ACCELS)
+            .map(|i| SensorReport {
+                id: i as u32 + 1,
+                weight: last_nav.weights[i],
+                isolated: last_nav.isolated & (1 << i) != 0,
+                c0_true_mps2: last_truth.c0_err_mps2[i],
+                c0_est_mps2: 0.0,
+                c1_true: last_truth.c1_err[i],
+                c1_est: 0.0,
+                c2_true_per_mps2: last_truth.c2_err_per_mps2[i],
+                c2_est_per_mps2: 0.0,
+            })
+            .collect();
+        let mut events: Vec<Event> = self.events.iter().map(Self::event).collect();
+        events.sort_by(|a, b| a.seq.cmp(&b.seq).then(a.kind.cmp(&b.kind)));
+        Report {
+            schema: SCHEMA.to_string(),
+            scenario: s.name.clone(),
+            profile: s.profile.name().to_string(),
+            pace: self.run.pace.name().to_string(),
+            seed: s.seed,
+            in_flight_calibration: s.scheme.in_flight_calibration,
+            weighted_lse: s.scheme.weighted_lse,
+            frames: Frames { emitted, navigated: self.nav_count, dropped: emitted.saturating_sub(self.nav_count) },
+            injection,
+            final_nav_error,
+            sensors,
+            events,
+            processes: processes
+                .iter()
+                .map(|(st, c)| ProcessReport { name: st.name().to_string(), restarts: c.restarts, frames_in: c.frames_in, frames_out: c.frames_out })
+                .collect(),
+            latency_us: Percentiles { p50: self.pct(0.5), p99: self.pct(0.99), p999: self.pct(0.999), max: self.pct(1.0) },
+            transport: transport.to_string(),
+            wall_s: self.started.elapsed().as_secs_f64(),
+            duration_s: s.duration_s(),
+            rate_hz: s.rate_hz,
+            deadline_misses: processes.iter().map(|(_, c)| c.deadline_misses).sum(),
+            nav_digest: self.nav_digest(),
+            notes,
+        }
+    }
+}

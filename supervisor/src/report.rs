@@ -1,0 +1,221 @@
+//! `report.json` exactly as DESIGN §7 fixes it (fields may be added, never renamed or
+//! dropped), and its human forms: the paper-style table and `report.md`.
+
+use serde::Serialize;
+
+pub const SCHEMA: &str = "hexad.report.v1";
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Frames {
+    pub emitted: u64,
+    pub navigated: u64,
+    pub dropped: u64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Elements {
+    pub apogee_km: f64,
+    pub perigee_km: f64,
+    pub inclination_deg: f64,
+    pub r_eci_m: [f64; 3],
+    pub v_eci_mps: [f64; 3],
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct InjectionError {
+    pub apogee_km: f64,
+    pub perigee_km: f64,
+    pub inclination_deg: f64,
+    pub position_m: f64,
+    pub velocity_mps: f64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Injection {
+    pub t_s: f64,
+    pub truth: Elements,
+    pub ins: Elements,
+    pub error: InjectionError,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct NavError {
+    pub position_m: f64,
+    pub velocity_mps: f64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct SensorReport {
+    pub id: u32,
+    pub weight: f64,
+    pub isolated: bool,
+    pub c0_true_mps2: f64,
+    pub c0_est_mps2: f64,
+    pub c1_true: f64,
+    pub c1_est: f64,
+    pub c2_true_per_mps2: f64,
+    pub c2_est_per_mps2: f64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Event {
+    pub t_s: f64,
+    pub kind: String,
+    pub sensor: Option<u32>,
+    pub process: Option<String>,
+    pub detail: String,
+    /// Frame at which it happened (hexad addition).
+    pub seq: u64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ProcessReport {
+    pub name: String,
+    pub restarts: u32,
+    pub frames_in: u64,
+    pub frames_out: u64,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, PartialEq, Default)]
+pub struct Percentiles {
+    pub p50: f64,
+    pub p99: f64,
+    pub p999: f64,
+    pub max: f64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Report {
+    pub schema: String,
+    pub scenario: String,
+    pub profile: String,
+    pub pace: String,
+    pub seed: u64,
+    pub in_flight_calibration: bool,
+    pub weighted_lse: bool,
+    pub frames: Frames,
+    pub injection: Option<Injection>,
+    pub final_nav_error: NavError,
+    pub sensors: Vec<SensorReport>,
+    pub events: Vec<Event>,
+    pub processes: Vec<ProcessReport>,
+    pub latency_us: Percentiles,
+    /// hexad additions: how the flight was flown and what it cost.
+    pub transport: String,
+    pub wall_s: f64,
+    pub duration_s: f64,
+    pub rate_hz: u32,
+    pub deadline_misses: u64,
+    /// FNV-1a digest of every navigation output bit, in seq order: equal digests mean
+    /// bit-identical navigation.
+    pub nav_digest: String,
+    /// Notes on what this run did not do that the scenario asked for.
+    pub notes: Vec<String>,
+}
+
+impl Report {
+    /// The paper's table: rows Trajectory / INS / INS−Traj, columns apogee, perigee, inclination.
+    pub fn injection_table(&self) -> String {
+        let Some(inj) = &self.injection else {
+            return format!(
+                "{} ({}): no injection (profile {} reaches no orbit); final navigation error {:.3} m, {:.4} m/s\n",
+                self.scenario, self.transport, self.profile, self.final_nav_error.position_m, self.final_nav_error.velocity_mps
+            );
+        };
+        let mut s = format!(
+            "{} — injection at T0 + {:.1} s ({}, {} pace, seed {})\n",
+            self.scenario, inj.t_s, self.transport, self.pace, self.seed
+        );
+        s += "              Apogee (km)   Perigee (km)   Inclination (deg)\n";
+        s += &format!("  Trajectory  {:>11.2}   {:>12.2}   {:>17.3}\n", inj.truth.apogee_km, inj.truth.perigee_km, inj.truth.inclination_deg);
+        s += &format!("  INS         {:>11.2}   {:>12.2}   {:>17.3}\n", inj.ins.apogee_km, inj.ins.perigee_km, inj.ins.inclination_deg);
+        s += &format!("  INS-Traj    {:>11.2}   {:>12.2}   {:>17.3}\n", inj.error.apogee_km, inj.error.perigee_km, inj.error.inclination_deg);
+        s += &format!("  position error {:.1} m, velocity error {:.3} m/s at injection\n", inj.error.position_m, inj.error.velocity_mps);
+        s
+    }
+
+    pub fn summary(&self) -> String {
+        let mut s = self.injection_table();
+        s += &format!(
+            "  frames: {} emitted, {} navigated, {} dropped; {:.2} s wall for {:.0} s of flight\n",
+            self.frames.emitted, self.frames.navigated, self.frames.dropped, self.wall_s, self.duration_s
+        );
+        let isolated: Vec<_> = self.sensors.iter().filter(|x| x.isolated).map(|x| x.id.to_string()).collect();
+        s += &format!(
+            "  sensors isolated: {}; events: {}\n",
+            if isolated.is_empty() { "none".to_string() } else { isolated.join(", ") },
+            self.events.len()
+        );
+        s += &format!(
+            "  latency emit→nav: p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs ({} pace)\n",
+            self.latency_us.p50, self.latency_us.p99, self.latency_us.max, self.pace
+        );
+        for n in &self.notes {
+            s += &format!("  note: {n}\n");
+        }
+        s
+    }
+
+    pub fn markdown(&self) -> String {
+        let mut s = format!("# hexad flight report: {}\n\n", self.scenario);
+        s += &format!(
+            "Profile `{}`, {} s at {} Hz, seed {}, pace `{}`, transport {}. In-flight calibration: {}; weighted LSE: {}.\n\n",
+            self.profile, self.duration_s, self.rate_hz, self.seed, self.pace, self.transport, self.in_flight_calibration, self.weighted_lse
+        );
+        if let Some(inj) = &self.injection {
+            s += &format!("## Injection (T0 + {:.1} s)\n\n", inj.t_s);
+            s += "| | Apogee (km) | Perigee (km) | Inclination (deg) |\n|---|---:|---:|---:|\n";
+            for (name, e) in [("Trajectory", &inj.truth), ("INS", &inj.ins)] {
+                s += &format!("| {name} | {:.2} | {:.2} | {:.3} |\n", e.apogee_km, e.perigee_km, e.inclination_deg);
+            }
+            s += &format!("| INS−Traj | {:.2} | {:.2} | {:.3} |\n\n", inj.error.apogee_km, inj.error.perigee_km, inj.error.inclination_deg);
+            s += &format!("Position error {:.1} m, velocity error {:.4} m/s at injection.\n\n", inj.error.position_m, inj.error.velocity_mps);
+        } else {
+            s += "No injection: this profile reaches no orbit.\n\n";
+        }
+        s += &format!(
+            "Final navigation error: {:.3} m, {:.5} m/s.\n\n## Frames\n\n{} emitted, {} navigated, {} dropped; {} deadline misses. Wall time {:.2} s.\n\n",
+            self.final_nav_error.position_m,
+            self.final_nav_error.velocity_mps,
+            self.frames.emitted,
+            self.frames.navigated,
+            self.frames.dropped,
+            self.deadline_misses,
+            self.wall_s
+        );
+        s += "## Sensors\n\n| id | weight | isolated | c0 true (mg) | c0 est (mg) | c1 true (ppm) | c1 est (ppm) |\n|---|---:|---|---:|---:|---:|---:|\n";
+        for x in &self.sensors {
+            s += &format!(
+                "| {} | {:.2} | {} | {:.4} | {:.4} | {:.1} | {:.1} |\n",
+                x.id,
+                x.weight,
+                x.isolated,
+                x.c0_true_mps2 / icd::MG_MPS2,
+                x.c0_est_mps2 / icd::MG_MPS2,
+                x.c1_true * 1e6,
+                x.c1_est * 1e6
+            );
+        }
+        s += "\n## Events\n\n";
+        if self.events.is_empty() {
+            s += "None.\n";
+        }
+        for e in &self.events {
+            let who = e.sensor.map(|x| format!(" sensor {x}")).unwrap_or_default();
+            let by = e.process.as_deref().map(|p| format!(" ({p})")).unwrap_or_default();
+            s += &format!("- T0 + {:.4} s: **{}**{who}{by}: {}\n", e.t_s, e.kind, e.detail);
+        }
+        s += "\n## Processes\n\n| process | restarts | frames in | frames out |\n|---|---:|---:|---:|\n";
+        for p in &self.processes {
+            s += &format!("| {} | {} | {} | {} |\n", p.name, p.restarts, p.frames_in, p.frames_out);
+        }
+        s += &format!(
+            "\nLatency emit→nav (µs): p50 {:.1}, p99 {:.1}, p99.9 {:.1}, max {:.1}.\n",
+            self.latency_us.p50, self.latency_us.p99, self.latency_us.p999, self.latency_us.max
+        );
+        for n in &self.notes {
+            s += &format!("\nNote: {n}\n");
+        }
+        s
+    }
+}

@@ -1,0 +1,74 @@
+//! Physics of whole flights, through the in-process pipeline (the same stage code as the
+//! process graph; the graph's equality to it is proven in the `tests` crate).
+
+use icd::run::Pace;
+use icd::scenario::Scenario;
+use supervisor::plan::FlightPlan;
+use supervisor::report::Report;
+
+const CLASSICAL: &str = "[scheme]\nin_flight_calibration = false\nweighted_lse = false\n";
+
+fn fly(text: &str) -> Report {
+    let s = Scenario::parse(text, "test").unwrap();
+    supervisor::fly_inproc(&FlightPlan::new(s, None, Pace::Fast).unwrap())
+}
+
+/// Fault-free GTO ascent with accelerometer white noise only: the strapdown navigation
+/// and its numerics hold the apogee to better than 2 km after 1200 s of powered flight.
+#[test]
+fn fault_free_gto_with_white_noise_only_keeps_apogee_within_2_km() {
+    let r = fly(&format!(
+        "name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}[sensors]\naccel_bias_instability_ug = 0.0\ngyro_noise_deg_rth = 0.0\ngyro_bias_deg_h = 0.0\n"
+    ));
+    let inj = r.injection.as_ref().expect("gto reaches orbit");
+    assert!(inj.error.apogee_km.abs() < 2.0, "{}", r.summary());
+    assert!(inj.error.perigee_km.abs() < 1.0, "{}", r.summary());
+    assert_eq!(r.frames.dropped, 0);
+    assert!(r.events.is_empty(), "no false alarm: {:?}", r.events);
+}
+
+/// The paper's table 1 without in-flight calibration: 10 mg on any one sensor from 100 s,
+/// not isolated by the classical scheme, costs hundreds to thousands of km of apogee.
+#[test]
+fn ten_mg_bias_on_any_sensor_costs_300_to_3000_km_of_apogee_in_the_classical_scheme() {
+    for k in 1..=6 {
+        let r = fly(&format!(
+            "name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}[[fault]]\nsensor = {k}\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 10.0\n"
+        ));
+        let err = r.injection.as_ref().unwrap().error.apogee_km.abs();
+        assert!((300.0..=3000.0).contains(&err), "sensor {k}: {}", r.summary());
+        assert!(r.sensors.iter().all(|s| !s.isolated), "classical threshold must not isolate 10 mg");
+        let detected: Vec<_> = r.events.iter().filter(|e| e.kind == "detected").collect();
+        assert_eq!(detected[0].sensor, Some(k), "the parity test blames the faulty sensor");
+        assert!(detected[0].t_s >= 100.0 && detected[0].t_s < 100.05, "detected within 50 ms of onset: {}", detected[0].t_s);
+    }
+}
+
+/// A hard failure is isolated by the classical scheme, and the flight continues on five.
+#[test]
+fn a_dead_sensor_is_isolated_and_the_flight_goes_on() {
+    let r = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}[[fault]]\nsensor = 5\nkind = \"dead\"\nstart_s = 50.0\n"));
+    assert!(r.sensors[4].isolated && r.sensors[4].weight == 0.0);
+    assert!(r.sensors.iter().filter(|s| s.isolated).count() == 1);
+    let iso = r.events.iter().find(|e| e.kind == "isolated").unwrap();
+    assert_eq!(iso.sensor, Some(5));
+    assert!(iso.t_s < 50.1);
+    // Isolated within a few frames: the navigation barely notices.
+    assert!(r.injection.as_ref().unwrap().error.apogee_km.abs() < 30.0, "{}", r.summary());
+}
+
+#[test]
+fn the_polar_ascent_navigates_to_its_orbit() {
+    let r = fly(&format!("name = \"t\"\nprofile = \"polar\"\n{CLASSICAL}"));
+    let inj = r.injection.as_ref().unwrap();
+    assert!((780.0..=880.0).contains(&inj.truth.perigee_km));
+    assert!(inj.error.apogee_km.abs() < 5.0 && inj.error.perigee_km.abs() < 5.0, "{}", r.summary());
+}
+
+#[test]
+fn a_test_stand_profile_has_no_injection() {
+    let r = fly(&format!("name = \"t\"\nprofile = \"sine\"\nduration_s = 20.0\n{CLASSICAL}"));
+    assert!(r.injection.is_none());
+    assert_eq!(r.frames.navigated, 8000);
+    assert!(r.final_nav_error.position_m < 10.0, "{}", r.summary());
+}
