@@ -9,13 +9,18 @@
 //! * [`stage_loop`] — ready → go → run → done → shutdown, with heartbeats, common to
 //!   every stage binary.
 //!
+//! Start-up is a two-phase barrier: a stage is Ready once its ports exist, and keeps
+//! attaching its ports to their peers (with a heartbeat stamped before each pass) until
+//! Go; the supervisor sends Go only after every stage has made a pass that began after
+//! the last stage became Ready — so every connection exists before the first frame.
+//!
 //! No algorithm lives here; stage libraries never see this crate.
 
 pub mod ports;
 pub mod signals;
 pub mod stage_loop;
 
-pub use ports::{Bus, BusError, Inbox, Outbox, Waker};
+pub use ports::{Bus, BusError, Connect, Inbox, Outbox, Waker};
 pub use stage_loop::{Counters, StageContext, Tick, Work, pump};
 
 /// Sets up `tracing` for a binary: RUST_LOG decides, `info` by default, to stderr.

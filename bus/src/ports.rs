@@ -203,9 +203,25 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Outbox<T> {
         Ok(())
     }
 
-    /// Connects to subscribers that appeared since the last send.
-    pub fn update_connections(&self) -> Result<(), BusError> {
-        self.publisher.update_connections().map_err(ctx(format!("connections of {}", self.topic)))
+}
+
+/// A port whose connections to its peers can be established ahead of the first frame.
+/// iceoryx2 drops what a back-pressured publisher sends into a connection its subscriber
+/// has not attached to yet once the buffer is full, so every port of the graph attaches
+/// before Go (see the stage loop's Ready phase).
+pub trait Connect {
+    fn connect(&self) -> Result<(), BusError>;
+}
+
+impl<T: ZeroCopySend + Debug + Copy + 'static> Connect for Outbox<T> {
+    fn connect(&self) -> Result<(), BusError> {
+        self.publisher.update_connections().map_err(ctx(format!("connections of the {} publisher", self.topic)))
+    }
+}
+
+impl<T: ZeroCopySend + Debug + Copy + 'static> Connect for Inbox<T> {
+    fn connect(&self) -> Result<(), BusError> {
+        self.subscriber.update_connections().map_err(ctx(format!("connections of the {} subscriber", self.topic)))
     }
 }
 

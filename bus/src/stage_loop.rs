@@ -2,7 +2,7 @@
 //! wait for Shutdown → release ports and exit. Heartbeats tell the supervisor where the
 //! stage is; SIGTERM/SIGINT end the loop cleanly at any point.
 
-use crate::ports::{Bus, BusError, Inbox, Outbox, Waker};
+use crate::ports::{Bus, BusError, Connect, Inbox, Outbox, Waker};
 use crate::signals;
 use icd::frames::{ControlFrame, ControlKind, EventFrame, Heartbeat, Sequenced, StageState, monotonic_ns};
 use icd::run::RunConfig;
@@ -74,6 +74,10 @@ impl StageContext {
     }
 
     fn beat(&self, state: StageState, c: &Counters) -> Result<(), BusError> {
+        self.beat_stamped(state, c, monotonic_ns())
+    }
+
+    fn beat_stamped(&self, state: StageState, c: &Counters, t_mono_ns: u64) -> Result<(), BusError> {
         self.heartbeat.send(&[Heartbeat {
             stage: self.stage as u32,
             state: state as u32,
@@ -83,7 +87,7 @@ impl StageContext {
             frames_in: c.frames_in,
             frames_out: c.frames_out,
             deadline_misses: c.deadline_misses,
-            t_mono_ns: monotonic_ns(),
+            t_mono_ns,
         }])
     }
 
@@ -93,10 +97,11 @@ impl StageContext {
         Ok(v)
     }
 
-    /// Runs the stage: `work` is called whenever something may have arrived.
-    pub fn run(self, mut work: impl FnMut(&mut Tick) -> Result<Work, BusError>) -> ExitCode {
+    /// Runs the stage: `ports` are the stage's own ports (attached before Go), `work` is
+    /// called whenever something may have arrived.
+    pub fn run(self, ports: &[&dyn Connect], mut work: impl FnMut(&mut Tick) -> Result<Work, BusError>) -> ExitCode {
         let stage = self.stage;
-        match self.run_inner(&mut work) {
+        match self.run_inner(ports, &mut work) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 tracing::error!(%stage, "stage failed: {e}");
@@ -106,7 +111,7 @@ impl StageContext {
         }
     }
 
-    fn run_inner(&self, work: &mut impl FnMut(&mut Tick) -> Result<Work, BusError>) -> Result<(), BusError> {
+    fn run_inner(&self, ports: &[&dyn Connect], work: &mut impl FnMut(&mut Tick) -> Result<Work, BusError>) -> Result<(), BusError> {
         let mut counters = Counters::default();
         // Ready until Go: every port of this stage exists.
         let mut pending = Vec::new();
@@ -115,7 +120,13 @@ impl StageContext {
                 tracing::info!(stage = %self.stage, "terminated before the flight started");
                 return Ok(());
             }
-            self.beat(StageState::Ready, &counters)?;
+            // The stamp precedes the pass: a beat stamped after the supervisor saw the whole
+            // graph Ready proves this stage attached to every peer.
+            let stamp = monotonic_ns();
+            for p in ports.iter().copied().chain([&self.heartbeat as &dyn Connect, &self.control, &self.events]) {
+                p.connect()?;
+            }
+            self.beat_stamped(StageState::Ready, &counters, stamp)?;
             let controls = self.controls()?;
             if controls.iter().any(|c| ControlKind::from_code(c.kind) == ControlKind::Shutdown) {
                 return Ok(());
@@ -124,7 +135,7 @@ impl StageContext {
                 pending.extend_from_slice(&controls[go + 1..]);
                 break;
             }
-            self.waker.wait(Duration::from_millis(20))?;
+            self.waker.wait(Duration::from_millis(10))?;
         }
         tracing::debug!(stage = %self.stage, "go");
         let mut state = StageState::Running;

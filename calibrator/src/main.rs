@@ -28,7 +28,7 @@ fn main() -> ExitCode {
     };
     let mut cal = Calibrator::new();
     let mut updates = Vec::new();
-    ctx.run(move |tick| {
+    ctx.run(&[&comp_in, &est_in, &coeff_out], |tick| {
         let c = &mut *tick.counters;
         let n = comp_in.drain(|f| cal.push_comp(f))? + est_in.drain(|f| cal.push_est(f))?;
         c.frames_in += n as u64;

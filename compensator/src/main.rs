@@ -28,7 +28,7 @@ fn main() -> ExitCode {
         }
     };
     let mut comp = Compensator::new(&ctx.run.ground);
-    ctx.run(move |tick| {
+    ctx.run(&[&raw_in, &coeff_in, &comp_out], |tick| {
         let mut rejected = Vec::new();
         coeff_in.drain(|u| comp.offer_logged(u, &mut rejected))?;
         tick.events.send(&rejected)?;

@@ -26,5 +26,5 @@ fn main() -> ExitCode {
         }
     };
     let mut weigher = Weigher::new(WeigherConfig::from_scenario(&ctx.run.scenario));
-    ctx.run(move |tick| pump(tick, &comp_in, &est_out, batch, total, |c, ev| weigher.step(c, ev)))
+    ctx.run(&[&comp_in, &est_out], |tick| pump(tick, &comp_in, &est_out, batch, total, |c, ev| weigher.step(c, ev)))
 }

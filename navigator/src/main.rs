@@ -26,5 +26,5 @@ fn main() -> ExitCode {
         }
     };
     let mut nav = Navigator::new(&ctx.run.alignment);
-    ctx.run(move |tick| pump(tick, &est_in, &nav_out, batch, total, |e, ev| nav.step(e, ev)))
+    ctx.run(&[&est_in, &nav_out], |tick| pump(tick, &est_in, &nav_out, batch, total, |e, ev| nav.step(e, ev)))
 }

@@ -35,7 +35,7 @@ fn main() -> ExitCode {
     let mut truths = Vec::with_capacity(batch);
     let mut start_ns = None;
     let mut late_episode = false;
-    ctx.run(move |tick| {
+    ctx.run(&[&raw_out, &truth_out], |tick| {
         let c = &mut *tick.counters;
         let now = monotonic_ns();
         let t0 = *start_ns.get_or_insert(now);
