@@ -4,7 +4,9 @@
 
 use crate::ports::{Bus, BusError, Connect, Inbox, Outbox, Waker};
 use crate::signals;
-use icd::frames::{ControlFrame, ControlKind, EventFrame, Heartbeat, Sequenced, StageState, monotonic_ns};
+use icd::frames::{
+    ControlFrame, ControlKind, EventFrame, Heartbeat, Sequenced, StageState, monotonic_ns,
+};
 use icd::run::RunConfig;
 use icd::services;
 use icd::stage::Stage;
@@ -28,10 +30,28 @@ pub enum Work {
     Busy,
     /// Nothing to do until woken.
     Idle,
-    /// Nothing to do for at most this long (a paced emitter).
-    Sleep(Duration),
+    /// Nothing to do until this CLOCK_MONOTONIC time (a paced emitter): slept precisely
+    /// (absolute clock_nanosleep) when near, in wake-event waits while far.
+    SleepUntil(u64),
     /// The stage has done the last frame of the flight.
     Finished,
+}
+
+/// Sleeps until a CLOCK_MONOTONIC time; returns early on a signal.
+pub fn sleep_until(t_mono_ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (t_mono_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (t_mono_ns % 1_000_000_000) as libc::c_long,
+    };
+    // SAFETY: plain absolute sleep on a timespec we own.
+    unsafe {
+        libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &ts,
+            std::ptr::null_mut(),
+        )
+    };
 }
 
 /// What a stage's work sees on each call.
@@ -63,21 +83,45 @@ impl StageContext {
     pub fn from_args(stage: Stage) -> Result<StageContext, String> {
         crate::init_tracing();
         signals::install();
-        let path = std::env::args().nth(1).ok_or_else(|| format!("usage: {} RUN.json (started by the supervisor)", stage.executable()))?;
+        let path = std::env::args().nth(1).ok_or_else(|| {
+            format!(
+                "usage: {} RUN.json (started by the supervisor)",
+                stage.executable()
+            )
+        })?;
         let run = RunConfig::read(std::path::Path::new(&path))?;
         let bus = Bus::open(&run.run_id, &run.run_dir, stage.name()).map_err(|e| e.to_string())?;
-        let heartbeat = bus.outbox::<Heartbeat>(&services::HEARTBEAT, 1).map_err(|e| e.to_string())?;
-        let control = bus.inbox::<ControlFrame>(&services::CONTROL).map_err(|e| e.to_string())?;
+        let heartbeat = bus
+            .outbox::<Heartbeat>(&services::HEARTBEAT, 1)
+            .map_err(|e| e.to_string())?;
+        let control = bus
+            .inbox::<ControlFrame>(&services::CONTROL)
+            .map_err(|e| e.to_string())?;
         let waker = bus.waker(stage).map_err(|e| e.to_string())?;
-        let events = bus.outbox::<EventFrame>(&services::EVENTS, 64).map_err(|e| e.to_string())?;
-        Ok(StageContext { stage, run, bus, heartbeat, control, waker, events })
+        let events = bus
+            .outbox::<EventFrame>(&services::EVENTS, 64)
+            .map_err(|e| e.to_string())?;
+        Ok(StageContext {
+            stage,
+            run,
+            bus,
+            heartbeat,
+            control,
+            waker,
+            events,
+        })
     }
 
     fn beat(&self, state: StageState, c: &Counters) -> Result<(), BusError> {
         self.beat_stamped(state, c, monotonic_ns())
     }
 
-    fn beat_stamped(&self, state: StageState, c: &Counters, t_mono_ns: u64) -> Result<(), BusError> {
+    fn beat_stamped(
+        &self,
+        state: StageState,
+        c: &Counters,
+        t_mono_ns: u64,
+    ) -> Result<(), BusError> {
         self.heartbeat.send(&[Heartbeat {
             stage: self.stage as u32,
             state: state as u32,
@@ -99,7 +143,11 @@ impl StageContext {
 
     /// Runs the stage: `ports` are the stage's own ports (attached before Go), `work` is
     /// called whenever something may have arrived.
-    pub fn run(self, ports: &[&dyn Connect], mut work: impl FnMut(&mut Tick) -> Result<Work, BusError>) -> ExitCode {
+    pub fn run(
+        self,
+        ports: &[&dyn Connect],
+        mut work: impl FnMut(&mut Tick) -> Result<Work, BusError>,
+    ) -> ExitCode {
         let stage = self.stage;
         match self.run_inner(ports, &mut work) {
             Ok(()) => ExitCode::SUCCESS,
@@ -111,7 +159,11 @@ impl StageContext {
         }
     }
 
-    fn run_inner(&self, ports: &[&dyn Connect], work: &mut impl FnMut(&mut Tick) -> Result<Work, BusError>) -> Result<(), BusError> {
+    fn run_inner(
+        &self,
+        ports: &[&dyn Connect],
+        work: &mut impl FnMut(&mut Tick) -> Result<Work, BusError>,
+    ) -> Result<(), BusError> {
         let mut counters = Counters::default();
         // Ready until Go: every port of this stage exists.
         let mut pending = Vec::new();
@@ -123,15 +175,25 @@ impl StageContext {
             // The stamp precedes the pass: a beat stamped after the supervisor saw the whole
             // graph Ready proves this stage attached to every peer.
             let stamp = monotonic_ns();
-            for p in ports.iter().copied().chain([&self.heartbeat as &dyn Connect, &self.control, &self.events]) {
+            for p in ports.iter().copied().chain([
+                &self.heartbeat as &dyn Connect,
+                &self.control,
+                &self.events,
+            ]) {
                 p.connect()?;
             }
             self.beat_stamped(StageState::Ready, &counters, stamp)?;
             let controls = self.controls()?;
-            if controls.iter().any(|c| ControlKind::from_code(c.kind) == ControlKind::Shutdown) {
+            if controls
+                .iter()
+                .any(|c| ControlKind::from_code(c.kind) == ControlKind::Shutdown)
+            {
                 return Ok(());
             }
-            if let Some(go) = controls.iter().position(|c| ControlKind::from_code(c.kind) == ControlKind::Go) {
+            if let Some(go) = controls
+                .iter()
+                .position(|c| ControlKind::from_code(c.kind) == ControlKind::Go)
+            {
                 pending.extend_from_slice(&controls[go + 1..]);
                 break;
             }
@@ -148,19 +210,33 @@ impl StageContext {
             }
             let mut controls = std::mem::take(&mut pending);
             controls.extend(self.controls()?);
-            if controls.iter().any(|c| ControlKind::from_code(c.kind) == ControlKind::Shutdown) {
+            if controls
+                .iter()
+                .any(|c| ControlKind::from_code(c.kind) == ControlKind::Shutdown)
+            {
                 break;
             }
             let before = state;
             let next = if state == StageState::Done {
                 Work::Idle
             } else {
-                work(&mut Tick { counters: &mut counters, controls: &controls, events: &self.events })?
+                work(&mut Tick {
+                    counters: &mut counters,
+                    controls: &controls,
+                    events: &self.events,
+                })?
             };
             match next {
                 Work::Busy => {}
                 Work::Idle => self.waker.wait(WAKE_TIMEOUT)?,
-                Work::Sleep(d) => self.waker.wait(d.min(WAKE_TIMEOUT))?,
+                Work::SleepUntil(t) => {
+                    let left = Duration::from_nanos(t.saturating_sub(monotonic_ns()));
+                    if left > WAKE_TIMEOUT {
+                        self.waker.wait(left - WAKE_TIMEOUT)?;
+                    } else {
+                        sleep_until(t);
+                    }
+                }
                 Work::Finished => {
                     state = StageState::Done;
                     self.waker.wait(WAKE_TIMEOUT)?;

@@ -7,7 +7,9 @@
 //! See `DESIGN.md` beside this file for the requirements this stage meets.
 
 use icd::calibration::{GroundCalibration, MAX_C0_MPS2, MAX_C1, MAX_C2_PER_MPS2};
-use icd::frames::{CoeffUpdate, CompFrame, EventFrame, EventKind, RawFrame, SensorMask, SeqGuard, SeqVerdict};
+use icd::frames::{
+    CoeffUpdate, CompFrame, EventFrame, EventKind, RawFrame, SensorMask, SeqGuard, SeqVerdict,
+};
 use icd::stage::Stage;
 use icd::{ACCELS, G0_MPS2};
 use std::collections::VecDeque;
@@ -20,11 +22,17 @@ pub const ACCEL_RANGE_MPS2: f64 = 50.0 * G0_MPS2;
 pub enum Rejection {
     NotFinite,
     /// Total coefficients would leave the plausible range of the ground calibration file.
-    BeyondLimits { sensor: usize },
+    BeyondLimits {
+        sensor: usize,
+    },
     /// Not newer than the newest update already accepted.
-    Stale { have: u32 },
+    Stale {
+        have: u32,
+    },
     /// Takes effect at a frame already compensated.
-    TooLate { next_seq: u64 },
+    TooLate {
+        next_seq: u64,
+    },
 }
 
 /// Total coefficients of the six sensors.
@@ -104,19 +112,28 @@ impl Compensator {
             return Err(Rejection::NotFinite);
         }
         if u.version <= self.newest_version {
-            return Err(Rejection::Stale { have: self.newest_version });
+            return Err(Rejection::Stale {
+                have: self.newest_version,
+            });
         }
         if u.effective_seq < self.seq.next() {
-            return Err(Rejection::TooLate { next_seq: self.seq.next() });
+            return Err(Rejection::TooLate {
+                next_seq: self.seq.next(),
+            });
         }
         let total = CoeffSet::with_correction(&self.ground, u);
         for i in 0..ACCELS {
-            if total.c0_mps2[i].abs() > MAX_C0_MPS2 || total.c1[i].abs() > MAX_C1 || total.c2_per_mps2[i].abs() > MAX_C2_PER_MPS2 {
+            if total.c0_mps2[i].abs() > MAX_C0_MPS2
+                || total.c1[i].abs() > MAX_C1
+                || total.c2_per_mps2[i].abs() > MAX_C2_PER_MPS2
+            {
                 return Err(Rejection::BeyondLimits { sensor: i });
             }
         }
         self.newest_version = u.version;
-        let at = self.pending.partition_point(|p| p.effective_seq <= u.effective_seq);
+        let at = self
+            .pending
+            .partition_point(|p| p.effective_seq <= u.effective_seq);
         self.pending.insert(at, *u);
         Ok(())
     }
@@ -128,9 +145,19 @@ impl Compensator {
                 Rejection::BeyondLimits { sensor } => sensor as u32 + 1,
                 _ => 0,
             };
-            tracing::warn!(version = u.version, effective_seq = u.effective_seq, ?why, "coefficient update rejected");
-            let mut e = EventFrame::new(EventKind::CoeffRejected, Stage::Compensator, u.effective_seq, 0)
-                .with_values(u.version as f64, u.effective_seq as f64);
+            tracing::warn!(
+                version = u.version,
+                effective_seq = u.effective_seq,
+                ?why,
+                "coefficient update rejected"
+            );
+            let mut e = EventFrame::new(
+                EventKind::CoeffRejected,
+                Stage::Compensator,
+                u.effective_seq,
+                0,
+            )
+            .with_values(u.version as f64, u.effective_seq as f64);
             e.sensor = sensor;
             events.push(e);
         }
@@ -140,26 +167,46 @@ impl Compensator {
     pub fn step(&mut self, raw: &RawFrame, events: &mut Vec<EventFrame>) -> Option<CompFrame> {
         match self.seq.check(raw.seq) {
             SeqVerdict::Repeat => {
-                events.push(EventFrame::new(EventKind::BadFrame, Stage::Compensator, raw.seq, raw.t_ns).with_values(raw.seq as f64, 0.0));
+                events.push(
+                    EventFrame::new(EventKind::BadFrame, Stage::Compensator, raw.seq, raw.t_ns)
+                        .with_values(raw.seq as f64, 0.0),
+                );
                 return None;
             }
             SeqVerdict::Gap { missing } => {
-                events.push(EventFrame::new(EventKind::FrameGap, Stage::Compensator, raw.seq, raw.t_ns).with_values(missing as f64, 0.0));
+                events.push(
+                    EventFrame::new(EventKind::FrameGap, Stage::Compensator, raw.seq, raw.t_ns)
+                        .with_values(missing as f64, 0.0),
+                );
             }
             SeqVerdict::Next => {}
         }
-        while self.pending.front().is_some_and(|u| u.effective_seq <= raw.seq) {
+        while self
+            .pending
+            .front()
+            .is_some_and(|u| u.effective_seq <= raw.seq)
+        {
             let u = self.pending.pop_front().expect("front exists");
             self.current = CoeffSet::with_correction(&self.ground, &u);
             events.push(
-                EventFrame::new(EventKind::CoeffUpdate, Stage::Compensator, raw.seq, raw.t_ns).with_values(u.version as f64, u.sensors as f64),
+                EventFrame::new(
+                    EventKind::CoeffUpdate,
+                    Stage::Compensator,
+                    raw.seq,
+                    raw.t_ns,
+                )
+                .with_values(u.version as f64, u.sensors as f64),
             );
         }
         let mut accel = [0.0; ACCELS];
         let mut valid: SensorMask = 0;
         for (i, a) in accel.iter_mut().enumerate() {
             let m = raw.accel_mps2[i];
-            match self.current.invert(i, m).filter(|x| m.is_finite() && x.abs() <= ACCEL_RANGE_MPS2) {
+            match self
+                .current
+                .invert(i, m)
+                .filter(|x| m.is_finite() && x.abs() <= ACCEL_RANGE_MPS2)
+            {
                 Some(x) => {
                     *a = x;
                     valid |= 1 << i;
@@ -171,7 +218,9 @@ impl Compensator {
         let newly = invalid & !self.was_invalid;
         for i in (0..ACCELS).filter(|i| newly & (1 << i) != 0) {
             events.push(
-                EventFrame::new(EventKind::BadFrame, Stage::Compensator, raw.seq, raw.t_ns).with_sensor(i).with_values(raw.accel_mps2[i], 0.0),
+                EventFrame::new(EventKind::BadFrame, Stage::Compensator, raw.seq, raw.t_ns)
+                    .with_sensor(i)
+                    .with_values(raw.accel_mps2[i], 0.0),
             );
         }
         self.was_invalid = invalid;
@@ -195,7 +244,14 @@ mod tests {
     use super::*;
 
     fn raw(seq: u64, accel: [f64; 6]) -> RawFrame {
-        RawFrame { seq, t_ns: (seq + 1) * 2_500_000, t_emit_ns: 0, dt_ns: 2_500_000, accel_mps2: accel, gyro_rad: [0.0; 3] }
+        RawFrame {
+            seq,
+            t_ns: (seq + 1) * 2_500_000,
+            t_emit_ns: 0,
+            dt_ns: 2_500_000,
+            accel_mps2: accel,
+            gyro_rad: [0.0; 3],
+        }
     }
 
     fn forward(c: &CoeffSet, i: usize, a: f64) -> f64 {
@@ -209,7 +265,10 @@ mod tests {
         for i in 0..ACCELS {
             for a in [-300.0, -9.8, 0.0, 1e-3, 23.0, 400.0] {
                 let back = c.invert(i, forward(c, i, a)).unwrap();
-                assert!((back - a).abs() <= 1e-12 * a.abs().max(1.0), "sensor {i} a {a} back {back}");
+                assert!(
+                    (back - a).abs() <= 1e-12 * a.abs().max(1.0),
+                    "sensor {i} a {a} back {back}"
+                );
             }
         }
     }
@@ -218,11 +277,18 @@ mod tests {
     fn an_update_applies_exactly_at_its_frame() {
         let mut comp = Compensator::new(&GroundCalibration::builtin());
         let mut ev = Vec::new();
-        let mut u = CoeffUpdate { effective_seq: 3, version: 1, sensors: 0b100, ..Default::default() };
+        let mut u = CoeffUpdate {
+            effective_seq: 3,
+            version: 1,
+            sensors: 0b100,
+            ..Default::default()
+        };
         u.dc0_mps2[2] = 0.01;
         comp.offer(&u).unwrap();
         let m = [1.0; 6];
-        let outs: Vec<_> = (0..5).map(|k| comp.step(&raw(k, m), &mut ev).unwrap()).collect();
+        let outs: Vec<_> = (0..5)
+            .map(|k| comp.step(&raw(k, m), &mut ev).unwrap())
+            .collect();
         let base = outs[0].accel_mps2[2];
         assert_eq!(outs[2].accel_mps2[2], base);
         assert_eq!(outs[2].coeff_version, 0);
@@ -231,7 +297,12 @@ mod tests {
         let c1 = GroundCalibration::builtin().sensor(2).c1;
         assert!((base - outs[3].accel_mps2[2] - 0.01 / (1.0 + c1)).abs() < 1e-6);
         assert_eq!(outs[4].accel_mps2[0], outs[0].accel_mps2[0]);
-        assert_eq!(ev.iter().filter(|e| e.kind == EventKind::CoeffUpdate as u32).count(), 1);
+        assert_eq!(
+            ev.iter()
+                .filter(|e| e.kind == EventKind::CoeffUpdate as u32)
+                .count(),
+            1
+        );
         assert_eq!(ev[0].seq, 3);
     }
 
@@ -239,17 +310,47 @@ mod tests {
     fn bad_updates_are_rejected_with_an_event() {
         let mut comp = Compensator::new(&GroundCalibration::builtin());
         let mut ev = Vec::new();
-        let mut huge = CoeffUpdate { effective_seq: 10, version: 1, sensors: 1, ..Default::default() };
+        let mut huge = CoeffUpdate {
+            effective_seq: 10,
+            version: 1,
+            sensors: 1,
+            ..Default::default()
+        };
         huge.dc0_mps2[0] = 5.0;
-        assert_eq!(comp.offer(&huge), Err(Rejection::BeyondLimits { sensor: 0 }));
-        let mut nan = CoeffUpdate { effective_seq: 10, version: 1, ..Default::default() };
+        assert_eq!(
+            comp.offer(&huge),
+            Err(Rejection::BeyondLimits { sensor: 0 })
+        );
+        let mut nan = CoeffUpdate {
+            effective_seq: 10,
+            version: 1,
+            ..Default::default()
+        };
         nan.dc1[3] = f64::NAN;
         assert_eq!(comp.offer(&nan), Err(Rejection::NotFinite));
-        let ok = CoeffUpdate { effective_seq: 10, version: 2, ..Default::default() };
+        let ok = CoeffUpdate {
+            effective_seq: 10,
+            version: 2,
+            ..Default::default()
+        };
         comp.offer(&ok).unwrap();
-        assert_eq!(comp.offer(&CoeffUpdate { version: 2, effective_seq: 11, ..Default::default() }), Err(Rejection::Stale { have: 2 }));
+        assert_eq!(
+            comp.offer(&CoeffUpdate {
+                version: 2,
+                effective_seq: 11,
+                ..Default::default()
+            }),
+            Err(Rejection::Stale { have: 2 })
+        );
         comp.step(&raw(0, [0.0; 6]), &mut ev);
-        assert_eq!(comp.offer(&CoeffUpdate { version: 3, effective_seq: 0, ..Default::default() }), Err(Rejection::TooLate { next_seq: 1 }));
+        assert_eq!(
+            comp.offer(&CoeffUpdate {
+                version: 3,
+                effective_seq: 0,
+                ..Default::default()
+            }),
+            Err(Rejection::TooLate { next_seq: 1 })
+        );
         comp.offer_logged(&huge, &mut ev);
         assert_eq!(ev.last().unwrap().kind, EventKind::CoeffRejected as u32);
     }
@@ -258,10 +359,13 @@ mod tests {
     fn nan_and_out_of_range_samples_are_flagged_once() {
         let mut comp = Compensator::new(&GroundCalibration::builtin());
         let mut ev = Vec::new();
-        let c = comp.step(&raw(0, [1.0, f64::NAN, 1.0, 1e6, 1.0, 1.0]), &mut ev).unwrap();
+        let c = comp
+            .step(&raw(0, [1.0, f64::NAN, 1.0, 1e6, 1.0, 1.0]), &mut ev)
+            .unwrap();
         assert_eq!(c.valid, 0b11_0101);
         assert_eq!(ev.len(), 2);
-        comp.step(&raw(1, [1.0, f64::NAN, 1.0, 1e6, 1.0, 1.0]), &mut ev).unwrap();
+        comp.step(&raw(1, [1.0, f64::NAN, 1.0, 1e6, 1.0, 1.0]), &mut ev)
+            .unwrap();
         assert_eq!(ev.len(), 2, "a persisting bad sensor is one event");
     }
 
@@ -273,7 +377,10 @@ mod tests {
         assert!(comp.step(&raw(0, [1.0; 6]), &mut ev).is_none());
         comp.step(&raw(5, [1.0; 6]), &mut ev).unwrap();
         let kinds: Vec<_> = ev.iter().map(|e| e.kind).collect();
-        assert_eq!(kinds, [EventKind::BadFrame as u32, EventKind::FrameGap as u32]);
+        assert_eq!(
+            kinds,
+            [EventKind::BadFrame as u32, EventKind::FrameGap as u32]
+        );
         assert_eq!(ev[1].value, 4.0);
     }
 }

@@ -15,7 +15,10 @@
 
 pub mod lse;
 
-use icd::frames::{ALL_ACCELS, CompFrame, EstFrame, EventFrame, EventKind, FdiMode, SensorMask, SeqGuard, SeqVerdict};
+use icd::frames::{
+    ALL_ACCELS, CompFrame, EstFrame, EventFrame, EventKind, FdiMode, SensorMask, SeqGuard,
+    SeqVerdict,
+};
 use icd::geometry::hexad_h;
 use icd::scenario::{Scenario, Scheme};
 use icd::stage::Stage;
@@ -42,7 +45,9 @@ impl WeigherConfig {
         let white = sn.accel_noise_ug_rthz * (s.rate_hz as f64).sqrt();
         let quant = sn.accel_quantization_ug / 12f64.sqrt();
         // A floor of 1 µg keeps the test meaningful on ideal (noise-free) sensors.
-        let sigma_ug = (white * white + sn.accel_bias_instability_ug.powi(2) + quant * quant).sqrt().max(1.0);
+        let sigma_ug = (white * white + sn.accel_bias_instability_ug.powi(2) + quant * quant)
+            .sqrt()
+            .max(1.0);
         WeigherConfig {
             sigma_mps2: sigma_ug * UG_MPS2,
             false_alarm_probability: s.fdi.false_alarm_probability,
@@ -68,9 +73,19 @@ pub struct Weigher {
 impl Weigher {
     pub fn new(cfg: WeigherConfig) -> Weigher {
         let threshold = std::array::from_fn(|k| {
-            ChiSquared::new((k + 1) as f64).expect("dof > 0").inverse_cdf(1.0 - cfg.false_alarm_probability)
+            ChiSquared::new((k + 1) as f64)
+                .expect("dof > 0")
+                .inverse_cdf(1.0 - cfg.false_alarm_probability)
         });
-        Weigher { cfg, h: hexad_h(), threshold, isolated: 0, persistence: [0; ACCELS], last_detection_seq: None, seq: SeqGuard::default() }
+        Weigher {
+            cfg,
+            h: hexad_h(),
+            threshold,
+            isolated: 0,
+            persistence: [0; ACCELS],
+            last_detection_seq: None,
+            seq: SeqGuard::default(),
+        }
     }
 
     pub fn isolated(&self) -> SensorMask {
@@ -86,11 +101,17 @@ impl Weigher {
     pub fn step(&mut self, c: &CompFrame, events: &mut Vec<EventFrame>) -> Option<EstFrame> {
         match self.seq.check(c.seq) {
             SeqVerdict::Repeat => {
-                events.push(EventFrame::new(EventKind::BadFrame, Stage::FdiWeigher, c.seq, c.t_ns).with_values(c.seq as f64, 0.0));
+                events.push(
+                    EventFrame::new(EventKind::BadFrame, Stage::FdiWeigher, c.seq, c.t_ns)
+                        .with_values(c.seq as f64, 0.0),
+                );
                 return None;
             }
             SeqVerdict::Gap { missing } => {
-                events.push(EventFrame::new(EventKind::FrameGap, Stage::FdiWeigher, c.seq, c.t_ns).with_values(missing as f64, 0.0));
+                events.push(
+                    EventFrame::new(EventKind::FrameGap, Stage::FdiWeigher, c.seq, c.t_ns)
+                        .with_values(missing as f64, 0.0),
+                );
             }
             SeqVerdict::Next => {}
         }
@@ -116,7 +137,13 @@ impl Weigher {
                 return Some(est);
             };
             est.f_body_mps2 = sol.x.into();
-            est.weights = std::array::from_fn(|i| if used & (1 << i) != 0 { weights_in[i] } else { 0.0 });
+            est.weights = std::array::from_fn(|i| {
+                if used & (1 << i) != 0 {
+                    weights_in[i]
+                } else {
+                    0.0
+                }
+            });
             est.fault_estimate_mps2 = sol.error_estimate(used);
             if n >= 4 {
                 let chi2 = sol.parity_norm2() / (self.cfg.sigma_mps2 * self.cfg.sigma_mps2);
@@ -138,7 +165,12 @@ impl Weigher {
             if let Some(k) = self.classical_isolation(&est) {
                 self.isolated |= 1 << k;
                 self.persistence = [0; ACCELS];
-                tracing::warn!(sensor = k + 1, seq = c.seq, estimate_mps2 = est.fault_estimate_mps2[k], "sensor isolated");
+                tracing::warn!(
+                    sensor = k + 1,
+                    seq = c.seq,
+                    estimate_mps2 = est.fault_estimate_mps2[k],
+                    "sensor isolated"
+                );
                 events.push(
                     EventFrame::new(EventKind::Isolated, Stage::FdiWeigher, c.seq, c.t_ns)
                         .with_sensor(k)
@@ -156,11 +188,17 @@ impl Weigher {
         if est.detected == 0 {
             return;
         }
-        let new_episode = self.last_detection_seq.is_none_or(|s| est.seq > s + self.cfg.episode_gap_frames);
+        let new_episode = self
+            .last_detection_seq
+            .is_none_or(|s| est.seq > s + self.cfg.episode_gap_frames);
         self.last_detection_seq = Some(est.seq);
         if new_episode {
             let mut e = EventFrame::new(EventKind::Detected, Stage::FdiWeigher, est.seq, est.t_ns);
-            let value = if est.blamed > 0 { est.fault_estimate_mps2[est.blamed as usize - 1] } else { 0.0 };
+            let value = if est.blamed > 0 {
+                est.fault_estimate_mps2[est.blamed as usize - 1]
+            } else {
+                0.0
+            };
             e.sensor = est.blamed as u32;
             events.push(e.with_values(value, est.parity_chi2));
         }
@@ -171,7 +209,8 @@ impl Weigher {
     fn classical_isolation(&mut self, est: &EstFrame) -> Option<usize> {
         let blamed = (est.blamed > 0).then(|| est.blamed as usize - 1);
         for i in 0..ACCELS {
-            let over = blamed == Some(i) && est.fault_estimate_mps2[i].abs() > self.cfg.classical_isolation_mps2;
+            let over = blamed == Some(i)
+                && est.fault_estimate_mps2[i].abs() > self.cfg.classical_isolation_mps2;
             self.persistence[i] = if over { self.persistence[i] + 1 } else { 0 };
         }
         let k = blamed?;
@@ -186,7 +225,10 @@ mod tests {
 
     fn config() -> WeigherConfig {
         let (s, _) = Scenario::load("gto-nominal").unwrap();
-        WeigherConfig { scheme: Scheme::CLASSICAL, ..WeigherConfig::from_scenario(&s) }
+        WeigherConfig {
+            scheme: Scheme::CLASSICAL,
+            ..WeigherConfig::from_scenario(&s)
+        }
     }
 
     fn frame(seq: u64, f: Vector3<f64>, fault: Option<(usize, f64)>) -> CompFrame {
@@ -195,14 +237,25 @@ mod tests {
         if let Some((k, b)) = fault {
             m[k] += b;
         }
-        CompFrame { seq, t_ns: (seq + 1) * 2_500_000, dt_ns: 2_500_000, accel_mps2: m, valid: ALL_ACCELS, ..Default::default() }
+        CompFrame {
+            seq,
+            t_ns: (seq + 1) * 2_500_000,
+            dt_ns: 2_500_000,
+            accel_mps2: m,
+            valid: ALL_ACCELS,
+            ..Default::default()
+        }
     }
 
     #[test]
     fn the_threshold_is_the_chi2_quantile() {
         let w = Weigher::new(config());
         // Closed-form χ²(3) tail: Q(x) = erfc(√(x/2)) + √(2x/π)·e^(−x/2); Q(35.4058) = 1e-7.
-        assert!((w.threshold(3) - 35.4058).abs() < 1e-3, "{}", w.threshold(3));
+        assert!(
+            (w.threshold(3) - 35.4058).abs() < 1e-3,
+            "{}",
+            w.threshold(3)
+        );
         assert!(w.threshold(1) < w.threshold(2) && w.threshold(2) < w.threshold(3));
     }
 
@@ -217,11 +270,21 @@ mod tests {
             for seq in 0..20 {
                 last = w.step(&frame(seq, f, Some((k, b))), &mut ev);
             }
-            let iso: Vec<_> = ev.iter().filter(|e| e.kind == EventKind::Isolated as u32).collect();
+            let iso: Vec<_> = ev
+                .iter()
+                .filter(|e| e.kind == EventKind::Isolated as u32)
+                .collect();
             assert_eq!(iso.len(), 1, "sensor {k}");
             assert_eq!(iso[0].sensor as usize, k + 1);
-            assert!((iso[0].value - b).abs() < 1e-9, "estimate {} want {b}", iso[0].value);
-            let det = ev.iter().find(|e| e.kind == EventKind::Detected as u32).unwrap();
+            assert!(
+                (iso[0].value - b).abs() < 1e-9,
+                "estimate {} want {b}",
+                iso[0].value
+            );
+            let det = ev
+                .iter()
+                .find(|e| e.kind == EventKind::Detected as u32)
+                .unwrap();
             assert_eq!(det.seq, 0, "detected in the first faulty frame");
             let last = last.unwrap();
             assert_eq!(last.isolated, 1 << k);
@@ -237,11 +300,21 @@ mod tests {
         let mut w = Weigher::new(config());
         let mut ev = Vec::new();
         for seq in 0..100 {
-            let e = w.step(&frame(seq, Vector3::new(20.0, 0.0, 0.0), Some((2, 10.0 * MG_MPS2))), &mut ev).unwrap();
+            let e = w
+                .step(
+                    &frame(seq, Vector3::new(20.0, 0.0, 0.0), Some((2, 10.0 * MG_MPS2))),
+                    &mut ev,
+                )
+                .unwrap();
             assert_eq!(e.blamed, 3);
         }
         assert_eq!(w.isolated(), 0);
-        assert_eq!(ev.iter().filter(|e| e.kind == EventKind::Detected as u32).count(), 1);
+        assert_eq!(
+            ev.iter()
+                .filter(|e| e.kind == EventKind::Detected as u32)
+                .count(),
+            1
+        );
     }
 
     #[test]

@@ -37,7 +37,12 @@ impl Solution {
 
 /// Weighted LSE X = (HᵀWH)⁻¹HᵀW·M over the sensors of `used`; `None` if fewer than three
 /// sensors (or a degenerate subset) leave the normal matrix singular.
-pub fn solve(h: &SMatrix<f64, ACCELS, 3>, m: &[f64; ACCELS], used: SensorMask, weights: &[f64; ACCELS]) -> Option<Solution> {
+pub fn solve(
+    h: &SMatrix<f64, ACCELS, 3>,
+    m: &[f64; ACCELS],
+    used: SensorMask,
+    weights: &[f64; ACCELS],
+) -> Option<Solution> {
     let mut normal_w = Matrix3::zeros();
     let mut rhs_w = Vector3::zeros();
     let mut normal = Matrix3::zeros();
@@ -57,7 +62,11 @@ pub fn solve(h: &SMatrix<f64, ACCELS, 3>, m: &[f64; ACCELS], used: SensorMask, w
         residual[i] = m[i] - hi.dot(&x);
         p_diag[i] = hi.dot(&(normal_inv * hi));
     }
-    Some(Solution { x, residual, p_diag })
+    Some(Solution {
+        x,
+        residual,
+        p_diag,
+    })
 }
 
 #[cfg(test)]
@@ -84,7 +93,10 @@ mod tests {
             let mut m: [f64; 6] = std::array::from_fn(|i| h.row(i).transpose().dot(&f));
             m[k] += 0.098;
             let s = solve(&h, &m, ALL_ACCELS, &[1.0; 6]).unwrap();
-            assert!((s.residual[k] - 0.049).abs() < 1e-12, "own residual shows b/2");
+            assert!(
+                (s.residual[k] - 0.049).abs() < 1e-12,
+                "own residual shows b/2"
+            );
             let e = s.error_estimate(ALL_ACCELS);
             assert!((e[k] - 0.098).abs() < 1e-12);
         }

@@ -360,7 +360,10 @@ impl EventFrame {
 /// Monotonic clock in nanoseconds (CLOCK_MONOTONIC is shared by every process of the machine,
 /// so stamps taken in one process can be compared in another).
 pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
     // SAFETY: clock_gettime writes one timespec into memory we own.
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
@@ -434,7 +437,9 @@ pub trait Sequenced {
 macro_rules! sequenced {
     ($($t:ty),*) => { $(impl Sequenced for $t { fn seq(&self) -> u64 { self.seq } })* };
 }
-sequenced!(RawFrame, TruthFrame, CompFrame, EstFrame, NavFrame, EventFrame);
+sequenced!(
+    RawFrame, TruthFrame, CompFrame, EstFrame, NavFrame, EventFrame
+);
 
 /// What a stage should do with an incoming frame, by its `seq`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -470,7 +475,11 @@ impl SeqGuard {
         }
         let missing = seq - self.next;
         self.next = seq + 1;
-        if missing == 0 { SeqVerdict::Next } else { SeqVerdict::Gap { missing } }
+        if missing == 0 {
+            SeqVerdict::Next
+        } else {
+            SeqVerdict::Gap { missing }
+        }
     }
 }
 

@@ -25,7 +25,14 @@ pub struct ServiceSpec {
 }
 
 const fn stream(topic: &'static str, consumers: &'static [Stage]) -> ServiceSpec {
-    ServiceSpec { topic, max_publishers: 1, max_subscribers: 4, buffer_samples: 16, safe_overflow: false, consumers }
+    ServiceSpec {
+        topic,
+        max_publishers: 1,
+        max_subscribers: 4,
+        buffer_samples: 16,
+        safe_overflow: false,
+        consumers,
+    }
 }
 
 pub const RAW: ServiceSpec = stream("raw", &[Stage::Compensator]);
@@ -79,7 +86,10 @@ mod tests {
     #[test]
     fn names_are_under_the_run_prefix() {
         assert_eq!(service_name("r1", RAW.topic), "hexad/r1/raw");
-        assert_eq!(wake_name("r1", Stage::FdiWeigher), "hexad/r1/wake/fdi-weigher");
+        assert_eq!(
+            wake_name("r1", Stage::FdiWeigher),
+            "hexad/r1/wake/fdi-weigher"
+        );
     }
 
     #[test]

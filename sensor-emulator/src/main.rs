@@ -9,7 +9,6 @@ use icd::services::{RAW, TRUTH};
 use icd::stage::Stage;
 use sensor_emulator::Emulator;
 use std::process::ExitCode;
-use std::time::Duration;
 
 fn main() -> ExitCode {
     let ctx = match StageContext::from_args(Stage::SensorEmulator) {
@@ -21,7 +20,12 @@ fn main() -> ExitCode {
     };
     let batch = ctx.run.batch_frames as usize;
     let pace = ctx.run.pace;
-    let ports = || -> Result<_, BusError> { Ok((ctx.bus.outbox::<RawFrame>(&RAW, batch)?, ctx.bus.outbox::<TruthFrame>(&TRUTH, batch)?)) };
+    let ports = || -> Result<_, BusError> {
+        Ok((
+            ctx.bus.outbox::<RawFrame>(&RAW, batch)?,
+            ctx.bus.outbox::<TruthFrame>(&TRUTH, batch)?,
+        ))
+    };
     let (raw_out, truth_out) = match ports() {
         Ok(p) => p,
         Err(e) => {
@@ -50,13 +54,20 @@ fn main() -> ExitCode {
                 if late {
                     c.deadline_misses += 1;
                     if !late_episode {
-                        let e = EventFrame::new(EventKind::DeadlineMiss, Stage::SensorEmulator, c.frames_done, (c.frames_done + 1) * dt_ns);
+                        let e = EventFrame::new(
+                            EventKind::DeadlineMiss,
+                            Stage::SensorEmulator,
+                            c.frames_done,
+                            (c.frames_done + 1) * dt_ns,
+                        );
                         events.push(e.with_values((now - due) as f64 * 1e-3, 0.0));
                     }
                 }
                 late_episode = late;
             }
-            let Some((raw, truth)) = emu.step() else { break };
+            let Some((raw, truth)) = emu.step() else {
+                break;
+            };
             raws.push(raw);
             truths.push(truth);
             c.frames_done += 1;
@@ -77,10 +88,7 @@ fn main() -> ExitCode {
         }
         Ok(match pace {
             Pace::Fast => Work::Busy,
-            Pace::Realtime => {
-                let due = t0 + (c.frames_done + 1) * dt_ns;
-                Work::Sleep(Duration::from_nanos(due.saturating_sub(monotonic_ns())))
-            }
+            Pace::Realtime => Work::SleepUntil(t0 + (c.frames_done + 1) * dt_ns),
         })
     })
 }

@@ -23,19 +23,31 @@ pub fn new_run_id() -> String {
     use std::sync::atomic::{AtomicU32, Ordering};
     static COUNTER: AtomicU32 = AtomicU32::new(0);
     let n = COUNTER.fetch_add(1, Ordering::SeqCst);
-    let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
-    let mixed = (t ^ ((std::process::id() as u64) << 32) ^ ((n as u64) << 48)).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    let t = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    let mixed = (t ^ ((std::process::id() as u64) << 32) ^ ((n as u64) << 48))
+        .wrapping_mul(0x9e37_79b9_7f4a_7c15);
     format!("{:010x}", mixed >> 24)
 }
 
-/// The root of every run's private folder.
+/// The root of every run's private folder: `HEXAD_RUNS_DIR`, else `/tmp/hexad`. Kept
+/// short on purpose: iceoryx2 puts unix-socket paths under it, and those are limited to
+/// 108 bytes.
 pub fn runs_root() -> PathBuf {
-    std::env::temp_dir().join("hexad")
+    std::env::var_os("HEXAD_RUNS_DIR").map_or_else(|| PathBuf::from("/tmp/hexad"), PathBuf::from)
 }
+
+/// Longest runs root accepted (see [`runs_root`]).
+pub const MAX_RUNS_ROOT_LEN: usize = 40;
 
 impl FlightPlan {
     /// `scenario_dir` is where relative paths in the scenario resolve.
-    pub fn new(mut scenario: Scenario, scenario_dir: Option<&Path>, pace: Pace) -> Result<FlightPlan, Vec<InputError>> {
+    pub fn new(
+        mut scenario: Scenario,
+        scenario_dir: Option<&Path>,
+        pace: Pace,
+    ) -> Result<FlightPlan, Vec<InputError>> {
         let ground = match &scenario.ground_calibration {
             None => GroundCalibration::builtin(),
             Some(p) => {
@@ -52,7 +64,10 @@ impl FlightPlan {
             scenario.scheme = Scheme::CLASSICAL;
         }
         if !scenario.process_faults.is_empty() {
-            notes.push(format!("{} process fault(s) in the scenario are not injected by `run` in this build", scenario.process_faults.len()));
+            notes.push(format!(
+                "{} process fault(s) in the scenario are not injected by `run` in this build",
+                scenario.process_faults.len()
+            ));
         }
         for n in &notes {
             tracing::warn!("{n}");
@@ -63,11 +78,19 @@ impl FlightPlan {
             run_dir: runs_root().join(&run_id),
             run_id,
             pace,
-            batch_frames: if pace == Pace::Fast { FAST_BATCH_FRAMES } else { 1 },
+            batch_frames: if pace == Pace::Fast {
+                FAST_BATCH_FRAMES
+            } else {
+                1
+            },
             alignment: emu.alignment(),
             scenario,
             ground,
         };
-        Ok(FlightPlan { injection_s: emu.injection_s(), run, notes })
+        Ok(FlightPlan {
+            injection_s: emu.injection_s(),
+            run,
+            notes,
+        })
     }
 }

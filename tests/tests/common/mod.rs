@@ -1,0 +1,117 @@
+//! Helpers shared by the end-to-end tests.
+#![allow(dead_code)]
+
+use icd::run::Pace;
+use icd::scenario::Scenario;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use supervisor::graph::{self, GraphOptions};
+use supervisor::plan::FlightPlan;
+use supervisor::report::Report;
+
+pub fn bin_dir() -> PathBuf {
+    graph::default_bin_dir()
+}
+
+/// A stage or supervisor executable, which must have been built.
+pub fn exe(name: &str) -> PathBuf {
+    let p = bin_dir().join(name);
+    assert!(
+        p.exists(),
+        "{} missing: run `cargo build --release` before the tests (the README's test command does)",
+        p.display()
+    );
+    p
+}
+
+pub fn scenario(text: &str) -> Scenario {
+    Scenario::parse(text, "test").expect("test scenario is valid")
+}
+
+pub fn plan(text: &str, pace: Pace) -> FlightPlan {
+    FlightPlan::new(scenario(text), None, pace).expect("plan")
+}
+
+pub fn fly_graph(plan: &FlightPlan) -> Report {
+    graph::fly(plan, &GraphOptions::new(bin_dir()))
+        .unwrap_or_else(|e| panic!("graph flight failed: {e}"))
+}
+
+/// A private temporary folder (removed when dropped).
+pub struct TempDir(pub PathBuf);
+
+impl TempDir {
+    pub fn new(tag: &str) -> TempDir {
+        // Short on purpose: iceoryx2's socket paths live below the runs folder.
+        let _ = tag;
+        let p = PathBuf::from(format!("/tmp/hxt-{}", supervisor::plan::new_run_id()));
+        std::fs::create_dir_all(&p).unwrap();
+        TempDir(p)
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// The supervisor binary, with its runs' private folders under `tmp`.
+pub fn supervisor_cmd(tmp: &Path) -> Command {
+    let mut c = Command::new(exe("supervisor"));
+    c.env("HEXAD_RUNS_DIR", tmp.join("r"))
+        .env("RUST_LOG", "warn");
+    c
+}
+
+/// Processes whose command line mentions `needle`.
+pub fn processes_mentioning(needle: &str) -> Vec<i32> {
+    let mut found = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let cmdline = std::fs::read(e.path().join("cmdline")).unwrap_or_default();
+        if String::from_utf8_lossy(&cmdline).contains(needle) {
+            found.push(pid);
+        }
+    }
+    found
+}
+
+/// Waits for a run folder to appear under `<tmp>/r/` and returns (run id, folder).
+pub fn wait_for_run_dir(tmp: &Path, timeout: std::time::Duration) -> (String, PathBuf) {
+    let root = tmp.join("r");
+    let start = std::time::Instant::now();
+    loop {
+        if let Ok(rd) = std::fs::read_dir(&root) {
+            if let Some(e) = rd.flatten().find(|e| e.path().join("run.json").exists()) {
+                return (e.file_name().to_string_lossy().to_string(), e.path());
+            }
+        }
+        assert!(
+            start.elapsed() < timeout,
+            "no run folder appeared under {}",
+            root.display()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// The shared contract checker beside the repository (`../shared/tools/check-report`).
+pub fn check_report_tool() -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let tool = std::env::var_os("HEXAD_CHECK_REPORT")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join("../shared/tools/check-report"));
+    assert!(
+        tool.exists(),
+        "{} not found: set HEXAD_CHECK_REPORT to the shared check-report tool",
+        tool.display()
+    );
+    tool
+}
