@@ -7,7 +7,7 @@
 //! correction and isolation bands) is the next increment, and the classical scheme needs
 //! none of it.
 //!
-//! See `DESIGN.md` beside this file for the requirements this stage meets.
+//! The requirements this stage meets and the tests that prove them: `DESIGN.md` of this crate.
 
 use icd::frames::{CoeffUpdate, CompFrame, EstFrame};
 use std::collections::VecDeque;

@@ -4,7 +4,7 @@
 //! ([`CoeffUpdate`]) names the frame from which it applies; the set is swapped exactly
 //! there, so the feedback loop is deterministic however the processes are scheduled.
 //!
-//! See `DESIGN.md` beside this file for the requirements this stage meets.
+//! The requirements this stage meets and the tests that prove them: `DESIGN.md` of this crate.
 
 use icd::calibration::{GroundCalibration, MAX_C0_MPS2, MAX_C1, MAX_C2_PER_MPS2};
 use icd::frames::{

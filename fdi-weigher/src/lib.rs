@@ -11,7 +11,7 @@
 //! longer attribute; with three nothing is checked; below three there is no solution and
 //! the frame says so (the navigator coasts).
 //!
-//! See `DESIGN.md` beside this file for the requirements this stage meets.
+//! The requirements this stage meets and the tests that prove them: `DESIGN.md` of this crate.
 
 pub mod lse;
 

@@ -12,7 +12,7 @@
 //! gravity alone and flags it. Its whole state is in the nav frame it publishes, so a
 //! restarted navigator resumes from its last frame bit for bit.
 //!
-//! See `DESIGN.md` beside this file for the requirements this stage meets.
+//! The requirements this stage meets and the tests that prove them: `DESIGN.md` of this crate.
 
 use icd::earth::{OrbitElements, gravity_j2, orbit_elements};
 use icd::frames::{EstFrame, EventFrame, EventKind, FdiMode, NavFrame, SeqGuard, SeqVerdict};

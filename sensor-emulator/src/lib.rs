@@ -2,7 +2,7 @@
 //! sensor fault schedule. [`Emulator::step`] produces one sample (a raw frame for the graph,
 //! a truth frame for the report); the binary around it only moves frames.
 //!
-//! See `DESIGN.md` beside this file for the requirements this stage meets.
+//! The requirements this stage meets and the tests that prove them: `DESIGN.md` of this crate.
 
 pub mod ascent;
 pub mod imu;
