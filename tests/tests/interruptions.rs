@@ -141,3 +141,52 @@ fn a_killed_supervisor_takes_its_stages_along_and_the_next_run_cleans_up() {
         "stale shared memory not cleaned"
     );
 }
+
+/// Until restarts exist, a stage that dies ends the flight: exit 1 naming the stage, and
+/// nothing left behind.
+#[test]
+fn a_dead_stage_ends_the_flight_cleanly() {
+    let tmp = TempDir::new("stagedeath");
+    let file = tmp.path().join("long.toml");
+    std::fs::write(&file, LONG_REALTIME).unwrap();
+    let mut child = supervisor_cmd(tmp.path())
+        .args([
+            "run",
+            file.to_str().unwrap(),
+            "--pace",
+            "realtime",
+            "--quiet",
+            "--out",
+            tmp.path().join("out").to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (run_id, run_dir) = wait_for_run_dir(tmp.path(), Duration::from_secs(10));
+    assert!(wait_until(
+        Duration::from_secs(10),
+        || processes_mentioning(&run_id).len() == 5
+    ));
+    std::thread::sleep(Duration::from_millis(300));
+    let victim = processes_mentioning(&run_id)
+        .into_iter()
+        .find(|pid| {
+            std::fs::read_to_string(format!("/proc/{pid}/comm"))
+                .is_ok_and(|c| c.trim() == "hexad-navigator")
+        })
+        .expect("navigator process");
+    // SAFETY: killing a process this test's supervisor started.
+    unsafe { libc::kill(victim, libc::SIGKILL) };
+    let status = wait_exit(&mut child, Duration::from_secs(15))
+        .expect("supervisor gives up on a dead stage");
+    let mut err = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(err.contains("navigator died"), "{err}");
+    assert!(wait_until(Duration::from_secs(5), || processes_mentioning(
+        &run_id
+    )
+    .is_empty()));
+    assert!(!run_dir.exists());
+    assert!(supervisor::graph::leftover_shm_files(&run_id).is_empty());
+}
