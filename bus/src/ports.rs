@@ -38,13 +38,10 @@ fn ctx<E: Debug>(what: impl Into<String>) -> impl FnOnce(E) -> BusError {
 /// plus the prefixed shared-memory files.
 pub fn run_config(run_id: &str, run_dir: &std::path::Path) -> Result<Config, BusError> {
     let mut config = Config::default();
-    config.global.prefix =
-        FileName::new(iox_prefix(run_id).as_bytes()).map_err(ctx("iceoryx2 prefix"))?;
+    config.global.prefix = FileName::new(iox_prefix(run_id).as_bytes()).map_err(ctx("iceoryx2 prefix"))?;
     let mut root = run_dir.display().to_string();
     root.push('/');
-    config
-        .global
-        .set_root_path(&Path::new(root.as_bytes()).map_err(ctx("iceoryx2 root path"))?);
+    config.global.set_root_path(&Path::new(root.as_bytes()).map_err(ctx("iceoryx2 root path"))?);
     Ok(config)
 }
 
@@ -63,15 +60,8 @@ impl Bus {
     pub fn open(run_id: &str, run_dir: &std::path::Path, node_name: &str) -> Result<Bus, BusError> {
         let config = run_config(run_id, run_dir)?;
         let name = NodeName::new(node_name).map_err(ctx("node name"))?;
-        let node = NodeBuilder::new()
-            .name(&name)
-            .config(&config)
-            .create::<Svc>()
-            .map_err(ctx(format!("creating node {node_name}")))?;
-        Ok(Bus {
-            node,
-            run_id: run_id.to_string(),
-        })
+        let node = NodeBuilder::new().name(&name).config(&config).create::<Svc>().map_err(ctx(format!("creating node {node_name}")))?;
+        Ok(Bus { node, run_id: run_id.to_string() })
     }
 
     pub fn node(&self) -> &Node<Svc> {
@@ -81,10 +71,7 @@ impl Bus {
     fn pubsub<T: ZeroCopySend + Debug + Copy + 'static>(
         &self,
         spec: &ServiceSpec,
-    ) -> Result<
-        iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, [T], ()>,
-        BusError,
-    > {
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, [T], ()>, BusError> {
         let name = services::service_name(&self.run_id, spec.topic);
         self.node
             .service_builder(&name.as_str().try_into().map_err(ctx("service name"))?)
@@ -100,10 +87,7 @@ impl Bus {
             .map_err(ctx(format!("service {name}")))
     }
 
-    fn wake_event(
-        &self,
-        stage: Stage,
-    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, BusError> {
+    fn wake_event(&self, stage: Stage) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, BusError> {
         let name = services::wake_name(&self.run_id, stage);
         self.node
             .service_builder(&name.as_str().try_into().map_err(ctx("service name"))?)
@@ -116,16 +100,8 @@ impl Bus {
     }
 
     /// Publisher of a stream; `max_frames` is the largest slice sent at once.
-    pub fn outbox<T: ZeroCopySend + Debug + Copy + 'static>(
-        &self,
-        spec: &ServiceSpec,
-        max_frames: usize,
-    ) -> Result<Outbox<T>, BusError> {
-        let strategy = if spec.safe_overflow {
-            BackpressureStrategy::DiscardData
-        } else {
-            BackpressureStrategy::RetryUntilDelivered
-        };
+    pub fn outbox<T: ZeroCopySend + Debug + Copy + 'static>(&self, spec: &ServiceSpec, max_frames: usize) -> Result<Outbox<T>, BusError> {
+        let strategy = if spec.safe_overflow { BackpressureStrategy::DiscardData } else { BackpressureStrategy::RetryUntilDelivered };
         let publisher = self
             .pubsub::<T>(spec)?
             .publisher_builder()
@@ -149,44 +125,24 @@ impl Bus {
         let wake = spec
             .consumers
             .iter()
-            .map(|s| {
-                self.wake_event(*s)?
-                    .notifier_builder()
-                    .create()
-                    .map_err(ctx(format!("notifier for {s}")))
-            })
+            .map(|s| self.wake_event(*s)?.notifier_builder().create().map_err(ctx(format!("notifier for {s}"))))
             .collect::<Result<Vec<_>, _>>()?;
-        Ok(Outbox {
-            publisher,
-            wake,
-            max_frames: max_frames.max(1),
-            topic: spec.topic,
-        })
+        Ok(Outbox { publisher, wake, max_frames: max_frames.max(1), topic: spec.topic })
     }
 
-    pub fn inbox<T: ZeroCopySend + Debug + Copy + 'static>(
-        &self,
-        spec: &ServiceSpec,
-    ) -> Result<Inbox<T>, BusError> {
+    pub fn inbox<T: ZeroCopySend + Debug + Copy + 'static>(&self, spec: &ServiceSpec) -> Result<Inbox<T>, BusError> {
         let subscriber = self
             .pubsub::<T>(spec)?
             .subscriber_builder()
             .buffer_size(spec.buffer_samples)
             .create()
             .map_err(ctx(format!("subscriber on {}", spec.topic)))?;
-        Ok(Inbox {
-            subscriber,
-            topic: spec.topic,
-        })
+        Ok(Inbox { subscriber, topic: spec.topic })
     }
 
     /// The stage's own wake event.
     pub fn waker(&self, stage: Stage) -> Result<Waker, BusError> {
-        let listener = self
-            .wake_event(stage)?
-            .listener_builder()
-            .create()
-            .map_err(ctx(format!("listener of {stage}")))?;
+        let listener = self.wake_event(stage)?.listener_builder().create().map_err(ctx(format!("listener of {stage}")))?;
         Ok(Waker { listener })
     }
 
@@ -233,14 +189,8 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Outbox<T> {
             return Ok(());
         }
         for chunk in frames.chunks(self.max_frames) {
-            let sample = self
-                .publisher
-                .loan_slice_uninit(chunk.len())
-                .map_err(ctx(format!("loan on {}", self.topic)))?;
-            sample
-                .write_from_slice(chunk)
-                .send()
-                .map_err(ctx(format!("send on {}", self.topic)))?;
+            let sample = self.publisher.loan_slice_uninit(chunk.len()).map_err(ctx(format!("loan on {}", self.topic)))?;
+            sample.write_from_slice(chunk).send().map_err(ctx(format!("send on {}", self.topic)))?;
         }
         self.notify()
     }
@@ -248,8 +198,7 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Outbox<T> {
     /// Wakes every consumer (also used to repeat a wake-up that may have been lost).
     pub fn notify(&self) -> Result<(), BusError> {
         for n in &self.wake {
-            n.notify()
-                .map_err(ctx(format!("notify for {}", self.topic)))?;
+            n.notify().map_err(ctx(format!("notify for {}", self.topic)))?;
         }
         Ok(())
     }
@@ -265,17 +214,13 @@ pub trait Connect {
 
 impl<T: ZeroCopySend + Debug + Copy + 'static> Connect for Outbox<T> {
     fn connect(&self) -> Result<(), BusError> {
-        self.publisher
-            .update_connections()
-            .map_err(ctx(format!("connections of the {} publisher", self.topic)))
+        self.publisher.update_connections().map_err(ctx(format!("connections of the {} publisher", self.topic)))
     }
 }
 
 impl<T: ZeroCopySend + Debug + Copy + 'static> Connect for Inbox<T> {
     fn connect(&self) -> Result<(), BusError> {
-        self.subscriber
-            .update_connections()
-            .map_err(ctx(format!("connections of the {} subscriber", self.topic)))
+        self.subscriber.update_connections().map_err(ctx(format!("connections of the {} subscriber", self.topic)))
     }
 }
 
@@ -289,11 +234,7 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Inbox<T> {
     /// Hands every frame waiting, in order, to `f`; returns how many.
     pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, BusError> {
         let mut n = 0;
-        while let Some(sample) = self
-            .subscriber
-            .receive()
-            .map_err(ctx(format!("receive on {}", self.topic)))?
-        {
+        while let Some(sample) = self.subscriber.receive().map_err(ctx(format!("receive on {}", self.topic)))? {
             for frame in sample.payload() {
                 f(frame);
                 n += 1;
@@ -306,11 +247,7 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Inbox<T> {
     /// (the rest waits for the next call).
     pub fn drain_while(&self, mut f: impl FnMut(&T) -> bool) -> Result<usize, BusError> {
         let mut n = 0;
-        while let Some(sample) = self
-            .subscriber
-            .receive()
-            .map_err(ctx(format!("receive on {}", self.topic)))?
-        {
+        while let Some(sample) = self.subscriber.receive().map_err(ctx(format!("receive on {}", self.topic)))? {
             let mut go_on = true;
             for frame in sample.payload() {
                 go_on &= f(frame);
@@ -334,11 +271,8 @@ impl Waker {
     /// caller drains all its inboxes next, so one wake-up covers them all).
     pub fn wait(&self, timeout: Duration) -> Result<(), BusError> {
         // A zero timeout is not "don't wait" to every event implementation: poll instead.
-        let result = if timeout < Duration::from_micros(1) {
-            self.listener.try_wait(|_| {})
-        } else {
-            self.listener.timed_wait(|_| {}, timeout)
-        };
+        let result =
+            if timeout < Duration::from_micros(1) { self.listener.try_wait(|_| {}) } else { self.listener.timed_wait(|_| {}, timeout) };
         match result {
             Ok(_) => Ok(()),
             // A signal interrupting the wait is how termination arrives; the loop checks it.

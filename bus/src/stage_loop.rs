@@ -4,9 +4,7 @@
 
 use crate::ports::{Bus, BusError, Connect, Inbox, Outbox, Waker};
 use crate::signals;
-use icd::frames::{
-    ControlFrame, ControlKind, EventFrame, Heartbeat, Sequenced, StageState, monotonic_ns,
-};
+use icd::frames::{ControlFrame, ControlKind, EventFrame, Heartbeat, Sequenced, StageState, monotonic_ns};
 use icd::run::RunConfig;
 use icd::services;
 use icd::stage::Stage;
@@ -39,19 +37,9 @@ pub enum Work {
 
 /// Sleeps until a CLOCK_MONOTONIC time; returns early on a signal.
 pub fn sleep_until(t_mono_ns: u64) {
-    let ts = libc::timespec {
-        tv_sec: (t_mono_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (t_mono_ns % 1_000_000_000) as libc::c_long,
-    };
+    let ts = libc::timespec { tv_sec: (t_mono_ns / 1_000_000_000) as libc::time_t, tv_nsec: (t_mono_ns % 1_000_000_000) as libc::c_long };
     // SAFETY: plain absolute sleep on a timespec we own.
-    unsafe {
-        libc::clock_nanosleep(
-            libc::CLOCK_MONOTONIC,
-            libc::TIMER_ABSTIME,
-            &ts,
-            std::ptr::null_mut(),
-        )
-    };
+    unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, std::ptr::null_mut()) };
 }
 
 /// What a stage's work sees on each call.
@@ -83,45 +71,21 @@ impl StageContext {
     pub fn from_args(stage: Stage) -> Result<StageContext, String> {
         crate::init_tracing();
         signals::install();
-        let path = std::env::args().nth(1).ok_or_else(|| {
-            format!(
-                "usage: {} RUN.json (started by the supervisor)",
-                stage.executable()
-            )
-        })?;
+        let path = std::env::args().nth(1).ok_or_else(|| format!("usage: {} RUN.json (started by the supervisor)", stage.executable()))?;
         let run = RunConfig::read(std::path::Path::new(&path))?;
         let bus = Bus::open(&run.run_id, &run.run_dir, stage.name()).map_err(|e| e.to_string())?;
-        let heartbeat = bus
-            .outbox::<Heartbeat>(&services::HEARTBEAT, 1)
-            .map_err(|e| e.to_string())?;
-        let control = bus
-            .inbox::<ControlFrame>(&services::CONTROL)
-            .map_err(|e| e.to_string())?;
+        let heartbeat = bus.outbox::<Heartbeat>(&services::HEARTBEAT, 1).map_err(|e| e.to_string())?;
+        let control = bus.inbox::<ControlFrame>(&services::CONTROL).map_err(|e| e.to_string())?;
         let waker = bus.waker(stage).map_err(|e| e.to_string())?;
-        let events = bus
-            .outbox::<EventFrame>(&services::EVENTS, 64)
-            .map_err(|e| e.to_string())?;
-        Ok(StageContext {
-            stage,
-            run,
-            bus,
-            heartbeat,
-            control,
-            waker,
-            events,
-        })
+        let events = bus.outbox::<EventFrame>(&services::EVENTS, 64).map_err(|e| e.to_string())?;
+        Ok(StageContext { stage, run, bus, heartbeat, control, waker, events })
     }
 
     fn beat(&self, state: StageState, c: &Counters) -> Result<(), BusError> {
         self.beat_stamped(state, c, monotonic_ns())
     }
 
-    fn beat_stamped(
-        &self,
-        state: StageState,
-        c: &Counters,
-        t_mono_ns: u64,
-    ) -> Result<(), BusError> {
+    fn beat_stamped(&self, state: StageState, c: &Counters, t_mono_ns: u64) -> Result<(), BusError> {
         self.heartbeat.send(&[Heartbeat {
             stage: self.stage as u32,
             state: state as u32,
@@ -143,11 +107,7 @@ impl StageContext {
 
     /// Runs the stage: `ports` are the stage's own ports (attached before Go), `work` is
     /// called whenever something may have arrived.
-    pub fn run(
-        self,
-        ports: &[&dyn Connect],
-        mut work: impl FnMut(&mut Tick) -> Result<Work, BusError>,
-    ) -> ExitCode {
+    pub fn run(self, ports: &[&dyn Connect], mut work: impl FnMut(&mut Tick) -> Result<Work, BusError>) -> ExitCode {
         let stage = self.stage;
         match self.run_inner(ports, &mut work) {
             Ok(()) => ExitCode::SUCCESS,
@@ -159,11 +119,7 @@ impl StageContext {
         }
     }
 
-    fn run_inner(
-        &self,
-        ports: &[&dyn Connect],
-        work: &mut impl FnMut(&mut Tick) -> Result<Work, BusError>,
-    ) -> Result<(), BusError> {
+    fn run_inner(&self, ports: &[&dyn Connect], work: &mut impl FnMut(&mut Tick) -> Result<Work, BusError>) -> Result<(), BusError> {
         let mut counters = Counters::default();
         // Ready until Go: every port of this stage exists.
         let mut pending = Vec::new();
@@ -175,25 +131,15 @@ impl StageContext {
             // The stamp precedes the pass: a beat stamped after the supervisor saw the whole
             // graph Ready proves this stage attached to every peer.
             let stamp = monotonic_ns();
-            for p in ports.iter().copied().chain([
-                &self.heartbeat as &dyn Connect,
-                &self.control,
-                &self.events,
-            ]) {
+            for p in ports.iter().copied().chain([&self.heartbeat as &dyn Connect, &self.control, &self.events]) {
                 p.connect()?;
             }
             self.beat_stamped(StageState::Ready, &counters, stamp)?;
             let controls = self.controls()?;
-            if controls
-                .iter()
-                .any(|c| ControlKind::from_code(c.kind) == ControlKind::Shutdown)
-            {
+            if controls.iter().any(|c| ControlKind::from_code(c.kind) == ControlKind::Shutdown) {
                 return Ok(());
             }
-            if let Some(go) = controls
-                .iter()
-                .position(|c| ControlKind::from_code(c.kind) == ControlKind::Go)
-            {
+            if let Some(go) = controls.iter().position(|c| ControlKind::from_code(c.kind) == ControlKind::Go) {
                 pending.extend_from_slice(&controls[go + 1..]);
                 break;
             }
@@ -210,21 +156,14 @@ impl StageContext {
             }
             let mut controls = std::mem::take(&mut pending);
             controls.extend(self.controls()?);
-            if controls
-                .iter()
-                .any(|c| ControlKind::from_code(c.kind) == ControlKind::Shutdown)
-            {
+            if controls.iter().any(|c| ControlKind::from_code(c.kind) == ControlKind::Shutdown) {
                 break;
             }
             let before = state;
             let next = if state == StageState::Done {
                 Work::Idle
             } else {
-                work(&mut Tick {
-                    counters: &mut counters,
-                    controls: &controls,
-                    events: &self.events,
-                })?
+                work(&mut Tick { counters: &mut counters, controls: &controls, events: &self.events })?
             };
             match next {
                 Work::Busy => {}

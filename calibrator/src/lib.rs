@@ -49,10 +49,7 @@ impl Calibrator {
                 self.est.pop_front();
                 continue;
             }
-            let (c, e) = (
-                self.comp.pop_front().expect("front"),
-                self.est.pop_front().expect("front"),
-            );
+            let (c, e) = (self.comp.pop_front().expect("front"), self.est.pop_front().expect("front"));
             self.step(&c, &e, updates);
         }
     }
@@ -71,18 +68,12 @@ mod tests {
         let mut cal = Calibrator::new();
         let mut up = Vec::new();
         for s in 0..5 {
-            cal.push_comp(&CompFrame {
-                seq: s,
-                ..Default::default()
-            });
+            cal.push_comp(&CompFrame { seq: s, ..Default::default() });
         }
         cal.drain(&mut up);
         assert_eq!(cal.frames_done(), 0);
         for s in [0, 1, 3, 4] {
-            cal.push_est(&EstFrame {
-                seq: s,
-                ..Default::default()
-            });
+            cal.push_est(&EstFrame { seq: s, ..Default::default() });
         }
         cal.drain(&mut up);
         assert_eq!(cal.frames_done(), 4);

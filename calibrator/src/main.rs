@@ -17,11 +17,7 @@ fn main() -> ExitCode {
     };
     let total = ctx.run.frames_total();
     let ports = || -> Result<_, BusError> {
-        Ok((
-            ctx.bus.inbox::<CompFrame>(&COMP)?,
-            ctx.bus.inbox::<EstFrame>(&EST)?,
-            ctx.bus.outbox::<CoeffUpdate>(&COEFF, 1)?,
-        ))
+        Ok((ctx.bus.inbox::<CompFrame>(&COMP)?, ctx.bus.inbox::<EstFrame>(&EST)?, ctx.bus.outbox::<CoeffUpdate>(&COEFF, 1)?))
     };
     let (comp_in, est_in, coeff_out) = match ports() {
         Ok(p) => p,

@@ -7,9 +7,7 @@
 //! The requirements this stage meets and the tests that prove them: `DESIGN.md` of this crate.
 
 use icd::calibration::{GroundCalibration, MAX_C0_MPS2, MAX_C1, MAX_C2_PER_MPS2};
-use icd::frames::{
-    CoeffUpdate, CompFrame, EventFrame, EventKind, RawFrame, SensorMask, SeqGuard, SeqVerdict,
-};
+use icd::frames::{CoeffUpdate, CompFrame, EventFrame, EventKind, RawFrame, SensorMask, SeqGuard, SeqVerdict};
 use icd::stage::Stage;
 use icd::{ACCELS, G0_MPS2};
 use std::collections::VecDeque;
@@ -39,6 +37,8 @@ pub enum Rejection {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CoeffSet {
     pub version: u32,
+    /// Sensors beyond correction, out of the solution for good.
+    pub condemned: SensorMask,
     pub c0_mps2: [f64; ACCELS],
     pub c1: [f64; ACCELS],
     pub c2_per_mps2: [f64; ACCELS],
@@ -48,6 +48,7 @@ impl CoeffSet {
     fn from_ground(g: &GroundCalibration) -> CoeffSet {
         CoeffSet {
             version: 0,
+            condemned: 0,
             c0_mps2: std::array::from_fn(|i| g.sensor(i).c0_mps2),
             c1: std::array::from_fn(|i| g.sensor(i).c1),
             c2_per_mps2: std::array::from_fn(|i| g.sensor(i).c2_per_mps2),
@@ -58,6 +59,7 @@ impl CoeffSet {
         let base = CoeffSet::from_ground(g);
         CoeffSet {
             version: u.version,
+            condemned: u.condemn,
             c0_mps2: std::array::from_fn(|i| base.c0_mps2[i] + u.dc0_mps2[i]),
             c1: std::array::from_fn(|i| base.c1[i] + u.dc1[i]),
             c2_per_mps2: std::array::from_fn(|i| base.c2_per_mps2[i] + u.dc2_per_mps2[i]),
@@ -85,6 +87,10 @@ pub struct Compensator {
     pending: VecDeque<CoeffUpdate>,
     newest_version: u32,
     seq: SeqGuard,
+    /// The calibrator has worked on every frame before this one.
+    watermark: u64,
+    /// With the feedback loop closed: frames of slack between the calibrator and us.
+    loop_latency: Option<u64>,
     /// Sensors that were unusable in the previous frame (one event per episode).
     was_invalid: SensorMask,
 }
@@ -97,43 +103,53 @@ impl Compensator {
             pending: VecDeque::new(),
             newest_version: 0,
             seq: SeqGuard::default(),
+            watermark: 0,
+            loop_latency: None,
             was_invalid: 0,
         }
+    }
+
+    /// A compensator in a closed calibration loop: it compensates frame s only once the
+    /// calibrator's watermark w satisfies s < w + `latency`, so every update that can apply
+    /// to s is already in hand — the same result however the processes are scheduled.
+    pub fn in_loop(ground: &GroundCalibration, latency: u64) -> Compensator {
+        Compensator { loop_latency: Some(latency), ..Compensator::new(ground) }
+    }
+
+    /// Whether frame `seq` may be compensated now.
+    pub fn ready_for(&self, seq: u64) -> bool {
+        self.loop_latency.is_none_or(|l| seq < self.watermark + l)
     }
 
     pub fn coefficients(&self) -> &CoeffSet {
         &self.current
     }
 
-    /// Validates an in-flight update and queues it for its effective frame.
+    /// Takes the calibrator's watermark, and validates an in-flight update (if it carries
+    /// one) and queues it for its effective frame.
     pub fn offer(&mut self, u: &CoeffUpdate) -> Result<(), Rejection> {
+        self.watermark = self.watermark.max(u.watermark_seq);
+        if u.sensors == 0 && u.condemn == 0 {
+            return Ok(());
+        }
         let all = u.dc0_mps2.iter().chain(&u.dc1).chain(&u.dc2_per_mps2);
         if !all.clone().all(|x| x.is_finite()) {
             return Err(Rejection::NotFinite);
         }
         if u.version <= self.newest_version {
-            return Err(Rejection::Stale {
-                have: self.newest_version,
-            });
+            return Err(Rejection::Stale { have: self.newest_version });
         }
         if u.effective_seq < self.seq.next() {
-            return Err(Rejection::TooLate {
-                next_seq: self.seq.next(),
-            });
+            return Err(Rejection::TooLate { next_seq: self.seq.next() });
         }
         let total = CoeffSet::with_correction(&self.ground, u);
         for i in 0..ACCELS {
-            if total.c0_mps2[i].abs() > MAX_C0_MPS2
-                || total.c1[i].abs() > MAX_C1
-                || total.c2_per_mps2[i].abs() > MAX_C2_PER_MPS2
-            {
+            if total.c0_mps2[i].abs() > MAX_C0_MPS2 || total.c1[i].abs() > MAX_C1 || total.c2_per_mps2[i].abs() > MAX_C2_PER_MPS2 {
                 return Err(Rejection::BeyondLimits { sensor: i });
             }
         }
         self.newest_version = u.version;
-        let at = self
-            .pending
-            .partition_point(|p| p.effective_seq <= u.effective_seq);
+        let at = self.pending.partition_point(|p| p.effective_seq <= u.effective_seq);
         self.pending.insert(at, *u);
         Ok(())
     }
@@ -145,19 +161,9 @@ impl Compensator {
                 Rejection::BeyondLimits { sensor } => sensor as u32 + 1,
                 _ => 0,
             };
-            tracing::warn!(
-                version = u.version,
-                effective_seq = u.effective_seq,
-                ?why,
-                "coefficient update rejected"
-            );
-            let mut e = EventFrame::new(
-                EventKind::CoeffRejected,
-                Stage::Compensator,
-                u.effective_seq,
-                0,
-            )
-            .with_values(u.version as f64, u.effective_seq as f64);
+            tracing::warn!(version = u.version, effective_seq = u.effective_seq, ?why, "coefficient update rejected");
+            let mut e = EventFrame::new(EventKind::CoeffRejected, Stage::Compensator, u.effective_seq, 0)
+                .with_values(u.version as f64, u.effective_seq as f64);
             e.sensor = sensor;
             events.push(e);
         }
@@ -167,46 +173,27 @@ impl Compensator {
     pub fn step(&mut self, raw: &RawFrame, events: &mut Vec<EventFrame>) -> Option<CompFrame> {
         match self.seq.check(raw.seq) {
             SeqVerdict::Repeat => {
-                events.push(
-                    EventFrame::new(EventKind::BadFrame, Stage::Compensator, raw.seq, raw.t_ns)
-                        .with_values(raw.seq as f64, 0.0),
-                );
+                events.push(EventFrame::new(EventKind::BadFrame, Stage::Compensator, raw.seq, raw.t_ns).with_values(raw.seq as f64, 0.0));
                 return None;
             }
             SeqVerdict::Gap { missing } => {
-                events.push(
-                    EventFrame::new(EventKind::FrameGap, Stage::Compensator, raw.seq, raw.t_ns)
-                        .with_values(missing as f64, 0.0),
-                );
+                events.push(EventFrame::new(EventKind::FrameGap, Stage::Compensator, raw.seq, raw.t_ns).with_values(missing as f64, 0.0));
             }
             SeqVerdict::Next => {}
         }
-        while self
-            .pending
-            .front()
-            .is_some_and(|u| u.effective_seq <= raw.seq)
-        {
+        while self.pending.front().is_some_and(|u| u.effective_seq <= raw.seq) {
             let u = self.pending.pop_front().expect("front exists");
             self.current = CoeffSet::with_correction(&self.ground, &u);
             events.push(
-                EventFrame::new(
-                    EventKind::CoeffUpdate,
-                    Stage::Compensator,
-                    raw.seq,
-                    raw.t_ns,
-                )
-                .with_values(u.version as f64, u.sensors as f64),
+                EventFrame::new(EventKind::CoeffUpdate, Stage::Compensator, raw.seq, raw.t_ns)
+                    .with_values(u.version as f64, u.sensors as f64),
             );
         }
         let mut accel = [0.0; ACCELS];
         let mut valid: SensorMask = 0;
         for (i, a) in accel.iter_mut().enumerate() {
             let m = raw.accel_mps2[i];
-            match self
-                .current
-                .invert(i, m)
-                .filter(|x| m.is_finite() && x.abs() <= ACCEL_RANGE_MPS2)
-            {
+            match self.current.invert(i, m).filter(|x| m.is_finite() && x.abs() <= ACCEL_RANGE_MPS2) {
                 Some(x) => {
                     *a = x;
                     valid |= 1 << i;
@@ -234,7 +221,8 @@ impl Compensator {
             gyro_rad: if gyro_ok { raw.gyro_rad } else { [0.0; 3] },
             coeff_version: self.current.version,
             valid,
-            _pad: [0; 3],
+            condemned: self.current.condemned,
+            _pad: [0; 2],
         })
     }
 }
@@ -244,14 +232,7 @@ mod tests {
     use super::*;
 
     fn raw(seq: u64, accel: [f64; 6]) -> RawFrame {
-        RawFrame {
-            seq,
-            t_ns: (seq + 1) * 2_500_000,
-            t_emit_ns: 0,
-            dt_ns: 2_500_000,
-            accel_mps2: accel,
-            gyro_rad: [0.0; 3],
-        }
+        RawFrame { seq, t_ns: (seq + 1) * 2_500_000, t_emit_ns: 0, dt_ns: 2_500_000, accel_mps2: accel, gyro_rad: [0.0; 3] }
     }
 
     fn forward(c: &CoeffSet, i: usize, a: f64) -> f64 {
@@ -265,10 +246,7 @@ mod tests {
         for i in 0..ACCELS {
             for a in [-300.0, -9.8, 0.0, 1e-3, 23.0, 400.0] {
                 let back = c.invert(i, forward(c, i, a)).unwrap();
-                assert!(
-                    (back - a).abs() <= 1e-12 * a.abs().max(1.0),
-                    "sensor {i} a {a} back {back}"
-                );
+                assert!((back - a).abs() <= 1e-12 * a.abs().max(1.0), "sensor {i} a {a} back {back}");
             }
         }
     }
@@ -277,78 +255,55 @@ mod tests {
     fn an_update_applies_exactly_at_its_frame() {
         let mut comp = Compensator::new(&GroundCalibration::builtin());
         let mut ev = Vec::new();
-        let mut u = CoeffUpdate {
-            effective_seq: 3,
-            version: 1,
-            sensors: 0b100,
-            ..Default::default()
-        };
+        let mut u = CoeffUpdate { effective_seq: 3, version: 1, sensors: 0b100, condemn: 0b1, ..Default::default() };
         u.dc0_mps2[2] = 0.01;
         comp.offer(&u).unwrap();
         let m = [1.0; 6];
-        let outs: Vec<_> = (0..5)
-            .map(|k| comp.step(&raw(k, m), &mut ev).unwrap())
-            .collect();
+        let outs: Vec<_> = (0..5).map(|k| comp.step(&raw(k, m), &mut ev).unwrap()).collect();
         let base = outs[0].accel_mps2[2];
         assert_eq!(outs[2].accel_mps2[2], base);
         assert_eq!(outs[2].coeff_version, 0);
         assert_eq!(outs[3].coeff_version, 1);
+        assert_eq!((outs[2].condemned, outs[3].condemned), (0, 0b1));
         // 0.01 m/s² more bias removed, divided by the scale factor of sensor 3.
         let c1 = GroundCalibration::builtin().sensor(2).c1;
         assert!((base - outs[3].accel_mps2[2] - 0.01 / (1.0 + c1)).abs() < 1e-6);
         assert_eq!(outs[4].accel_mps2[0], outs[0].accel_mps2[0]);
-        assert_eq!(
-            ev.iter()
-                .filter(|e| e.kind == EventKind::CoeffUpdate as u32)
-                .count(),
-            1
-        );
+        assert_eq!(ev.iter().filter(|e| e.kind == EventKind::CoeffUpdate as u32).count(), 1);
         assert_eq!(ev[0].seq, 3);
+    }
+
+    #[test]
+    fn in_the_loop_a_frame_waits_for_the_calibrator_watermark() {
+        let mut comp = Compensator::in_loop(&GroundCalibration::builtin(), 4);
+        assert!(comp.ready_for(3) && !comp.ready_for(4));
+        comp.offer(&CoeffUpdate { watermark_seq: 10, ..Default::default() }).unwrap();
+        assert!(comp.ready_for(13) && !comp.ready_for(14));
+        // A watermark never goes back.
+        comp.offer(&CoeffUpdate { watermark_seq: 2, ..Default::default() }).unwrap();
+        assert!(comp.ready_for(13));
+        assert!(Compensator::new(&GroundCalibration::builtin()).ready_for(1_000_000));
     }
 
     #[test]
     fn bad_updates_are_rejected_with_an_event() {
         let mut comp = Compensator::new(&GroundCalibration::builtin());
         let mut ev = Vec::new();
-        let mut huge = CoeffUpdate {
-            effective_seq: 10,
-            version: 1,
-            sensors: 1,
-            ..Default::default()
-        };
+        let mut huge = CoeffUpdate { effective_seq: 10, version: 1, sensors: 1, ..Default::default() };
         huge.dc0_mps2[0] = 5.0;
-        assert_eq!(
-            comp.offer(&huge),
-            Err(Rejection::BeyondLimits { sensor: 0 })
-        );
-        let mut nan = CoeffUpdate {
-            effective_seq: 10,
-            version: 1,
-            ..Default::default()
-        };
+        assert_eq!(comp.offer(&huge), Err(Rejection::BeyondLimits { sensor: 0 }));
+        let mut nan = CoeffUpdate { effective_seq: 10, version: 1, sensors: 1 << 3, ..Default::default() };
         nan.dc1[3] = f64::NAN;
         assert_eq!(comp.offer(&nan), Err(Rejection::NotFinite));
-        let ok = CoeffUpdate {
-            effective_seq: 10,
-            version: 2,
-            ..Default::default()
-        };
+        let ok = CoeffUpdate { effective_seq: 10, version: 2, sensors: 1, ..Default::default() };
         comp.offer(&ok).unwrap();
         assert_eq!(
-            comp.offer(&CoeffUpdate {
-                version: 2,
-                effective_seq: 11,
-                ..Default::default()
-            }),
+            comp.offer(&CoeffUpdate { version: 2, effective_seq: 11, sensors: 1, ..Default::default() }),
             Err(Rejection::Stale { have: 2 })
         );
         comp.step(&raw(0, [0.0; 6]), &mut ev);
         assert_eq!(
-            comp.offer(&CoeffUpdate {
-                version: 3,
-                effective_seq: 0,
-                ..Default::default()
-            }),
+            comp.offer(&CoeffUpdate { version: 3, effective_seq: 0, sensors: 1, ..Default::default() }),
             Err(Rejection::TooLate { next_seq: 1 })
         );
         comp.offer_logged(&huge, &mut ev);
@@ -359,13 +314,10 @@ mod tests {
     fn nan_and_out_of_range_samples_are_flagged_once() {
         let mut comp = Compensator::new(&GroundCalibration::builtin());
         let mut ev = Vec::new();
-        let c = comp
-            .step(&raw(0, [1.0, f64::NAN, 1.0, 1e6, 1.0, 1.0]), &mut ev)
-            .unwrap();
+        let c = comp.step(&raw(0, [1.0, f64::NAN, 1.0, 1e6, 1.0, 1.0]), &mut ev).unwrap();
         assert_eq!(c.valid, 0b11_0101);
         assert_eq!(ev.len(), 2);
-        comp.step(&raw(1, [1.0, f64::NAN, 1.0, 1e6, 1.0, 1.0]), &mut ev)
-            .unwrap();
+        comp.step(&raw(1, [1.0, f64::NAN, 1.0, 1e6, 1.0, 1.0]), &mut ev).unwrap();
         assert_eq!(ev.len(), 2, "a persisting bad sensor is one event");
     }
 
@@ -377,10 +329,7 @@ mod tests {
         assert!(comp.step(&raw(0, [1.0; 6]), &mut ev).is_none());
         comp.step(&raw(5, [1.0; 6]), &mut ev).unwrap();
         let kinds: Vec<_> = ev.iter().map(|e| e.kind).collect();
-        assert_eq!(
-            kinds,
-            [EventKind::BadFrame as u32, EventKind::FrameGap as u32]
-        );
+        assert_eq!(kinds, [EventKind::BadFrame as u32, EventKind::FrameGap as u32]);
         assert_eq!(ev[1].value, 4.0);
     }
 }

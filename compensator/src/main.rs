@@ -18,11 +18,7 @@ fn main() -> ExitCode {
     let batch = ctx.run.batch_frames as usize;
     let total = ctx.run.frames_total();
     let ports = || -> Result<_, BusError> {
-        Ok((
-            ctx.bus.inbox::<RawFrame>(&RAW)?,
-            ctx.bus.inbox::<CoeffUpdate>(&COEFF)?,
-            ctx.bus.outbox::<CompFrame>(&COMP, batch)?,
-        ))
+        Ok((ctx.bus.inbox::<RawFrame>(&RAW)?, ctx.bus.inbox::<CoeffUpdate>(&COEFF)?, ctx.bus.outbox::<CompFrame>(&COMP, batch)?))
     };
     let (raw_in, coeff_in, comp_out) = match ports() {
         Ok(p) => p,
@@ -36,8 +32,6 @@ fn main() -> ExitCode {
         let mut rejected = Vec::new();
         coeff_in.drain(|u| comp.offer_logged(u, &mut rejected))?;
         tick.events.send(&rejected)?;
-        pump(tick, &raw_in, &comp_out, batch, total, |raw, ev| {
-            comp.step(raw, ev)
-        })
+        pump(tick, &raw_in, &comp_out, batch, total, |raw, ev| comp.step(raw, ev))
     })
 }

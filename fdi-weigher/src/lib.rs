@@ -11,19 +11,30 @@
 //! longer attribute; with three nothing is checked; below three there is no solution and
 //! the frame says so (the navigator coasts).
 //!
+//! The proposed scheme ([`Scheme::weighted_lse`]) weighs instead of isolating: every tenth
+//! of a second the fault attribution ([`attribution`]) finds the sensors at fault on the
+//! mean residual of the last two seconds and their errors, and the weight rule of the
+//! paper's table 4 ([`weight_rule`]) turns each sensor's error into its weight in the
+//! weighted LSE. Because a large fault would do damage for the seconds the window takes to
+//! see it, a sensor blamed by the per-sample parity test in three consecutive frames is
+//! suspended at once (weight 0) for two seconds past its last blame: detect fast, then
+//! weigh and calibrate. A sensor whose error calibration has removed gets its weight back
+//! (reinstated).
+//!
 //! The requirements this stage meets and the tests that prove them: `DESIGN.md` of this crate.
 
+pub mod attribution;
 pub mod lse;
+pub mod proposed;
+pub mod weight_rule;
 
-use icd::frames::{
-    ALL_ACCELS, CompFrame, EstFrame, EventFrame, EventKind, FdiMode, SensorMask, SeqGuard,
-    SeqVerdict,
-};
+use icd::frames::{ALL_ACCELS, CompFrame, EstFrame, EventFrame, EventKind, FdiMode, SensorMask, SeqGuard, SeqVerdict};
 use icd::geometry::hexad_h;
 use icd::scenario::{Scenario, Scheme};
 use icd::stage::Stage;
 use icd::{ACCELS, MG_MPS2, UG_MPS2};
 use nalgebra::SMatrix;
+use proposed::{IsolationCause, Weigh, WeighingConfig};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
 /// Settings of the weigher, derived from the scenario.
@@ -37,6 +48,7 @@ pub struct WeigherConfig {
     pub scheme: Scheme,
     /// Frames without detection after which a new detection is a new episode (one event).
     pub episode_gap_frames: u64,
+    pub weighing: WeighingConfig,
 }
 
 impl WeigherConfig {
@@ -45,9 +57,8 @@ impl WeigherConfig {
         let white = sn.accel_noise_ug_rthz * (s.rate_hz as f64).sqrt();
         let quant = sn.accel_quantization_ug / 12f64.sqrt();
         // A floor of 1 µg keeps the test meaningful on ideal (noise-free) sensors.
-        let sigma_ug = (white * white + sn.accel_bias_instability_ug.powi(2) + quant * quant)
-            .sqrt()
-            .max(1.0);
+        let sigma_ug = (white * white + sn.accel_bias_instability_ug.powi(2) + quant * quant).sqrt().max(1.0);
+        let white_ug = (white * white + quant * quant).sqrt().max(1.0);
         WeigherConfig {
             sigma_mps2: sigma_ug * UG_MPS2,
             false_alarm_probability: s.fdi.false_alarm_probability,
@@ -55,6 +66,7 @@ impl WeigherConfig {
             isolation_persistence: s.fdi.isolation_persistence_samples,
             scheme: s.scheme,
             episode_gap_frames: s.rate_hz as u64,
+            weighing: WeighingConfig::for_rate(s.rate_hz, white_ug * UG_MPS2, sn.accel_bias_instability_ug * UG_MPS2),
         }
     }
 }
@@ -68,15 +80,15 @@ pub struct Weigher {
     persistence: [u32; ACCELS],
     last_detection_seq: Option<u64>,
     seq: SeqGuard,
+    weigh: Weigh,
+    condemned: SensorMask,
+    projector: Option<(SensorMask, SMatrix<f64, ACCELS, ACCELS>)>,
 }
 
 impl Weigher {
     pub fn new(cfg: WeigherConfig) -> Weigher {
-        let threshold = std::array::from_fn(|k| {
-            ChiSquared::new((k + 1) as f64)
-                .expect("dof > 0")
-                .inverse_cdf(1.0 - cfg.false_alarm_probability)
-        });
+        let threshold =
+            std::array::from_fn(|k| ChiSquared::new((k + 1) as f64).expect("dof > 0").inverse_cdf(1.0 - cfg.false_alarm_probability));
         Weigher {
             cfg,
             h: hexad_h(),
@@ -85,6 +97,9 @@ impl Weigher {
             persistence: [0; ACCELS],
             last_detection_seq: None,
             seq: SeqGuard::default(),
+            weigh: Weigh::new(cfg.weighing),
+            condemned: 0,
+            projector: None,
         }
     }
 
@@ -97,90 +112,147 @@ impl Weigher {
         self.threshold[dof - 1]
     }
 
+    fn residual_projector(&mut self, usable: SensorMask) -> Option<SMatrix<f64, ACCELS, ACCELS>> {
+        if let Some((m, p)) = self.projector {
+            if m == usable {
+                return Some(p);
+            }
+        }
+        let p = lse::residual_projector(&self.h, usable)?;
+        self.projector = Some((usable, p));
+        Some(p)
+    }
+
     /// One frame; `None` for a repeated frame.
     pub fn step(&mut self, c: &CompFrame, events: &mut Vec<EventFrame>) -> Option<EstFrame> {
         match self.seq.check(c.seq) {
             SeqVerdict::Repeat => {
-                events.push(
-                    EventFrame::new(EventKind::BadFrame, Stage::FdiWeigher, c.seq, c.t_ns)
-                        .with_values(c.seq as f64, 0.0),
-                );
+                events.push(EventFrame::new(EventKind::BadFrame, Stage::FdiWeigher, c.seq, c.t_ns).with_values(c.seq as f64, 0.0));
                 return None;
             }
             SeqVerdict::Gap { missing } => {
-                events.push(
-                    EventFrame::new(EventKind::FrameGap, Stage::FdiWeigher, c.seq, c.t_ns)
-                        .with_values(missing as f64, 0.0),
-                );
+                events.push(EventFrame::new(EventKind::FrameGap, Stage::FdiWeigher, c.seq, c.t_ns).with_values(missing as f64, 0.0));
             }
             SeqVerdict::Next => {}
         }
-        let weights_in = [1.0; ACCELS];
+        let newly_condemned = c.condemned & !self.condemned & ALL_ACCELS;
+        for i in (0..ACCELS).filter(|i| newly_condemned & (1 << i) != 0) {
+            events.push(
+                EventFrame::new(EventKind::Isolated, Stage::FdiWeigher, c.seq, c.t_ns)
+                    .with_sensor(i)
+                    .with_values(0.0, IsolationCause::Condemned as u32 as f64),
+            );
+        }
+        self.condemned |= c.condemned & ALL_ACCELS;
+        if self.cfg.scheme.weighted_lse { Some(self.step_proposed(c, events)) } else { Some(self.step_classical(c, events)) }
+    }
+
+    fn frame(&self, c: &CompFrame, used: SensorMask, isolated: SensorMask) -> EstFrame {
+        EstFrame {
+            seq: c.seq,
+            t_ns: c.t_ns,
+            t_emit_ns: c.t_emit_ns,
+            dt_ns: c.dt_ns,
+            gyro_rad: c.gyro_rad,
+            used,
+            isolated,
+            mode: FdiMode::for_sensor_count(used.count_ones()) as u8,
+            ..Default::default()
+        }
+    }
+
+    /// The per-sample parity test on an unweighted solution over `used`: (χ², fired, blamed).
+    fn parity_test(&self, sol: &lse::Solution, used: SensorMask) -> (f64, bool, Option<usize>) {
+        let n = used.count_ones();
+        if n < 4 {
+            return (0.0, false, None);
+        }
+        let chi2 = sol.parity_norm2() / (self.cfg.sigma_mps2 * self.cfg.sigma_mps2);
+        let fired = chi2 > self.threshold((n - 3) as usize);
+        let blamed = (fired && n >= 5)
+            .then(|| {
+                (0..ACCELS).filter(|i| used & (1 << i) != 0).max_by(|&a, &b| {
+                    let na = sol.residual[a].powi(2) / (1.0 - sol.p_diag[a]);
+                    let nb = sol.residual[b].powi(2) / (1.0 - sol.p_diag[b]);
+                    na.total_cmp(&nb)
+                })
+            })
+            .flatten();
+        (chi2, fired, blamed)
+    }
+
+    fn step_classical(&mut self, c: &CompFrame, events: &mut Vec<EventFrame>) -> EstFrame {
         loop {
-            let used = c.valid & !self.isolated & ALL_ACCELS;
-            let n = used.count_ones();
-            let mode = FdiMode::for_sensor_count(n);
-            let mut est = EstFrame {
-                seq: c.seq,
-                t_ns: c.t_ns,
-                t_emit_ns: c.t_emit_ns,
-                dt_ns: c.dt_ns,
-                gyro_rad: c.gyro_rad,
-                used,
-                isolated: self.isolated,
-                mode: mode as u8,
-                ..Default::default()
-            };
-            let Some(sol) = lse::solve(&self.h, &c.accel_mps2, used, &weights_in) else {
+            let used = c.valid & !self.isolated & !self.condemned & ALL_ACCELS;
+            let mut est = self.frame(c, used, self.isolated | self.condemned);
+            let Some(sol) = lse::solve(&self.h, &c.accel_mps2, used, &[1.0; ACCELS]) else {
                 est.mode = FdiMode::NoSolution as u8;
                 est.used = 0;
-                return Some(est);
+                return est;
             };
             est.f_body_mps2 = sol.x.into();
-            est.weights = std::array::from_fn(|i| {
-                if used & (1 << i) != 0 {
-                    weights_in[i]
-                } else {
-                    0.0
-                }
-            });
+            est.weights = std::array::from_fn(|i| if used & (1 << i) != 0 { 1.0 } else { 0.0 });
             est.fault_estimate_mps2 = sol.error_estimate(used);
-            if n >= 4 {
-                let chi2 = sol.parity_norm2() / (self.cfg.sigma_mps2 * self.cfg.sigma_mps2);
-                est.parity_chi2 = chi2;
-                est.detected = (chi2 > self.threshold((n - 3) as usize)) as u8;
-            }
-            if est.detected == 1 && mode == FdiMode::DetectIsolate {
-                let blamed = (0..ACCELS)
-                    .filter(|i| used & (1 << i) != 0)
-                    .max_by(|&a, &b| {
-                        let na = sol.residual[a].powi(2) / (1.0 - sol.p_diag[a]);
-                        let nb = sol.residual[b].powi(2) / (1.0 - sol.p_diag[b]);
-                        na.total_cmp(&nb)
-                    })
-                    .expect("at least five sensors in use");
-                est.blamed = blamed as u8 + 1;
-            }
+            let (chi2, fired, blamed) = self.parity_test(&sol, used);
+            est.parity_chi2 = chi2;
+            est.detected = fired as u8;
+            est.blamed = blamed.map_or(0, |b| b as u8 + 1);
             self.note_detection(&est, events);
             if let Some(k) = self.classical_isolation(&est) {
                 self.isolated |= 1 << k;
                 self.persistence = [0; ACCELS];
-                tracing::warn!(
-                    sensor = k + 1,
-                    seq = c.seq,
-                    estimate_mps2 = est.fault_estimate_mps2[k],
-                    "sensor isolated"
-                );
+                tracing::warn!(sensor = k + 1, seq = c.seq, estimate_mps2 = est.fault_estimate_mps2[k], "sensor isolated");
                 events.push(
                     EventFrame::new(EventKind::Isolated, Stage::FdiWeigher, c.seq, c.t_ns)
                         .with_sensor(k)
-                        .with_values(est.fault_estimate_mps2[k], est.parity_chi2),
+                        .with_values(est.fault_estimate_mps2[k], IsolationCause::ClassicalThreshold as u32 as f64),
                 );
                 // Re-solve this very frame without the isolated sensor.
                 continue;
             }
-            return Some(est);
+            return est;
         }
+    }
+
+    fn step_proposed(&mut self, c: &CompFrame, events: &mut Vec<EventFrame>) -> EstFrame {
+        let usable = c.valid & !self.condemned & ALL_ACCELS;
+        let mut est = self.frame(c, usable, self.condemned);
+        let (Some(unweighted), Some(projector)) =
+            (lse::solve(&self.h, &c.accel_mps2, usable, &[1.0; ACCELS]), self.residual_projector(usable))
+        else {
+            est.mode = FdiMode::NoSolution as u8;
+            est.used = 0;
+            return est;
+        };
+        let (chi2, fired, blamed) = self.parity_test(&unweighted, usable);
+        est.parity_chi2 = chi2;
+        est.detected = fired as u8;
+        est.blamed = blamed.map_or(0, |b| b as u8 + 1);
+        self.note_detection(&est, events);
+        // Suspend at once only what one faulty sensor explains: several small faults
+        // together are the window's business (the per-sample blame would be fooled).
+        let single = blamed.filter(|&k| {
+            let n = usable.count_ones() as usize;
+            let left = unweighted.parity_norm2() - unweighted.residual[k].powi(2) / (1.0 - unweighted.p_diag[k]);
+            left / (self.cfg.sigma_mps2 * self.cfg.sigma_mps2) <= self.threshold(n - 4)
+        });
+        let w = self.weigh.weigh(c.seq, c.t_ns, c.coeff_version, usable, &projector, &unweighted.residual, single, &self.threshold, events);
+        let used = usable & !w.out;
+        self.isolated = w.out & usable;
+        est.used = used;
+        est.isolated = self.isolated | self.condemned;
+        est.weights = w.weights;
+        est.fault_estimate_mps2 = w.fault_estimate_mps2;
+        est.suspects = w.suspects;
+        est.mode = FdiMode::for_sensor_count(used.count_ones()) as u8;
+        match lse::solve(&self.h, &c.accel_mps2, used, &w.weights) {
+            Some(sol) => est.f_body_mps2 = sol.x.into(),
+            None => {
+                est.mode = FdiMode::NoSolution as u8;
+                est.used = 0;
+            }
+        }
+        est
     }
 
     /// One `detected` event at the start of each detection episode.
@@ -188,17 +260,11 @@ impl Weigher {
         if est.detected == 0 {
             return;
         }
-        let new_episode = self
-            .last_detection_seq
-            .is_none_or(|s| est.seq > s + self.cfg.episode_gap_frames);
+        let new_episode = self.last_detection_seq.is_none_or(|s| est.seq > s + self.cfg.episode_gap_frames);
         self.last_detection_seq = Some(est.seq);
         if new_episode {
             let mut e = EventFrame::new(EventKind::Detected, Stage::FdiWeigher, est.seq, est.t_ns);
-            let value = if est.blamed > 0 {
-                est.fault_estimate_mps2[est.blamed as usize - 1]
-            } else {
-                0.0
-            };
+            let value = if est.blamed > 0 { est.fault_estimate_mps2[est.blamed as usize - 1] } else { 0.0 };
             e.sensor = est.blamed as u32;
             events.push(e.with_values(value, est.parity_chi2));
         }
@@ -209,8 +275,7 @@ impl Weigher {
     fn classical_isolation(&mut self, est: &EstFrame) -> Option<usize> {
         let blamed = (est.blamed > 0).then(|| est.blamed as usize - 1);
         for i in 0..ACCELS {
-            let over = blamed == Some(i)
-                && est.fault_estimate_mps2[i].abs() > self.cfg.classical_isolation_mps2;
+            let over = blamed == Some(i) && est.fault_estimate_mps2[i].abs() > self.cfg.classical_isolation_mps2;
             self.persistence[i] = if over { self.persistence[i] + 1 } else { 0 };
         }
         let k = blamed?;
@@ -225,10 +290,7 @@ mod tests {
 
     fn config() -> WeigherConfig {
         let (s, _) = Scenario::load("gto-nominal").unwrap();
-        WeigherConfig {
-            scheme: Scheme::CLASSICAL,
-            ..WeigherConfig::from_scenario(&s)
-        }
+        WeigherConfig { scheme: Scheme::CLASSICAL, ..WeigherConfig::from_scenario(&s) }
     }
 
     fn frame(seq: u64, f: Vector3<f64>, fault: Option<(usize, f64)>) -> CompFrame {
@@ -237,25 +299,14 @@ mod tests {
         if let Some((k, b)) = fault {
             m[k] += b;
         }
-        CompFrame {
-            seq,
-            t_ns: (seq + 1) * 2_500_000,
-            dt_ns: 2_500_000,
-            accel_mps2: m,
-            valid: ALL_ACCELS,
-            ..Default::default()
-        }
+        CompFrame { seq, t_ns: (seq + 1) * 2_500_000, dt_ns: 2_500_000, accel_mps2: m, valid: ALL_ACCELS, ..Default::default() }
     }
 
     #[test]
     fn the_threshold_is_the_chi2_quantile() {
         let w = Weigher::new(config());
         // Closed-form χ²(3) tail: Q(x) = erfc(√(x/2)) + √(2x/π)·e^(−x/2); Q(35.4058) = 1e-7.
-        assert!(
-            (w.threshold(3) - 35.4058).abs() < 1e-3,
-            "{}",
-            w.threshold(3)
-        );
+        assert!((w.threshold(3) - 35.4058).abs() < 1e-3, "{}", w.threshold(3));
         assert!(w.threshold(1) < w.threshold(2) && w.threshold(2) < w.threshold(3));
     }
 
@@ -270,21 +321,11 @@ mod tests {
             for seq in 0..20 {
                 last = w.step(&frame(seq, f, Some((k, b))), &mut ev);
             }
-            let iso: Vec<_> = ev
-                .iter()
-                .filter(|e| e.kind == EventKind::Isolated as u32)
-                .collect();
+            let iso: Vec<_> = ev.iter().filter(|e| e.kind == EventKind::Isolated as u32).collect();
             assert_eq!(iso.len(), 1, "sensor {k}");
             assert_eq!(iso[0].sensor as usize, k + 1);
-            assert!(
-                (iso[0].value - b).abs() < 1e-9,
-                "estimate {} want {b}",
-                iso[0].value
-            );
-            let det = ev
-                .iter()
-                .find(|e| e.kind == EventKind::Detected as u32)
-                .unwrap();
+            assert!((iso[0].value - b).abs() < 1e-9, "estimate {} want {b}", iso[0].value);
+            let det = ev.iter().find(|e| e.kind == EventKind::Detected as u32).unwrap();
             assert_eq!(det.seq, 0, "detected in the first faulty frame");
             let last = last.unwrap();
             assert_eq!(last.isolated, 1 << k);
@@ -300,21 +341,11 @@ mod tests {
         let mut w = Weigher::new(config());
         let mut ev = Vec::new();
         for seq in 0..100 {
-            let e = w
-                .step(
-                    &frame(seq, Vector3::new(20.0, 0.0, 0.0), Some((2, 10.0 * MG_MPS2))),
-                    &mut ev,
-                )
-                .unwrap();
+            let e = w.step(&frame(seq, Vector3::new(20.0, 0.0, 0.0), Some((2, 10.0 * MG_MPS2))), &mut ev).unwrap();
             assert_eq!(e.blamed, 3);
         }
         assert_eq!(w.isolated(), 0);
-        assert_eq!(
-            ev.iter()
-                .filter(|e| e.kind == EventKind::Detected as u32)
-                .count(),
-            1
-        );
+        assert_eq!(ev.iter().filter(|e| e.kind == EventKind::Detected as u32).count(), 1);
     }
 
     #[test]
@@ -347,5 +378,97 @@ mod tests {
         assert_eq!(e.detected, 1);
         assert_eq!(e.blamed, 0);
         assert_eq!(w.isolated(), 0);
+    }
+}
+
+#[cfg(test)]
+mod proposed_tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    fn ideal_config() -> WeigherConfig {
+        let text = "name = \"t\"\nprofile = \"gto\"\n[scheme]\nin_flight_calibration = false\nweighted_lse = true\n\
+                    [sensors]\naccel_noise_ug_rthz = 0.0\naccel_bias_instability_ug = 0.0\naccel_quantization_ug = 0.0\n";
+        WeigherConfig::from_scenario(&Scenario::parse(text, "t").unwrap())
+    }
+
+    fn frame(seq: u64, faults: &[(usize, f64)]) -> CompFrame {
+        let h = hexad_h();
+        let f = Vector3::new(22.0, 0.4, -0.3);
+        let mut m: [f64; 6] = std::array::from_fn(|i| h.row(i).transpose().dot(&f));
+        for (k, b) in faults {
+            m[*k] += b;
+        }
+        CompFrame { seq, t_ns: (seq + 1) * 2_500_000, dt_ns: 2_500_000, accel_mps2: m, valid: ALL_ACCELS, ..Default::default() }
+    }
+
+    /// The paper's table 5 case, in every geometry: 250 µg and 400 µg on two sensors get the
+    /// weights of table 4 (75 % and 50 %) on exactly those two sensors — not on the healthy
+    /// sensor whose plain residual is the largest.
+    #[test]
+    fn two_small_faults_are_weighed_on_the_right_sensors() {
+        let ug = UG_MPS2;
+        for offset in [1usize, 2, 3] {
+            for j in 0..ACCELS {
+                let k = (j + offset) % ACCELS;
+                let mut w = Weigher::new(ideal_config());
+                let mut ev = Vec::new();
+                let mut last = None;
+                for seq in 0..1200 {
+                    last = w.step(&frame(seq, &[(j, 250.0 * ug), (k, 400.0 * ug)]), &mut ev);
+                }
+                let est = last.unwrap();
+                let mut want = [1.0; ACCELS];
+                want[j] = 0.75;
+                want[k] = 0.5;
+                assert_eq!(est.weights, want, "pair {j},{k}");
+                assert_eq!(est.suspects, (1 << j) | (1 << k));
+                assert!((est.fault_estimate_mps2[j] - 250.0 * ug).abs() < 1e-9);
+                assert!(!ev.iter().any(|e| e.kind == EventKind::Isolated as u32), "no isolation: {ev:?}");
+                let changes = ev.iter().filter(|e| e.kind == EventKind::WeightChange as u32).count();
+                assert_eq!(changes, 2, "one weight change per faulty sensor, no flapping: {ev:?}");
+            }
+        }
+    }
+
+    /// Detect fast: a large fault leaves the solution within three frames, long before the
+    /// two-second window could see it; the solution is exact again at once.
+    #[test]
+    fn a_large_fault_is_suspended_within_three_frames() {
+        let mut w = Weigher::new(ideal_config());
+        let mut ev = Vec::new();
+        for seq in 0..400 {
+            w.step(&frame(seq, &[]), &mut ev);
+        }
+        assert!(ev.is_empty());
+        let mut outs = Vec::new();
+        for seq in 400..404 {
+            outs.push(w.step(&frame(seq, &[(4, 10.0 * MG_MPS2)]), &mut ev).unwrap());
+        }
+        assert_eq!(outs[2].weights[4], 0.0);
+        assert_eq!(outs[2].isolated, 1 << 4);
+        assert!((Vector3::from(outs[3].f_body_mps2) - Vector3::new(22.0, 0.4, -0.3)).norm() < 1e-9);
+        let iso = ev.iter().find(|e| e.kind == EventKind::Isolated as u32).unwrap();
+        assert_eq!((iso.sensor, iso.seq, iso.value2), (5, 402, IsolationCause::Suspended as u32 as f64));
+    }
+
+    /// A sensor whose error disappears (as calibration makes it) comes back.
+    #[test]
+    fn a_suspended_sensor_is_reinstated_once_its_error_is_gone() {
+        let mut w = Weigher::new(ideal_config());
+        let mut ev = Vec::new();
+        for seq in 0..10 {
+            w.step(&frame(seq, &[(1, 10.0 * MG_MPS2)]), &mut ev);
+        }
+        let mut last = None;
+        for seq in 10..3000 {
+            // The calibrator's correction arrives: new coefficient version, error gone.
+            let mut c = frame(seq, &[]);
+            c.coeff_version = 1;
+            last = w.step(&c, &mut ev);
+        }
+        assert_eq!(last.unwrap().weights, [1.0; 6]);
+        let kinds: Vec<_> = ev.iter().filter(|e| e.sensor == 2).map(|e| e.kind).collect();
+        assert_eq!(kinds, [EventKind::Detected as u32, EventKind::Isolated as u32, EventKind::Reinstated as u32]);
     }
 }

@@ -21,11 +21,7 @@ impl Solution {
     /// sensor i alone shows as exactly b here (and as only b·(1 − P_ii) = b/2 in r_i).
     pub fn error_estimate(&self, used: SensorMask) -> [f64; ACCELS] {
         std::array::from_fn(|i| {
-            if used & (1 << i) != 0 && self.p_diag[i] < 1.0 - 1e-9 {
-                self.residual[i] / (1.0 - self.p_diag[i])
-            } else {
-                0.0
-            }
+            if used & (1 << i) != 0 && self.p_diag[i] < 1.0 - 1e-9 { self.residual[i] / (1.0 - self.p_diag[i]) } else { 0.0 }
         })
     }
 
@@ -35,14 +31,30 @@ impl Solution {
     }
 }
 
+/// The residual projector I − P of the sensors of `used` (P = H_S(H_SᵀH_S)⁻¹H_Sᵀ), embedded
+/// in 6×6 with zero rows and columns for the others; `None` below three sensors.
+pub fn residual_projector(h: &SMatrix<f64, ACCELS, 3>, used: SensorMask) -> Option<SMatrix<f64, ACCELS, ACCELS>> {
+    if used.count_ones() < 3 {
+        return None;
+    }
+    let mut normal = Matrix3::zeros();
+    for i in (0..ACCELS).filter(|i| used & (1 << i) != 0) {
+        let hi = h.row(i).transpose();
+        normal += hi * hi.transpose();
+    }
+    let inv = normal.try_inverse()?;
+    Some(SMatrix::from_fn(|r, c| {
+        if used & (1 << r) == 0 || used & (1 << c) == 0 {
+            return 0.0;
+        }
+        let p = h.row(r).transpose().dot(&(inv * h.row(c).transpose()));
+        if r == c { 1.0 - p } else { -p }
+    }))
+}
+
 /// Weighted LSE X = (HᵀWH)⁻¹HᵀW·M over the sensors of `used`; `None` if fewer than three
 /// sensors (or a degenerate subset) leave the normal matrix singular.
-pub fn solve(
-    h: &SMatrix<f64, ACCELS, 3>,
-    m: &[f64; ACCELS],
-    used: SensorMask,
-    weights: &[f64; ACCELS],
-) -> Option<Solution> {
+pub fn solve(h: &SMatrix<f64, ACCELS, 3>, m: &[f64; ACCELS], used: SensorMask, weights: &[f64; ACCELS]) -> Option<Solution> {
     let mut normal_w = Matrix3::zeros();
     let mut rhs_w = Vector3::zeros();
     let mut normal = Matrix3::zeros();
@@ -62,11 +74,7 @@ pub fn solve(
         residual[i] = m[i] - hi.dot(&x);
         p_diag[i] = hi.dot(&(normal_inv * hi));
     }
-    Some(Solution {
-        x,
-        residual,
-        p_diag,
-    })
+    Some(Solution { x, residual, p_diag })
 }
 
 #[cfg(test)]
@@ -93,10 +101,7 @@ mod tests {
             let mut m: [f64; 6] = std::array::from_fn(|i| h.row(i).transpose().dot(&f));
             m[k] += 0.098;
             let s = solve(&h, &m, ALL_ACCELS, &[1.0; 6]).unwrap();
-            assert!(
-                (s.residual[k] - 0.049).abs() < 1e-12,
-                "own residual shows b/2"
-            );
+            assert!((s.residual[k] - 0.049).abs() < 1e-12, "own residual shows b/2");
             let e = s.error_estimate(ALL_ACCELS);
             assert!((e[k] - 0.098).abs() < 1e-12);
         }

@@ -17,12 +17,7 @@ fn main() -> ExitCode {
     };
     let batch = ctx.run.batch_frames as usize;
     let total = ctx.run.frames_total();
-    let ports = || -> Result<_, BusError> {
-        Ok((
-            ctx.bus.inbox::<CompFrame>(&COMP)?,
-            ctx.bus.outbox::<EstFrame>(&EST, batch)?,
-        ))
-    };
+    let ports = || -> Result<_, BusError> { Ok((ctx.bus.inbox::<CompFrame>(&COMP)?, ctx.bus.outbox::<EstFrame>(&EST, batch)?)) };
     let (comp_in, est_out) = match ports() {
         Ok(p) => p,
         Err(e) => {
@@ -31,9 +26,5 @@ fn main() -> ExitCode {
         }
     };
     let mut weigher = Weigher::new(WeigherConfig::from_scenario(&ctx.run.scenario));
-    ctx.run(&[&comp_in, &est_out], |tick| {
-        pump(tick, &comp_in, &est_out, batch, total, |c, ev| {
-            weigher.step(c, ev)
-        })
-    })
+    ctx.run(&[&comp_in, &est_out], |tick| pump(tick, &comp_in, &est_out, batch, total, |c, ev| weigher.step(c, ev)))
 }

@@ -41,66 +41,37 @@ const BUILTIN: &str = include_str!("../../scenarios/ground-calibration.toml");
 impl GroundCalibration {
     /// The calibration of the hexad flown by default (`scenarios/ground-calibration.toml`).
     pub fn builtin() -> GroundCalibration {
-        GroundCalibration::parse(BUILTIN, "built-in ground calibration")
-            .expect("built-in ground calibration is valid")
+        GroundCalibration::parse(BUILTIN, "built-in ground calibration").expect("built-in ground calibration is valid")
     }
 
     pub fn load(path: &std::path::Path) -> Result<GroundCalibration, Vec<InputError>> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| {
-            vec![InputError::new(
-                &origin,
-                "(file)",
-                format!("cannot read the ground calibration: {e}"),
-            )]
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| vec![InputError::new(&origin, "(file)", format!("cannot read the ground calibration: {e}"))])?;
         GroundCalibration::parse(&text, &origin)
     }
 
     pub fn parse(text: &str, origin: &str) -> Result<GroundCalibration, Vec<InputError>> {
-        let mut cal: GroundCalibration =
-            toml::from_str(text).map_err(|e| vec![InputError::from_toml(origin, text, &e)])?;
+        let mut cal: GroundCalibration = toml::from_str(text).map_err(|e| vec![InputError::from_toml(origin, text, &e)])?;
         let mut errs = Vec::new();
         let mut seen = [false; ACCELS];
         for (i, a) in cal.accel.iter().enumerate() {
             let at = |k: &str| format!("accel[{}].{k}", i + 1);
             if !(1..=ACCELS as u32).contains(&a.sensor) {
-                errs.push(InputError::new(
-                    origin,
-                    at("sensor"),
-                    format!("{}: want 1..6", a.sensor),
-                ));
+                errs.push(InputError::new(origin, at("sensor"), format!("{}: want 1..6", a.sensor)));
             } else if std::mem::replace(&mut seen[a.sensor as usize - 1], true) {
-                errs.push(InputError::new(
-                    origin,
-                    at("sensor"),
-                    format!("{}: given twice", a.sensor),
-                ));
+                errs.push(InputError::new(origin, at("sensor"), format!("{}: given twice", a.sensor)));
             }
-            for (k, v, max) in [
-                ("c0_mps2", a.c0_mps2, MAX_C0_MPS2),
-                ("c1", a.c1, MAX_C1),
-                ("c2_per_mps2", a.c2_per_mps2, MAX_C2_PER_MPS2),
-            ] {
+            for (k, v, max) in [("c0_mps2", a.c0_mps2, MAX_C0_MPS2), ("c1", a.c1, MAX_C1), ("c2_per_mps2", a.c2_per_mps2, MAX_C2_PER_MPS2)]
+            {
                 if !(v.is_finite() && v.abs() <= max) {
-                    errs.push(InputError::new(
-                        origin,
-                        at(k),
-                        format!("{v}: want a finite value, |value| ≤ {max}"),
-                    ));
+                    errs.push(InputError::new(origin, at(k), format!("{v}: want a finite value, |value| ≤ {max}")));
                 }
             }
         }
         if errs.is_empty() && seen.iter().any(|s| !s) {
-            let missing: Vec<_> = (1..=ACCELS)
-                .filter(|i| !seen[i - 1])
-                .map(|i| i.to_string())
-                .collect();
-            errs.push(InputError::new(
-                origin,
-                "accel",
-                format!("sensors {} missing: want all six", missing.join(", ")),
-            ));
+            let missing: Vec<_> = (1..=ACCELS).filter(|i| !seen[i - 1]).map(|i| i.to_string()).collect();
+            errs.push(InputError::new(origin, "accel", format!("sensors {} missing: want all six", missing.join(", "))));
         }
         if !errs.is_empty() {
             return Err(errs);
@@ -143,8 +114,7 @@ mod tests {
         let mut text = String::new();
         for s in 1..=6 {
             let c1 = if s == 4 { 0.5 } else { 0.0 };
-            text +=
-                &format!("[[accel]]\nsensor = {s}\nc0_mps2 = 0.0\nc1 = {c1}\nc2_per_mps2 = 0.0\n");
+            text += &format!("[[accel]]\nsensor = {s}\nc0_mps2 = 0.0\nc1 = {c1}\nc2_per_mps2 = 0.0\n");
         }
         let e = GroundCalibration::parse(&text, "g.toml").unwrap_err();
         assert_eq!(e[0].field, "accel[4].c1");

@@ -71,31 +71,11 @@ mod tests {
         let r = Vector3::new(6_559_074.0, 0.0, 0.0);
         let v = Vector3::new(0.0, 9_654.460_386, 3_506.305_173);
         let el = orbit_elements(&r, &v);
-        assert!(
-            (el.semi_major_axis_m - 24_852_105.5).abs() < 1.0,
-            "a = {}",
-            el.semi_major_axis_m
-        );
-        assert!(
-            (el.eccentricity - 0.736_076).abs() < 1e-6,
-            "e = {}",
-            el.eccentricity
-        );
-        assert!(
-            (el.inclination_deg - 19.96).abs() < 0.005,
-            "i = {}",
-            el.inclination_deg
-        );
-        assert!(
-            (el.perigee_km - 180.937).abs() < 1e-3,
-            "perigee = {}",
-            el.perigee_km
-        );
-        assert!(
-            (el.apogee_km - 36_767.000).abs() < 1e-3,
-            "apogee = {}",
-            el.apogee_km
-        );
+        assert!((el.semi_major_axis_m - 24_852_105.5).abs() < 1.0, "a = {}", el.semi_major_axis_m);
+        assert!((el.eccentricity - 0.736_076).abs() < 1e-6, "e = {}", el.eccentricity);
+        assert!((el.inclination_deg - 19.96).abs() < 0.005, "i = {}", el.inclination_deg);
+        assert!((el.perigee_km - 180.937).abs() < 1e-3, "perigee = {}", el.perigee_km);
+        assert!((el.apogee_km - 36_767.000).abs() < 1e-3, "apogee = {}", el.apogee_km);
         assert!(el.flight_path_angle_deg.abs() < 1e-12);
     }
 

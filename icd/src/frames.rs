@@ -75,7 +75,9 @@ pub struct CompFrame {
     pub coeff_version: u32,
     /// Sensors whose sample is usable (finite, in range).
     pub valid: SensorMask,
-    pub _pad: [u8; 3],
+    /// Sensors the calibrator found beyond correction: out of the solution for good.
+    pub condemned: SensorMask,
+    pub _pad: [u8; 2],
 }
 
 /// Operating mode of the detection/isolation logic, by number of sensors in use.
@@ -141,7 +143,10 @@ pub struct EstFrame {
     pub mode: u8,
     /// 1 if the parity test fired in this frame.
     pub detected: u8,
-    pub _pad: [u8; 3],
+    /// Sensors the fault attribution holds at fault; `fault_estimate_mps2` is their error
+    /// (and 0 for every other sensor) in the proposed scheme.
+    pub suspects: SensorMask,
+    pub _pad: [u8; 2],
 }
 
 /// The navigator's output.
@@ -167,19 +172,30 @@ pub struct NavFrame {
     pub _pad: [u8; 5],
 }
 
-/// A new in-flight coefficient set from the calibrator, effective from a named frame.
+/// The calibrator's word to the compensator: how far it has worked (always), and a new
+/// in-flight coefficient set effective from a named frame (when `sensors` or `condemn` is
+/// not empty).
+///
+/// The loop is deterministic because of `watermark_seq`: the calibrator has worked on
+/// every frame before it, and any update it issues later takes effect at or after
+/// `watermark_seq + latency`; the compensator compensates frame s only once it holds a
+/// watermark w with s < w + latency.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("hexad.CoeffUpdate.v1")]
+#[type_name("hexad.CoeffUpdate.v2")]
 pub struct CoeffUpdate {
+    /// Every frame before this one has been worked on by the calibrator.
+    pub watermark_seq: u64,
     /// The update applies from this frame on (inclusive), exactly.
     pub effective_seq: u64,
     pub t_emit_ns: u64,
     /// Strictly increasing; the compensator rejects anything not newer than what it has.
     pub version: u32,
-    /// Sensors whose coefficients this update changes.
+    /// Sensors whose coefficients this update changes (0: a watermark only).
     pub sensors: SensorMask,
-    pub _pad: [u8; 3],
+    /// Sensors found beyond correction (past the isolation limit): isolate them for good.
+    pub condemn: SensorMask,
+    pub _pad: [u8; 2],
     /// Corrections to add to the ground calibration (total, not incremental).
     pub dc0_mps2: [f64; ACCELS],
     pub dc1: [f64; ACCELS],
@@ -336,13 +352,7 @@ pub struct EventFrame {
 
 impl EventFrame {
     pub fn new(kind: EventKind, stage: crate::stage::Stage, seq: u64, t_ns: u64) -> Self {
-        EventFrame {
-            seq,
-            t_ns,
-            stage: stage as u32,
-            kind: kind as u32,
-            ..Default::default()
-        }
+        EventFrame { seq, t_ns, stage: stage as u32, kind: kind as u32, ..Default::default() }
     }
 
     pub fn with_sensor(mut self, sensor_index: usize) -> Self {
@@ -360,10 +370,7 @@ impl EventFrame {
 /// Monotonic clock in nanoseconds (CLOCK_MONOTONIC is shared by every process of the machine,
 /// so stamps taken in one process can be compared in another).
 pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: clock_gettime writes one timespec into memory we own.
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
@@ -380,7 +387,7 @@ assert_layout!(TruthFrame, 288, 8);
 assert_layout!(CompFrame, 112, 8);
 assert_layout!(EstFrame, 192, 8);
 assert_layout!(NavFrame, 168, 8);
-assert_layout!(CoeffUpdate, 168, 8);
+assert_layout!(CoeffUpdate, 176, 8);
 assert_layout!(Heartbeat, 56, 8);
 assert_layout!(ControlFrame, 24, 8);
 assert_layout!(EventFrame, 48, 8);
@@ -437,9 +444,7 @@ pub trait Sequenced {
 macro_rules! sequenced {
     ($($t:ty),*) => { $(impl Sequenced for $t { fn seq(&self) -> u64 { self.seq } })* };
 }
-sequenced!(
-    RawFrame, TruthFrame, CompFrame, EstFrame, NavFrame, EventFrame
-);
+sequenced!(RawFrame, TruthFrame, CompFrame, EstFrame, NavFrame, EventFrame);
 
 /// What a stage should do with an incoming frame, by its `seq`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -475,11 +480,7 @@ impl SeqGuard {
         }
         let missing = seq - self.next;
         self.next = seq + 1;
-        if missing == 0 {
-            SeqVerdict::Next
-        } else {
-            SeqVerdict::Gap { missing }
-        }
+        if missing == 0 { SeqVerdict::Next } else { SeqVerdict::Gap { missing } }
     }
 }
 

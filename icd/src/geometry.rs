@@ -44,9 +44,7 @@ pub fn gyro_triad() -> Matrix3<f64> {
 /// The least-squares projector P = H(HᵀH)⁻¹Hᵀ of the full hexad.
 pub fn projector() -> SMatrix<f64, ACCELS, ACCELS> {
     let h = hexad_h();
-    let hth_inv = (h.transpose() * h)
-        .try_inverse()
-        .expect("hexad geometry is full rank");
+    let hth_inv = (h.transpose() * h).try_inverse().expect("hexad geometry is full rank");
     h * hth_inv * h.transpose()
 }
 
@@ -76,10 +74,7 @@ mod tests {
     fn hth_is_twice_identity() {
         let h = hexad_h();
         let hth = h.transpose() * h;
-        assert!(
-            (hth - Matrix3::<f64>::identity() * 2.0).abs().max() < TOL,
-            "{hth}"
-        );
+        assert!((hth - Matrix3::<f64>::identity() * 2.0).abs().max() < TOL, "{hth}");
     }
 
     #[test]

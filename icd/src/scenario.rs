@@ -23,11 +23,7 @@ impl std::error::Error for InputError {}
 
 impl InputError {
     pub fn new(file: &str, field: impl Into<String>, message: impl Into<String>) -> Self {
-        InputError {
-            file: file.to_string(),
-            field: field.into(),
-            message: message.into(),
-        }
+        InputError { file: file.to_string(), field: field.into(), message: message.into() }
     }
 
     /// Wraps a TOML/serde error; the offending key is the text the error points at.
@@ -44,11 +40,7 @@ impl InputError {
             Some(l) => format!("{message} (line {l})"),
             None => message,
         };
-        InputError {
-            file: file.to_string(),
-            field,
-            message,
-        }
+        InputError { file: file.to_string(), field, message }
     }
 }
 
@@ -101,22 +93,13 @@ pub struct Scheme {
 
 impl Default for Scheme {
     fn default() -> Self {
-        Scheme {
-            in_flight_calibration: true,
-            weighted_lse: true,
-        }
+        Scheme { in_flight_calibration: true, weighted_lse: true }
     }
 }
 
 impl Scheme {
-    pub const CLASSICAL: Scheme = Scheme {
-        in_flight_calibration: false,
-        weighted_lse: false,
-    };
-    pub const PROPOSED: Scheme = Scheme {
-        in_flight_calibration: true,
-        weighted_lse: true,
-    };
+    pub const CLASSICAL: Scheme = Scheme { in_flight_calibration: false, weighted_lse: false };
+    pub const PROPOSED: Scheme = Scheme { in_flight_calibration: true, weighted_lse: true };
 }
 
 /// `[sensors]`: the error budget of the IMU. Every zero turns a source off.
@@ -164,10 +147,46 @@ pub struct FdiSpec {
 
 impl Default for FdiSpec {
     fn default() -> Self {
-        FdiSpec {
-            false_alarm_probability: 1e-7,
-            classical_isolation_mg: 30.0,
-            isolation_persistence_samples: 10,
+        FdiSpec { false_alarm_probability: 1e-7, classical_isolation_mg: 30.0, isolation_persistence_samples: 10 }
+    }
+}
+
+/// `[calibration]`: the in-flight calibration loop (hexad addition to DESIGN §7). The paper
+/// gives the structure (dead band, correction band, isolation limit) but not the values;
+/// these defaults sit well above the navigation-grade noise floor.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CalibrationSpec {
+    /// A fitted error smaller than this at the sensor's current input changes nothing (µg).
+    pub dead_band_ug: f64,
+    /// A sensor whose corrected bias would pass this is beyond correction: isolated (mg).
+    pub isolation_limit_mg: f64,
+    /// … likewise for the scale-factor correction (ppm).
+    pub isolation_limit_ppm: f64,
+    /// Sliding window of the coefficient fit (s).
+    pub window_s: f64,
+    /// Least data in the window before a fit is trusted (s).
+    pub min_fit_s: f64,
+    /// Taps of the normalized-LMS noise filter.
+    pub lms_taps: u32,
+    /// Step size of the normalized-LMS filter, in (0, 2).
+    pub lms_step: f64,
+    /// Frames between the frame a fit is made on and the frame its update takes effect:
+    /// the slack that lets the loop be deterministic without stalling the pipeline.
+    pub update_latency_frames: u32,
+}
+
+impl Default for CalibrationSpec {
+    fn default() -> Self {
+        CalibrationSpec {
+            dead_band_ug: 50.0,
+            isolation_limit_mg: 50.0,
+            isolation_limit_ppm: 20_000.0,
+            window_s: 10.0,
+            min_fit_s: 1.0,
+            lms_taps: 16,
+            lms_step: 0.05,
+            update_latency_frames: 128,
         }
     }
 }
@@ -307,6 +326,8 @@ pub struct Scenario {
     pub sensors: SensorSpec,
     #[serde(default)]
     pub fdi: FdiSpec,
+    #[serde(default)]
+    pub calibration: CalibrationSpec,
     /// Path of the ground calibration (initialization) file, relative to the scenario
     /// file; the built-in ground calibration when absent (hexad addition).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -326,22 +347,10 @@ fn default_seed() -> u64 {
 
 /// Built-in scenarios: the files of `scenarios/`, compiled in.
 pub const BUILTIN: &[(&str, &str)] = &[
-    (
-        "gto-nominal",
-        include_str!("../../scenarios/gto-nominal.toml"),
-    ),
-    (
-        "gto-bias-10mg",
-        include_str!("../../scenarios/gto-bias-10mg.toml"),
-    ),
-    (
-        "polar-nominal",
-        include_str!("../../scenarios/polar-nominal.toml"),
-    ),
-    (
-        "sine-bias-3mg",
-        include_str!("../../scenarios/sine-bias-3mg.toml"),
-    ),
+    ("gto-nominal", include_str!("../../scenarios/gto-nominal.toml")),
+    ("gto-bias-10mg", include_str!("../../scenarios/gto-bias-10mg.toml")),
+    ("polar-nominal", include_str!("../../scenarios/polar-nominal.toml")),
+    ("sine-bias-3mg", include_str!("../../scenarios/sine-bias-3mg.toml")),
 ];
 
 /// The scenario `supervisor run` flies when given none.
@@ -353,14 +362,9 @@ pub const RATE_RANGE_HZ: std::ops::RangeInclusive<u32> = 10..=20_000;
 impl Scenario {
     /// Parses and validates a scenario text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Scenario, Vec<InputError>> {
-        let scenario: Scenario =
-            toml::from_str(text).map_err(|e| vec![InputError::from_toml(origin, text, &e)])?;
+        let scenario: Scenario = toml::from_str(text).map_err(|e| vec![InputError::from_toml(origin, text, &e)])?;
         let errors = scenario.validate(origin);
-        if errors.is_empty() {
-            Ok(scenario)
-        } else {
-            Err(errors)
-        }
+        if errors.is_empty() { Ok(scenario) } else { Err(errors) }
     }
 
     /// Loads a built-in scenario by name or a TOML file by path. Returns the scenario and
@@ -376,10 +380,7 @@ impl Scenario {
             vec![InputError::new(
                 name_or_path,
                 "(file)",
-                format!(
-                    "cannot read it ({e}); a scenario is a TOML file or one of the built-ins: {}",
-                    names.join(", ")
-                ),
+                format!("cannot read it ({e}); a scenario is a TOML file or one of the built-ins: {}", names.join(", ")),
             )]
         })?;
         let dir = path.parent().map(Path::to_path_buf);
@@ -387,8 +388,7 @@ impl Scenario {
     }
 
     pub fn duration_s(&self) -> f64 {
-        self.duration_s
-            .unwrap_or_else(|| self.profile.default_duration_s())
+        self.duration_s.unwrap_or_else(|| self.profile.default_duration_s())
     }
 
     /// Number of sensor samples (frames) the flight has.
@@ -406,27 +406,12 @@ impl Scenario {
         let mut errs = Vec::new();
         let mut bad = |field: &str, msg: String| errs.push(InputError::new(origin, field, msg));
 
-        if self.name.is_empty()
-            || self.name.len() > 64
-            || !self
-                .name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
-        {
-            bad(
-                "name",
-                format!(
-                    "{:?}: want 1 to 64 characters of A-Z a-z 0-9 - _ .",
-                    self.name
-                ),
-            );
+        if self.name.is_empty() || self.name.len() > 64 || !self.name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)) {
+            bad("name", format!("{:?}: want 1 to 64 characters of A-Z a-z 0-9 - _ .", self.name));
         }
         if let Some(d) = self.duration_s {
             if !(d.is_finite() && d > 0.0 && d <= 86_400.0) {
-                bad(
-                    "duration_s",
-                    format!("{d}: want a duration in seconds, > 0 and ≤ 86400"),
-                );
+                bad("duration_s", format!("{d}: want a duration in seconds, > 0 and ≤ 86400"));
             }
         }
         if !RATE_RANGE_HZ.contains(&self.rate_hz) || 1_000_000_000 % self.rate_hz as u64 != 0 {
@@ -443,108 +428,73 @@ impl Scenario {
         let s = &self.sensors;
         for (field, value, max) in [
             ("sensors.accel_noise_ug_rthz", s.accel_noise_ug_rthz, 1e5),
-            (
-                "sensors.accel_bias_instability_ug",
-                s.accel_bias_instability_ug,
-                1e5,
-            ),
-            (
-                "sensors.accel_quantization_ug",
-                s.accel_quantization_ug,
-                1e4,
-            ),
+            ("sensors.accel_bias_instability_ug", s.accel_bias_instability_ug, 1e5),
+            ("sensors.accel_quantization_ug", s.accel_quantization_ug, 1e4),
             ("sensors.gyro_noise_deg_rth", s.gyro_noise_deg_rth, 10.0),
             ("sensors.gyro_bias_deg_h", s.gyro_bias_deg_h, 100.0),
         ] {
             if !(value.is_finite() && (0.0..=max).contains(&value)) {
-                bad(
-                    field,
-                    format!("{value}: want a value ≥ 0 and ≤ {max} (0 turns the source off)"),
-                );
+                bad(field, format!("{value}: want a value ≥ 0 and ≤ {max} (0 turns the source off)"));
             }
         }
         if !(s.accel_bias_correlation_s.is_finite() && s.accel_bias_correlation_s > 0.0) {
-            bad(
-                "sensors.accel_bias_correlation_s",
-                format!(
-                    "{}: want a correlation time > 0 s",
-                    s.accel_bias_correlation_s
-                ),
-            );
+            bad("sensors.accel_bias_correlation_s", format!("{}: want a correlation time > 0 s", s.accel_bias_correlation_s));
         }
         let f = &self.fdi;
         if !(f.false_alarm_probability > 0.0 && f.false_alarm_probability <= 0.01) {
-            bad(
-                "fdi.false_alarm_probability",
-                format!(
-                    "{}: want a probability in (0, 0.01]",
-                    f.false_alarm_probability
-                ),
-            );
+            bad("fdi.false_alarm_probability", format!("{}: want a probability in (0, 0.01]", f.false_alarm_probability));
         }
         if !(f.classical_isolation_mg.is_finite() && f.classical_isolation_mg > 0.0) {
-            bad(
-                "fdi.classical_isolation_mg",
-                format!("{}: want a threshold > 0 mg", f.classical_isolation_mg),
-            );
+            bad("fdi.classical_isolation_mg", format!("{}: want a threshold > 0 mg", f.classical_isolation_mg));
         }
         if f.isolation_persistence_samples == 0 || f.isolation_persistence_samples > 100_000 {
-            bad(
-                "fdi.isolation_persistence_samples",
-                format!(
-                    "{}: want 1..=100000 samples",
-                    f.isolation_persistence_samples
-                ),
-            );
+            bad("fdi.isolation_persistence_samples", format!("{}: want 1..=100000 samples", f.isolation_persistence_samples));
+        }
+        let c = &self.calibration;
+        for (field, value, lo, hi) in [
+            ("calibration.dead_band_ug", c.dead_band_ug, 0.0, 10_000.0),
+            ("calibration.isolation_limit_mg", c.isolation_limit_mg, 0.0, 5_000.0),
+            ("calibration.isolation_limit_ppm", c.isolation_limit_ppm, 0.0, 50_000.0),
+            ("calibration.window_s", c.window_s, 0.0, 3_600.0),
+            ("calibration.min_fit_s", c.min_fit_s, 0.0, 3_600.0),
+            ("calibration.lms_step", c.lms_step, 0.0, 2.0),
+        ] {
+            if !(value.is_finite() && value > lo && value <= hi) {
+                bad(field, format!("{value}: want a value in ({lo}, {hi}]"));
+            }
+        }
+        if c.min_fit_s > c.window_s {
+            bad("calibration.min_fit_s", format!("{}: want at most window_s ({})", c.min_fit_s, c.window_s));
+        }
+        if !(1..=256).contains(&c.lms_taps) {
+            bad("calibration.lms_taps", format!("{}: want 1..=256 taps", c.lms_taps));
+        }
+        if !(1..=100_000).contains(&c.update_latency_frames) {
+            bad("calibration.update_latency_frames", format!("{}: want 1..=100000 frames", c.update_latency_frames));
         }
         let duration = self.duration_s();
         for (i, fault) in self.faults.iter().enumerate() {
             let at = |k: &str| format!("fault[{}].{k}", i + 1);
             if !(1..=6).contains(&fault.sensor) {
-                bad(
-                    &at("sensor"),
-                    format!("{}: want an accelerometer 1..6", fault.sensor),
-                );
+                bad(&at("sensor"), format!("{}: want an accelerometer 1..6", fault.sensor));
             }
             if !(fault.start_s.is_finite() && fault.start_s >= 0.0 && fault.start_s < duration) {
-                bad(
-                    &at("start_s"),
-                    format!("{}: want a time in [0, {duration}) s", fault.start_s),
-                );
+                bad(&at("start_s"), format!("{}: want a time in [0, {duration}) s", fault.start_s));
             }
             if let Some(end) = fault.end_s {
                 if !(end.is_finite() && end > fault.start_s) {
-                    bad(
-                        &at("end_s"),
-                        format!("{end}: want a time after start_s ({})", fault.start_s),
-                    );
+                    bad(&at("end_s"), format!("{end}: want a time after start_s ({})", fault.start_s));
                 }
             }
             match (fault.kind.unit(), fault.magnitude) {
-                (None, Some(m)) => bad(
-                    &at("magnitude"),
-                    format!("{m}: kind {} takes no magnitude", fault.kind.name()),
-                ),
-                (Some(unit), None) => bad(
-                    &at("magnitude"),
-                    format!(
-                        "missing: kind {} needs a magnitude in {unit}",
-                        fault.kind.name()
-                    ),
-                ),
+                (None, Some(m)) => bad(&at("magnitude"), format!("{m}: kind {} takes no magnitude", fault.kind.name())),
+                (Some(unit), None) => bad(&at("magnitude"), format!("missing: kind {} needs a magnitude in {unit}", fault.kind.name())),
                 (Some(unit), Some(m)) => {
                     let max = fault.kind.max_magnitude();
                     let sign_ok = fault.kind != FaultKind::Noise || m > 0.0;
                     if !(m.is_finite() && m != 0.0 && m.abs() <= max && sign_ok) {
-                        let want = if fault.kind == FaultKind::Noise {
-                            "> 0"
-                        } else {
-                            "non-zero"
-                        };
-                        bad(
-                            &at("magnitude"),
-                            format!("{m}: want a {want} value in {unit}, |value| ≤ {max}"),
-                        );
+                        let want = if fault.kind == FaultKind::Noise { "> 0" } else { "non-zero" };
+                        bad(&at("magnitude"), format!("{m}: want a {want} value in {unit}, |value| ≤ {max}"));
                     }
                 }
                 (None, None) => {}
@@ -552,21 +502,12 @@ impl Scenario {
         }
         for (i, pf) in self.process_faults.iter().enumerate() {
             let at = |k: &str| format!("process_fault[{}].{k}", i + 1);
-            let stages: Vec<_> = crate::stage::Stage::GRAPH
-                .iter()
-                .map(|s| s.name())
-                .collect();
+            let stages: Vec<_> = crate::stage::Stage::GRAPH.iter().map(|s| s.name()).collect();
             if !stages.contains(&pf.process.as_str()) {
-                bad(
-                    &at("process"),
-                    format!("{:?}: want one of {}", pf.process, stages.join(", ")),
-                );
+                bad(&at("process"), format!("{:?}: want one of {}", pf.process, stages.join(", ")));
             }
             if !(pf.at_s.is_finite() && pf.at_s >= 0.0 && pf.at_s < duration) {
-                bad(
-                    &at("at_s"),
-                    format!("{}: want a time in [0, {duration}) s", pf.at_s),
-                );
+                bad(&at("at_s"), format!("{}: want a time in [0, {duration}) s", pf.at_s));
             }
         }
         errs
@@ -600,9 +541,7 @@ impl Scenario {
         );
         out += &format!(
             "  detection: P_FA {:e} per sample; classical isolation past {} mg for {} samples\n",
-            self.fdi.false_alarm_probability,
-            self.fdi.classical_isolation_mg,
-            self.fdi.isolation_persistence_samples
+            self.fdi.false_alarm_probability, self.fdi.classical_isolation_mg, self.fdi.isolation_persistence_samples
         );
         match &self.ground_calibration {
             Some(p) => out += &format!("  ground calibration: {p}\n"),
@@ -617,18 +556,10 @@ impl Scenario {
                 _ => String::new(),
             };
             let end = f.end_s.map(|e| format!(" until {e} s")).unwrap_or_default();
-            out += &format!(
-                "  sensor fault: accelerometer {} {}{mag} from {} s{end}\n",
-                f.sensor,
-                f.kind.name(),
-                f.start_s
-            );
+            out += &format!("  sensor fault: accelerometer {} {}{mag} from {} s{end}\n", f.sensor, f.kind.name(), f.start_s);
         }
         for p in &self.process_faults {
-            out += &format!(
-                "  process fault: {:?} {} at {} s\n",
-                p.action, p.process, p.at_s
-            );
+            out += &format!("  process fault: {:?} {} at {} s\n", p.action, p.process, p.at_s);
         }
         out
     }
@@ -697,37 +628,23 @@ mod tests {
 
     #[test]
     fn magnitude_rules_follow_the_kind() {
-        let e = errors_of(
-            "name = \"x\"\nprofile = \"gto\"\n[[fault]]\nsensor = 1\nkind = \"dead\"\nstart_s = 1.0\nmagnitude = 1.0\n",
-        );
+        let e = errors_of("name = \"x\"\nprofile = \"gto\"\n[[fault]]\nsensor = 1\nkind = \"dead\"\nstart_s = 1.0\nmagnitude = 1.0\n");
         assert_eq!(e[0].field, "fault[1].magnitude");
-        let e = errors_of(
-            "name = \"x\"\nprofile = \"gto\"\n[[fault]]\nsensor = 1\nkind = \"bias\"\nstart_s = 1.0\n",
-        );
+        let e = errors_of("name = \"x\"\nprofile = \"gto\"\n[[fault]]\nsensor = 1\nkind = \"bias\"\nstart_s = 1.0\n");
         assert!(e[0].message.contains("mg"), "{}", e[0].message);
-        let e = errors_of(
-            "name = \"x\"\nprofile = \"gto\"\n[[fault]]\nsensor = 1\nkind = \"bias\"\nstart_s = 5000.0\nmagnitude = 1.0\n",
-        );
+        let e = errors_of("name = \"x\"\nprofile = \"gto\"\n[[fault]]\nsensor = 1\nkind = \"bias\"\nstart_s = 5000.0\nmagnitude = 1.0\n");
         assert_eq!(e[0].field, "fault[1].start_s");
     }
 
     #[test]
     fn process_fault_names_a_stage() {
-        let e = errors_of(
-            "name = \"x\"\nprofile = \"gto\"\n[[process_fault]]\nprocess = \"gyro\"\nat_s = 3.0\naction = \"kill\"\n",
-        );
+        let e = errors_of("name = \"x\"\nprofile = \"gto\"\n[[process_fault]]\nprocess = \"gyro\"\nat_s = 3.0\naction = \"kill\"\n");
         assert_eq!(e[0].field, "process_fault[1].process");
     }
 
     #[test]
     fn fault_magnitudes_convert_to_si() {
-        let f = |kind, m| SensorFault {
-            sensor: 1,
-            kind,
-            start_s: 0.0,
-            magnitude: Some(m),
-            end_s: None,
-        };
+        let f = |kind, m| SensorFault { sensor: 1, kind, start_s: 0.0, magnitude: Some(m), end_s: None };
         assert!((f(FaultKind::Bias, 10.0).magnitude_si() - 0.0980665).abs() < 1e-15);
         assert!((f(FaultKind::Scale, 1000.0).magnitude_si() - 1e-3).abs() < 1e-18);
         // 1 µg/g² at 1 g is 1 µg.

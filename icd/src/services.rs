@@ -25,14 +25,7 @@ pub struct ServiceSpec {
 }
 
 const fn stream(topic: &'static str, consumers: &'static [Stage]) -> ServiceSpec {
-    ServiceSpec {
-        topic,
-        max_publishers: 1,
-        max_subscribers: 4,
-        buffer_samples: 16,
-        safe_overflow: false,
-        consumers,
-    }
+    ServiceSpec { topic, max_publishers: 1, max_subscribers: 4, buffer_samples: 16, safe_overflow: false, consumers }
 }
 
 pub const RAW: ServiceSpec = stream("raw", &[Stage::Compensator]);
@@ -49,14 +42,8 @@ pub const CONTROL: ServiceSpec = ServiceSpec {
     safe_overflow: false,
     consumers: &Stage::GRAPH,
 };
-pub const HEARTBEAT: ServiceSpec = ServiceSpec {
-    topic: "heartbeat",
-    max_publishers: 8,
-    max_subscribers: 4,
-    buffer_samples: 64,
-    safe_overflow: true,
-    consumers: &[],
-};
+pub const HEARTBEAT: ServiceSpec =
+    ServiceSpec { topic: "heartbeat", max_publishers: 8, max_subscribers: 4, buffer_samples: 64, safe_overflow: true, consumers: &[] };
 pub const EVENTS: ServiceSpec = ServiceSpec {
     topic: "events",
     max_publishers: 8,
@@ -86,10 +73,7 @@ mod tests {
     #[test]
     fn names_are_under_the_run_prefix() {
         assert_eq!(service_name("r1", RAW.topic), "hexad/r1/raw");
-        assert_eq!(
-            wake_name("r1", Stage::FdiWeigher),
-            "hexad/r1/wake/fdi-weigher"
-        );
+        assert_eq!(wake_name("r1", Stage::FdiWeigher), "hexad/r1/wake/fdi-weigher");
     }
 
     #[test]

@@ -17,13 +17,7 @@ pub enum Stage {
 
 impl Stage {
     /// The stages the supervisor launches, upstream first.
-    pub const GRAPH: [Stage; 5] = [
-        Stage::SensorEmulator,
-        Stage::Compensator,
-        Stage::FdiWeigher,
-        Stage::Calibrator,
-        Stage::Navigator,
-    ];
+    pub const GRAPH: [Stage; 5] = [Stage::SensorEmulator, Stage::Compensator, Stage::FdiWeigher, Stage::Calibrator, Stage::Navigator];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -42,17 +36,11 @@ impl Stage {
     }
 
     pub fn from_name(name: &str) -> Option<Stage> {
-        Stage::GRAPH
-            .into_iter()
-            .chain([Stage::Supervisor])
-            .find(|s| s.name() == name)
+        Stage::GRAPH.into_iter().chain([Stage::Supervisor]).find(|s| s.name() == name)
     }
 
     pub fn from_code(code: u32) -> Option<Stage> {
-        Stage::GRAPH
-            .into_iter()
-            .chain([Stage::Supervisor])
-            .find(|s| *s as u32 == code)
+        Stage::GRAPH.into_iter().chain([Stage::Supervisor]).find(|s| *s as u32 == code)
     }
 }
 

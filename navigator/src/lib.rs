@@ -36,12 +36,7 @@ fn quat(q: &[f64; 4]) -> UnitQuaternion<f64> {
 
 impl Navigator {
     pub fn new(a: &Alignment) -> Navigator {
-        Navigator::at(
-            Vector3::from(a.r_eci_m),
-            Vector3::from(a.v_eci_mps),
-            quat(&a.q_body_to_eci),
-            SeqGuard::default(),
-        )
+        Navigator::at(Vector3::from(a.r_eci_m), Vector3::from(a.v_eci_mps), quat(&a.q_body_to_eci), SeqGuard::default())
     }
 
     /// Resumes from the last nav frame published (after a restart).
@@ -55,14 +50,7 @@ impl Navigator {
     }
 
     fn at(r: Vector3<f64>, v: Vector3<f64>, q: UnitQuaternion<f64>, seq: SeqGuard) -> Navigator {
-        Navigator {
-            r,
-            v,
-            q,
-            g: gravity_j2(&r),
-            gyro_to_body: gyro_triad().transpose(),
-            seq,
-        }
+        Navigator { r, v, q, g: gravity_j2(&r), gyro_to_body: gyro_triad().transpose(), seq }
     }
 
     pub fn position(&self) -> Vector3<f64> {
@@ -81,37 +69,25 @@ impl Navigator {
     pub fn step(&mut self, e: &EstFrame, events: &mut Vec<EventFrame>) -> Option<NavFrame> {
         match self.seq.check(e.seq) {
             SeqVerdict::Repeat => {
-                events.push(
-                    EventFrame::new(EventKind::BadFrame, Stage::Navigator, e.seq, e.t_ns)
-                        .with_values(e.seq as f64, 0.0),
-                );
+                events.push(EventFrame::new(EventKind::BadFrame, Stage::Navigator, e.seq, e.t_ns).with_values(e.seq as f64, 0.0));
                 return None;
             }
             SeqVerdict::Gap { missing } => {
-                events.push(
-                    EventFrame::new(EventKind::FrameGap, Stage::Navigator, e.seq, e.t_ns)
-                        .with_values(missing as f64, 0.0),
-                );
+                events.push(EventFrame::new(EventKind::FrameGap, Stage::Navigator, e.seq, e.t_ns).with_values(missing as f64, 0.0));
             }
             SeqVerdict::Next => {}
         }
         let dt = e.dt_ns as f64 * 1e-9;
         let alpha = self.gyro_to_body * Vector3::from(e.gyro_rad);
         let coasting = FdiMode::from_code(e.mode) == FdiMode::NoSolution;
-        let dv_body = if coasting {
-            Vector3::zeros()
-        } else {
-            Vector3::from(e.f_body_mps2) * dt
-        };
+        let dv_body = if coasting { Vector3::zeros() } else { Vector3::from(e.f_body_mps2) * dt };
         let dv_eci = self.q * (dv_body + alpha.cross(&dv_body) * 0.5);
         let r_next = self.r + (self.v + dv_eci * 0.5 + self.g * (0.5 * dt)) * dt;
         let g_next = gravity_j2(&r_next);
         self.v += dv_eci + (self.g + g_next) * (0.5 * dt);
         self.r = r_next;
         self.g = g_next;
-        self.q = UnitQuaternion::new_normalize(
-            self.q.into_inner() * UnitQuaternion::from_scaled_axis(alpha).into_inner(),
-        );
+        self.q = UnitQuaternion::new_normalize(self.q.into_inner() * UnitQuaternion::from_scaled_axis(alpha).into_inner());
         let q = self.q;
         Some(NavFrame {
             seq: e.seq,
@@ -138,22 +114,11 @@ mod tests {
     fn circular(alt_m: f64) -> Alignment {
         let r = RE_M + alt_m;
         let v = (MU_M3PS2 / r).sqrt();
-        Alignment {
-            r_eci_m: [r, 0.0, 0.0],
-            v_eci_mps: [0.0, v, 0.0],
-            q_body_to_eci: [1.0, 0.0, 0.0, 0.0],
-        }
+        Alignment { r_eci_m: [r, 0.0, 0.0], v_eci_mps: [0.0, v, 0.0], q_body_to_eci: [1.0, 0.0, 0.0, 0.0] }
     }
 
     fn est(seq: u64, f: [f64; 3], gyro: [f64; 3]) -> EstFrame {
-        EstFrame {
-            seq,
-            t_ns: (seq + 1) * 2_500_000,
-            dt_ns: 2_500_000,
-            f_body_mps2: f,
-            gyro_rad: gyro,
-            ..Default::default()
-        }
+        EstFrame { seq, t_ns: (seq + 1) * 2_500_000, dt_ns: 2_500_000, f_body_mps2: f, gyro_rad: gyro, ..Default::default() }
     }
 
     #[test]
@@ -166,10 +131,7 @@ mod tests {
         }
         let after = nav.elements();
         // J2 makes the osculating elements breathe by a few km; the integrator adds far less.
-        assert!(
-            (after.semi_major_axis_m - before.semi_major_axis_m).abs() < 15e3,
-            "{before:?} {after:?}"
-        );
+        assert!((after.semi_major_axis_m - before.semi_major_axis_m).abs() < 15e3, "{before:?} {after:?}");
         assert!(ev.is_empty());
     }
 
@@ -194,20 +156,14 @@ mod tests {
         // Exact thrust Δv: ∫ f·[cos ωt, sin ωt, 0] dt.
         let exact = Vector3::new((w * t).sin(), 1.0 - (w * t).cos(), 0.0) * (f / w);
         let got = nav.velocity() - v0 - gravity_dv;
-        assert!(
-            (got - exact).norm() < 1e-7,
-            "error {}",
-            (got - exact).norm()
-        );
+        assert!((got - exact).norm() < 1e-7, "error {}", (got - exact).norm());
     }
 
     #[test]
     fn restore_resumes_bit_for_bit() {
         let mut a = Navigator::new(&circular(300e3));
         let mut ev = Vec::new();
-        let frames: Vec<_> = (0..100)
-            .map(|k| est(k, [1.0, 0.2, -0.1], [1e-5, 2e-5, -1e-5]))
-            .collect();
+        let frames: Vec<_> = (0..100).map(|k| est(k, [1.0, 0.2, -0.1], [1e-5, 2e-5, -1e-5])).collect();
         let mut last = None;
         for f in &frames[..50] {
             last = a.step(f, &mut ev);

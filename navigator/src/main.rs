@@ -17,12 +17,7 @@ fn main() -> ExitCode {
     };
     let batch = ctx.run.batch_frames as usize;
     let total = ctx.run.frames_total();
-    let ports = || -> Result<_, BusError> {
-        Ok((
-            ctx.bus.inbox::<EstFrame>(&EST)?,
-            ctx.bus.outbox::<NavFrame>(&NAV, batch)?,
-        ))
-    };
+    let ports = || -> Result<_, BusError> { Ok((ctx.bus.inbox::<EstFrame>(&EST)?, ctx.bus.outbox::<NavFrame>(&NAV, batch)?)) };
     let (est_in, nav_out) = match ports() {
         Ok(p) => p,
         Err(e) => {
@@ -31,9 +26,5 @@ fn main() -> ExitCode {
         }
     };
     let mut nav = Navigator::new(&ctx.run.alignment);
-    ctx.run(&[&est_in, &nav_out], |tick| {
-        pump(tick, &est_in, &nav_out, batch, total, |e, ev| {
-            nav.step(e, ev)
-        })
-    })
+    ctx.run(&[&est_in, &nav_out], |tick| pump(tick, &est_in, &nav_out, batch, total, |e, ev| nav.step(e, ev)))
 }

@@ -61,8 +61,7 @@ impl Steering {
             return 0.0;
         }
         let s = t - VERTICAL_RISE_S;
-        self.theta_a_rad * (1.0 - (-s / PITCH_TAU_S).exp())
-            + self.theta_b_rad * s / (self.end_s - VERTICAL_RISE_S)
+        self.theta_a_rad * (1.0 - (-s / PITCH_TAU_S).exp()) + self.theta_b_rad * s / (self.end_s - VERTICAL_RISE_S)
     }
 }
 
@@ -78,10 +77,7 @@ struct Plane {
 
 impl Plane {
     fn new(azimuth_rad: f64) -> Plane {
-        let (lat, lon) = (
-            LAUNCH_SITE_DEG.0.to_radians(),
-            LAUNCH_SITE_DEG.1.to_radians(),
-        );
+        let (lat, lon) = (LAUNCH_SITE_DEG.0.to_radians(), LAUNCH_SITE_DEG.1.to_radians());
         let up = Vector3::new(lat.cos() * lon.cos(), lat.cos() * lon.sin(), lat.sin());
         let east = Vector3::z().cross(&up).normalize();
         let north = up.cross(&east);
@@ -91,13 +87,7 @@ impl Plane {
         let v0 = Vector3::new(0.0, 0.0, OMEGA_E_RADPS).cross(&r0);
         // Body axes at θ = 0: x up (along the thrust), y downrange, z the plane normal.
         let rot = nalgebra::Rotation3::from_basis_unchecked(&[up, downrange, normal]);
-        Plane {
-            r0,
-            v0,
-            up,
-            downrange,
-            q0: UnitQuaternion::from_rotation_matrix(&rot),
-        }
+        Plane { r0, v0, up, downrange, q0: UnitQuaternion::from_rotation_matrix(&rot) }
     }
 
     fn thrust_dir(&self, theta: f64) -> Vector3<f64> {
@@ -127,33 +117,17 @@ impl Ascent {
         let mut events = vehicle.events_s();
         events.push(VERTICAL_RISE_S);
         events.sort_by(f64::total_cmp);
-        Ascent {
-            vehicle,
-            steering,
-            plane,
-            events,
-            max_step_s,
-            r: plane.r0,
-            v: plane.v0,
-        }
+        Ascent { vehicle, steering, plane, events, max_step_s, r: plane.r0, v: plane.v0 }
     }
 
     /// The gto profile: ~180 × ~36 000 km at ~19.4°, steering solved.
     pub fn gto(max_step_s: f64) -> Ascent {
-        Ascent::solved(
-            gto_vehicle(),
-            InjectionTarget::at_perigee(180.0, 36_000.0, 19.4),
-            max_step_s,
-        )
+        Ascent::solved(gto_vehicle(), InjectionTarget::at_perigee(180.0, 36_000.0, 19.4), max_step_s)
     }
 
     /// The polar profile: ~820 km circular at ~98.7°, steering solved.
     pub fn polar(max_step_s: f64) -> Ascent {
-        Ascent::solved(
-            polar_vehicle(),
-            InjectionTarget::at_perigee(820.0, 820.0, 98.7),
-            max_step_s,
-        )
+        Ascent::solved(polar_vehicle(), InjectionTarget::at_perigee(820.0, 820.0, 98.7), max_step_s)
     }
 
     pub fn steering(&self) -> Steering {
@@ -164,13 +138,7 @@ impl Ascent {
         &self.vehicle
     }
 
-    fn accel(
-        &self,
-        t: f64,
-        r: &Vector3<f64>,
-        burn: &crate::vehicle::Burn,
-        t_burn: f64,
-    ) -> Vector3<f64> {
+    fn accel(&self, t: f64, r: &Vector3<f64>, burn: &crate::vehicle::Burn, t_burn: f64) -> Vector3<f64> {
         let thrust = if burn.thrust_n > 0.0 {
             self.plane.thrust_dir(self.steering.pitch_rad(t)) * burn.accel_at(t - t_burn)
         } else {
@@ -207,12 +175,7 @@ impl Ascent {
         let mut dv = 0.0;
         let mut a = t0;
         while a < t1 {
-            let b = self
-                .events
-                .iter()
-                .copied()
-                .find(|&e| e > a && e < t1)
-                .unwrap_or(t1);
+            let b = self.events.iter().copied().find(|&e| e > a && e < t1).unwrap_or(t1);
             dv += self.vehicle.burn_at(a).delta_v(b - a);
             self.rk4(a, b);
             a = b;
@@ -223,11 +186,7 @@ impl Ascent {
     fn solved(mut vehicle: Vehicle, target: InjectionTarget, max_step_s: f64) -> Ascent {
         let x = solve_steering(&vehicle, &target);
         vehicle.upper_throttle = x[2];
-        let steering = Steering {
-            theta_a_rad: x[0],
-            theta_b_rad: x[1],
-            end_s: vehicle.burnout_s(),
-        };
+        let steering = Steering { theta_a_rad: x[0], theta_b_rad: x[1], end_s: vehicle.burnout_s() };
         Ascent::build(vehicle, steering, x[3], max_step_s)
     }
 }
@@ -265,11 +224,7 @@ fn miss(vehicle: &Vehicle, target: &InjectionTarget, x: &Vector4<f64>) -> Option
     if !v.propellant_suffices() {
         return None;
     }
-    let steering = Steering {
-        theta_a_rad: x[0],
-        theta_b_rad: x[1],
-        end_s: v.burnout_s(),
-    };
+    let steering = Steering { theta_a_rad: x[0], theta_b_rad: x[1], end_s: v.burnout_s() };
     let end = v.burnout_s();
     let mut ascent = Ascent::build(v, steering, x[3], 0.5);
     let mut t = 0.0;
@@ -294,14 +249,9 @@ fn miss(vehicle: &Vehicle, target: &InjectionTarget, x: &Vector4<f64>) -> Option
 /// same answer, in every process.
 fn solve_steering(vehicle: &Vehicle, target: &InjectionTarget) -> Vector4<f64> {
     let (lat, _) = LAUNCH_SITE_DEG;
-    let sin_az =
-        (target.inclination_deg.to_radians().cos() / lat.to_radians().cos()).clamp(-1.0, 1.0);
+    let sin_az = (target.inclination_deg.to_radians().cos() / lat.to_radians().cos()).clamp(-1.0, 1.0);
     // Northern-hemisphere site: prograde orbits head east of north, retrograde ones south-west.
-    let az = if sin_az >= 0.0 {
-        sin_az.asin()
-    } else {
-        std::f64::consts::PI - sin_az.asin()
-    };
+    let az = if sin_az >= 0.0 { sin_az.asin() } else { std::f64::consts::PI - sin_az.asin() };
     let mut x = Vector4::new(1.0, 1.2, 0.95, az);
     let mut f = miss(vehicle, target, &x).expect("steering initial guess must fly");
     let steps = Vector4::new(1e-5, 1e-5, 1e-5, 1e-6);
@@ -329,16 +279,10 @@ fn solve_steering(vehicle: &Vehicle, target: &InjectionTarget) -> Vector4<f64> {
                 }
             }
             lambda *= 0.5;
-            assert!(
-                lambda > 1e-6,
-                "steering solution stalled at {x:?}, miss {f:?}"
-            );
+            assert!(lambda > 1e-6, "steering solution stalled at {x:?}, miss {f:?}");
         }
     }
-    assert!(
-        f.abs().max() < 0.5,
-        "steering did not converge: x = {x:?}, miss = {f:?}"
-    );
+    assert!(f.abs().max() < 0.5, "steering did not converge: x = {x:?}, miss = {f:?}");
     x
 }
 

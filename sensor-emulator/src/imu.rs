@@ -79,17 +79,14 @@ impl Imu {
         let dt = 1.0 / rate;
         let bias_sigma = s.accel_bias_instability_ug * UG_MPS2;
         let bias_phi = (-dt / s.accel_bias_correlation_s).exp();
-        let mut rng_bias: Vec<_> = (0..ACCELS as u64)
-            .map(|i| stream(seed, STREAM_BIAS + i))
-            .collect();
+        let mut rng_bias: Vec<_> = (0..ACCELS as u64).map(|i| stream(seed, STREAM_BIAS + i)).collect();
         let mut bias = [0.0; ACCELS];
         for (b, rng) in bias.iter_mut().zip(rng_bias.iter_mut()) {
             *b = bias_sigma * rng.sample::<f64, _>(StandardNormal);
         }
         let mut rng_gb = stream(seed, STREAM_GYRO_BIAS);
         let gyro_bias_sigma = s.gyro_bias_deg_h.to_radians() / 3600.0;
-        let gyro_bias_radps =
-            std::array::from_fn(|_| gyro_bias_sigma * rng_gb.sample::<f64, _>(StandardNormal));
+        let gyro_bias_radps = std::array::from_fn(|_| gyro_bias_sigma * rng_gb.sample::<f64, _>(StandardNormal));
         Imu {
             h: hexad_h(),
             g: gyro_triad(),
@@ -106,16 +103,10 @@ impl Imu {
             stuck_at: [None; ACCELS],
             gyro_sigma: s.gyro_noise_deg_rth.to_radians() / 60.0 * dt.sqrt(),
             gyro_bias_radps,
-            rng_white: (0..ACCELS as u64)
-                .map(|i| stream(seed, STREAM_WHITE + i))
-                .collect(),
+            rng_white: (0..ACCELS as u64).map(|i| stream(seed, STREAM_WHITE + i)).collect(),
             rng_bias,
-            rng_fault: (0..ACCELS as u64)
-                .map(|i| stream(seed, STREAM_FAULT + i))
-                .collect(),
-            rng_gyro: (0..GYROS as u64)
-                .map(|i| stream(seed, STREAM_GYRO + i))
-                .collect(),
+            rng_fault: (0..ACCELS as u64).map(|i| stream(seed, STREAM_FAULT + i)).collect(),
+            rng_gyro: (0..GYROS as u64).map(|i| stream(seed, STREAM_GYRO + i)).collect(),
             rate_hz: rate,
         }
     }
@@ -126,13 +117,7 @@ impl Imu {
 
     /// Measures one sample interval ending at `t1` with mean body specific force `f_body`
     /// and body rotation `dtheta_body`.
-    pub fn measure(
-        &mut self,
-        t1: f64,
-        dt: f64,
-        f_body: &Vector3<f64>,
-        dtheta_body: &Vector3<f64>,
-    ) -> ImuSample {
+    pub fn measure(&mut self, t1: f64, dt: f64, f_body: &Vector3<f64>, dtheta_body: &Vector3<f64>) -> ImuSample {
         let mut err = [CoeffError::default(); ACCELS];
         let mut extra_noise_sigma = [0.0f64; ACCELS];
         let mut spike = [0.0; ACCELS];
@@ -152,9 +137,7 @@ impl Imu {
                 }
                 FaultKind::Scale => err[i].dc1 += m,
                 FaultKind::SecondOrder => err[i].dc2_per_mps2 += m,
-                FaultKind::Noise => {
-                    extra_noise_sigma[i] = extra_noise_sigma[i].hypot(m * self.rate_hz.sqrt())
-                }
+                FaultKind::Noise => extra_noise_sigma[i] = extra_noise_sigma[i].hypot(m * self.rate_hz.sqrt()),
                 FaultKind::Stuck => stuck[i] = true,
                 FaultKind::Dead => dead[i] = true,
                 FaultKind::Spike => {
@@ -169,26 +152,13 @@ impl Imu {
         let mut accel = [0.0; ACCELS];
         for i in 0..ACCELS {
             let g = self.ground.sensor(i);
-            let (c0, c1, c2) = (
-                g.c0_mps2 + err[i].dc0_mps2,
-                g.c1 + err[i].dc1,
-                g.c2_per_mps2 + err[i].dc2_per_mps2,
-            );
+            let (c0, c1, c2) = (g.c0_mps2 + err[i].dc0_mps2, g.c1 + err[i].dc1, g.c2_per_mps2 + err[i].dc2_per_mps2);
             let white: f64 = self.rng_white[i].sample(StandardNormal);
             let drive: f64 = self.rng_bias[i].sample(StandardNormal);
             self.bias[i] = self.bias_phi * self.bias[i] + self.bias_drive * drive;
-            let fault_noise = if extra_noise_sigma[i] > 0.0 {
-                extra_noise_sigma[i] * self.rng_fault[i].sample::<f64, _>(StandardNormal)
-            } else {
-                0.0
-            };
-            let m = c0
-                + (1.0 + c1) * a[i]
-                + c2 * a[i] * a[i]
-                + self.bias[i]
-                + self.white_sigma * white
-                + fault_noise
-                + spike[i];
+            let fault_noise =
+                if extra_noise_sigma[i] > 0.0 { extra_noise_sigma[i] * self.rng_fault[i].sample::<f64, _>(StandardNormal) } else { 0.0 };
+            let m = c0 + (1.0 + c1) * a[i] + c2 * a[i] * a[i] + self.bias[i] + self.white_sigma * white + fault_noise + spike[i];
             let out = if self.quant_step > 0.0 {
                 let y = m + self.quant_carry[i];
                 let q = (y / self.quant_step).round() * self.quant_step;
@@ -214,11 +184,7 @@ impl Imu {
             let n: f64 = self.rng_gyro[j].sample(StandardNormal);
             w[j] + self.gyro_bias_radps[j] * dt + self.gyro_sigma * n
         });
-        ImuSample {
-            accel_mps2: accel,
-            gyro_rad: gyro,
-            coeff_error: err,
-        }
+        ImuSample { accel_mps2: accel, gyro_rad: gyro, coeff_error: err }
     }
 }
 
@@ -271,10 +237,7 @@ mod tests {
 
     #[test]
     fn a_bias_fault_starts_on_schedule() {
-        let mut imu = Imu::new(
-            &ideal("[[fault]]\nsensor = 3\nkind = \"bias\"\nstart_s = 0.005\nmagnitude = 10.0\n"),
-            &zero_ground(),
-        );
+        let mut imu = Imu::new(&ideal("[[fault]]\nsensor = 3\nkind = \"bias\"\nstart_s = 0.005\nmagnitude = 10.0\n"), &zero_ground());
         let f = Vector3::new(10.0, 0.0, 0.0);
         let a = (hexad_h() * f)[2];
         let before = imu.measure(0.005, 0.0025, &f, &Vector3::zeros());
@@ -291,24 +254,9 @@ mod tests {
                       [[fault]]\nsensor = 2\nkind = \"dead\"\nstart_s = 0.004\n\
                       [[fault]]\nsensor = 4\nkind = \"spike\"\nstart_s = 0.004\nmagnitude = 100.0\n";
         let mut imu = Imu::new(&ideal(faults), &zero_ground());
-        let s1 = imu.measure(
-            0.0025,
-            0.0025,
-            &Vector3::new(5.0, 0.0, 0.0),
-            &Vector3::zeros(),
-        );
-        let s2 = imu.measure(
-            0.005,
-            0.0025,
-            &Vector3::new(7.0, 0.0, 0.0),
-            &Vector3::zeros(),
-        );
-        let s3 = imu.measure(
-            0.0075,
-            0.0025,
-            &Vector3::new(9.0, 0.0, 0.0),
-            &Vector3::zeros(),
-        );
+        let s1 = imu.measure(0.0025, 0.0025, &Vector3::new(5.0, 0.0, 0.0), &Vector3::zeros());
+        let s2 = imu.measure(0.005, 0.0025, &Vector3::new(7.0, 0.0, 0.0), &Vector3::zeros());
+        let s3 = imu.measure(0.0075, 0.0025, &Vector3::new(9.0, 0.0, 0.0), &Vector3::zeros());
         assert_eq!(s2.accel_mps2[0], s1.accel_mps2[0]);
         assert_eq!(s3.accel_mps2[0], s1.accel_mps2[0]);
         assert_eq!(s2.accel_mps2[1], 0.0);
@@ -319,17 +267,16 @@ mod tests {
 
     #[test]
     fn white_noise_has_the_specified_density() {
-        let scn = Scenario::parse("name = \"t\"\nprofile = \"static\"\n[sensors]\naccel_bias_instability_ug = 0.0\naccel_quantization_ug = 0.0\n", "t").unwrap();
+        let scn = Scenario::parse(
+            "name = \"t\"\nprofile = \"static\"\n[sensors]\naccel_bias_instability_ug = 0.0\naccel_quantization_ug = 0.0\n",
+            "t",
+        )
+        .unwrap();
         let mut imu = Imu::new(&scn, &zero_ground());
         let n = 40_000;
         let mut sum2 = 0.0;
         for k in 0..n {
-            let s = imu.measure(
-                (k + 1) as f64 * 0.0025,
-                0.0025,
-                &Vector3::zeros(),
-                &Vector3::zeros(),
-            );
+            let s = imu.measure((k + 1) as f64 * 0.0025, 0.0025, &Vector3::zeros(), &Vector3::zeros());
             sum2 += s.accel_mps2[0] * s.accel_mps2[0];
         }
         let sigma = (sum2 / n as f64).sqrt();

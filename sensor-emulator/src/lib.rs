@@ -52,11 +52,7 @@ impl Emulator {
     /// The pre-launch alignment handed to the navigator: the exact initial truth.
     pub fn alignment(&self) -> Alignment {
         let (r, v, q) = self.truth.initial();
-        Alignment {
-            r_eci_m: r.into(),
-            v_eci_mps: v.into(),
-            q_body_to_eci: [q.w, q.i, q.j, q.k],
-        }
+        Alignment { r_eci_m: r.into(), v_eci_mps: v.into(), q_body_to_eci: [q.w, q.i, q.j, q.k] }
     }
 
     /// End of powered flight (ascents), where the injection orbit is judged.
@@ -78,18 +74,9 @@ impl Emulator {
         let t_ns = (seq + 1) * self.dt_ns;
         let (t0, t1) = ((seq * self.dt_ns) as f64 * 1e-9, t_ns as f64 * 1e-9);
         let m = self.truth.advance(t0, t1);
-        let s = self
-            .imu
-            .measure(t1, t1 - t0, &m.f_body_mean_mps2, &m.dtheta_body_rad);
+        let s = self.imu.measure(t1, t1 - t0, &m.f_body_mean_mps2, &m.dtheta_body_rad);
         self.seq += 1;
-        let raw = RawFrame {
-            seq,
-            t_ns,
-            t_emit_ns: 0,
-            dt_ns: self.dt_ns,
-            accel_mps2: s.accel_mps2,
-            gyro_rad: s.gyro_rad,
-        };
+        let raw = RawFrame { seq, t_ns, t_emit_ns: 0, dt_ns: self.dt_ns, accel_mps2: s.accel_mps2, gyro_rad: s.gyro_rad };
         let q = m.q_body_to_eci;
         let truth = TruthFrame {
             seq,

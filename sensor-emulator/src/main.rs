@@ -20,12 +20,7 @@ fn main() -> ExitCode {
     };
     let batch = ctx.run.batch_frames as usize;
     let pace = ctx.run.pace;
-    let ports = || -> Result<_, BusError> {
-        Ok((
-            ctx.bus.outbox::<RawFrame>(&RAW, batch)?,
-            ctx.bus.outbox::<TruthFrame>(&TRUTH, batch)?,
-        ))
-    };
+    let ports = || -> Result<_, BusError> { Ok((ctx.bus.outbox::<RawFrame>(&RAW, batch)?, ctx.bus.outbox::<TruthFrame>(&TRUTH, batch)?)) };
     let (raw_out, truth_out) = match ports() {
         Ok(p) => p,
         Err(e) => {
@@ -54,12 +49,7 @@ fn main() -> ExitCode {
                 if late {
                     c.deadline_misses += 1;
                     if !late_episode {
-                        let e = EventFrame::new(
-                            EventKind::DeadlineMiss,
-                            Stage::SensorEmulator,
-                            c.frames_done,
-                            (c.frames_done + 1) * dt_ns,
-                        );
+                        let e = EventFrame::new(EventKind::DeadlineMiss, Stage::SensorEmulator, c.frames_done, (c.frames_done + 1) * dt_ns);
                         events.push(e.with_values((now - due) as f64 * 1e-3, 0.0));
                     }
                 }

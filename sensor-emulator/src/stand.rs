@@ -27,24 +27,15 @@ pub struct Stand {
 
 impl Stand {
     pub fn new(shake_amplitude_mps2: f64, shake_hz: f64) -> Stand {
-        let (lat, lon) = (
-            LAUNCH_SITE_DEG.0.to_radians(),
-            LAUNCH_SITE_DEG.1.to_radians(),
-        );
+        let (lat, lon) = (LAUNCH_SITE_DEG.0.to_radians(), LAUNCH_SITE_DEG.1.to_radians());
         let up = Vector3::new(lat.cos() * lon.cos(), lat.cos() * lon.sin(), lat.sin());
         let east = Vector3::z().cross(&up).normalize();
         let north = up.cross(&east);
         let body_to_earth = Rotation3::from_basis_unchecked(&[up, east, north]);
         let omega_shake = 2.0 * std::f64::consts::PI * shake_hz;
         let dir_body = Vector3::new(0.6, 0.48, 0.64).normalize();
-        let shake_m =
-            body_to_earth * dir_body * (shake_amplitude_mps2 / (omega_shake * omega_shake));
-        Stand {
-            x0: up * RE_M,
-            shake_m,
-            omega_shake,
-            body_to_earth,
-        }
+        let shake_m = body_to_earth * dir_body * (shake_amplitude_mps2 / (omega_shake * omega_shake));
+        Stand { x0: up * RE_M, shake_m, omega_shake, body_to_earth }
     }
 
     pub fn sine() -> Stand {
@@ -63,11 +54,7 @@ impl Stand {
     fn local(&self, t: f64) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
         let (s, c) = (self.omega_shake * t).sin_cos();
         let w = self.omega_shake;
-        (
-            self.x0 + self.shake_m * s,
-            self.shake_m * (w * c),
-            self.shake_m * (-w * w * s),
-        )
+        (self.x0 + self.shake_m * s, self.shake_m * (w * c), self.shake_m * (-w * w * s))
     }
 
     fn state(&self, t: f64) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
@@ -93,20 +80,15 @@ impl Stand {
 impl Trajectory for Stand {
     fn initial(&self) -> (Vector3<f64>, Vector3<f64>, UnitQuaternion<f64>) {
         let (r, v, _) = self.state(0.0);
-        (
-            r,
-            v,
-            UnitQuaternion::from_rotation_matrix(&self.body_to_eci(0.0)),
-        )
+        (r, v, UnitQuaternion::from_rotation_matrix(&self.body_to_eci(0.0)))
     }
 
     fn advance(&mut self, t0: f64, t1: f64) -> Motion {
         let (mid, half) = (0.5 * (t0 + t1), 0.5 * (t1 - t0));
         let node = (0.6f64).sqrt() * half;
-        let f_mean = (self.specific_force_body(mid - node) * 5.0
-            + self.specific_force_body(mid) * 8.0
-            + self.specific_force_body(mid + node) * 5.0)
-            / 18.0;
+        let f_mean =
+            (self.specific_force_body(mid - node) * 5.0 + self.specific_force_body(mid) * 8.0 + self.specific_force_body(mid + node) * 5.0)
+                / 18.0;
         let (r, v, _) = self.state(t1);
         let earth_rate_body = self.body_to_earth.inverse() * Vector3::new(0.0, 0.0, OMEGA_E_RADPS);
         Motion {

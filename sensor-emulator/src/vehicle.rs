@@ -50,30 +50,18 @@ impl Burn {
 
     /// ∫ T/m dt over [0, dt]: the thrust velocity increment, exactly (the rocket equation).
     pub fn delta_v(&self, dt: f64) -> f64 {
-        if self.thrust_n == 0.0 {
-            0.0
-        } else {
-            self.thrust_n / self.mass_flow_kgps * (self.mass_kg / self.mass_at(dt)).ln()
-        }
+        if self.thrust_n == 0.0 { 0.0 } else { self.thrust_n / self.mass_flow_kgps * (self.mass_kg / self.mass_at(dt)).ln() }
     }
 }
 
 impl Vehicle {
     fn throttle(&self, i: usize) -> f64 {
-        if i + 1 == self.stages.len() {
-            self.upper_throttle
-        } else {
-            1.0
-        }
+        if i + 1 == self.stages.len() { self.upper_throttle } else { 1.0 }
     }
 
     /// Times at which thrust or mass jumps; integration steps are split exactly there.
     pub fn events_s(&self) -> Vec<f64> {
-        let mut ev: Vec<f64> = self
-            .stages
-            .iter()
-            .flat_map(|s| [s.ignition_s, s.burnout_s])
-            .collect();
+        let mut ev: Vec<f64> = self.stages.iter().flat_map(|s| [s.ignition_s, s.burnout_s]).collect();
         ev.sort_by(f64::total_cmp);
         ev.dedup();
         ev
@@ -103,19 +91,15 @@ impl Vehicle {
                 flow += mdot;
             }
         }
-        Burn {
-            mass_kg: mass,
-            thrust_n: thrust,
-            mass_flow_kgps: flow,
-        }
+        Burn { mass_kg: mass, thrust_n: thrust, mass_flow_kgps: flow }
     }
 
     /// Whether every stage has the propellant its burn needs.
     pub fn propellant_suffices(&self) -> bool {
-        self.stages.iter().enumerate().all(|(i, s)| {
-            s.mass_flow_kgps(self.throttle(i)) * (s.burnout_s - s.ignition_s)
-                <= s.propellant_kg * (1.0 + 1e-12)
-        })
+        self.stages
+            .iter()
+            .enumerate()
+            .all(|(i, s)| s.mass_flow_kgps(self.throttle(i)) * (s.burnout_s - s.ignition_s) <= s.propellant_kg * (1.0 + 1e-12))
     }
 }
 
@@ -125,30 +109,9 @@ pub fn gto_vehicle() -> Vehicle {
     Vehicle {
         payload_kg: 2_300.0,
         stages: vec![
-            StageDef {
-                ignition_s: 0.0,
-                burnout_s: 140.0,
-                thrust_n: 3.5e6,
-                isp_s: 280.0,
-                dry_mass_kg: 20_000.0,
-                propellant_kg: 180_000.0,
-            },
-            StageDef {
-                ignition_s: 140.0,
-                burnout_s: 310.0,
-                thrust_n: 8.0e5,
-                isp_s: 300.0,
-                dry_mass_kg: 5_000.0,
-                propellant_kg: 46_500.0,
-            },
-            StageDef {
-                ignition_s: 310.0,
-                burnout_s: 1200.0,
-                thrust_n: 8.2e4,
-                isp_s: 450.0,
-                dry_mass_kg: 2_400.0,
-                propellant_kg: 16_600.0,
-            },
+            StageDef { ignition_s: 0.0, burnout_s: 140.0, thrust_n: 3.5e6, isp_s: 280.0, dry_mass_kg: 20_000.0, propellant_kg: 180_000.0 },
+            StageDef { ignition_s: 140.0, burnout_s: 310.0, thrust_n: 8.0e5, isp_s: 300.0, dry_mass_kg: 5_000.0, propellant_kg: 46_500.0 },
+            StageDef { ignition_s: 310.0, burnout_s: 1200.0, thrust_n: 8.2e4, isp_s: 450.0, dry_mass_kg: 2_400.0, propellant_kg: 16_600.0 },
         ],
         upper_throttle: 0.95,
     }
@@ -159,30 +122,9 @@ pub fn polar_vehicle() -> Vehicle {
     Vehicle {
         payload_kg: 3_500.0,
         stages: vec![
-            StageDef {
-                ignition_s: 0.0,
-                burnout_s: 140.0,
-                thrust_n: 3.5e6,
-                isp_s: 280.0,
-                dry_mass_kg: 20_000.0,
-                propellant_kg: 180_000.0,
-            },
-            StageDef {
-                ignition_s: 140.0,
-                burnout_s: 310.0,
-                thrust_n: 8.0e5,
-                isp_s: 300.0,
-                dry_mass_kg: 5_000.0,
-                propellant_kg: 46_500.0,
-            },
-            StageDef {
-                ignition_s: 310.0,
-                burnout_s: 1000.0,
-                thrust_n: 8.2e4,
-                isp_s: 450.0,
-                dry_mass_kg: 2_400.0,
-                propellant_kg: 13_000.0,
-            },
+            StageDef { ignition_s: 0.0, burnout_s: 140.0, thrust_n: 3.5e6, isp_s: 280.0, dry_mass_kg: 20_000.0, propellant_kg: 180_000.0 },
+            StageDef { ignition_s: 140.0, burnout_s: 310.0, thrust_n: 8.0e5, isp_s: 300.0, dry_mass_kg: 5_000.0, propellant_kg: 46_500.0 },
+            StageDef { ignition_s: 310.0, burnout_s: 1000.0, thrust_n: 8.2e4, isp_s: 450.0, dry_mass_kg: 2_400.0, propellant_kg: 13_000.0 },
         ],
         upper_throttle: 0.95,
     }
@@ -200,10 +142,7 @@ mod tests {
         let after = v.burn_at(s1.burnout_s);
         let left_in_s1 = s1.propellant_kg - s1.mass_flow_kgps(1.0) * s1.burnout_s;
         let dropped = just_before.mass_kg - after.mass_kg;
-        assert!(
-            (dropped - s1.dry_mass_kg - left_in_s1).abs() < 1e-3,
-            "dropped {dropped}"
-        );
+        assert!((dropped - s1.dry_mass_kg - left_in_s1).abs() < 1e-3, "dropped {dropped}");
         assert_eq!(after.thrust_n, v.stages[1].thrust_n);
         assert_eq!(v.burn_at(v.burnout_s()).thrust_n, 0.0);
         assert!(v.propellant_suffices());
@@ -215,9 +154,7 @@ mod tests {
         let b = gto_vehicle().burn_at(10.0);
         let dt = 2.0;
         let n = 20_000;
-        let quad: f64 = (0..n)
-            .map(|k| b.accel_at((k as f64 + 0.5) * dt / n as f64) * dt / n as f64)
-            .sum();
+        let quad: f64 = (0..n).map(|k| b.accel_at((k as f64 + 0.5) * dt / n as f64) * dt / n as f64).sum();
         assert!((b.delta_v(dt) - quad).abs() < 1e-8);
     }
 }

@@ -13,9 +13,7 @@ use crate::record::{FlightRecorder, ProcessCounters};
 use crate::report::Report;
 use bus::ports::iox_prefix;
 use bus::{Bus, BusError, Connect, signals};
-use icd::frames::{
-    ControlFrame, ControlKind, EventFrame, Heartbeat, NavFrame, StageState, TruthFrame,
-};
+use icd::frames::{ControlFrame, ControlKind, EventFrame, Heartbeat, NavFrame, StageState, TruthFrame};
 use icd::services::{CONTROL, EVENTS, HEARTBEAT, NAV, TRUTH};
 use icd::stage::Stage;
 use std::collections::BTreeMap;
@@ -57,11 +55,7 @@ impl GraphOptions {
 pub enum FlightError {
     Launch(String),
     Transport(String),
-    StageDied {
-        stage: Stage,
-        status: String,
-        log_tail: String,
-    },
+    StageDied { stage: Stage, status: String, log_tail: String },
     Stalled(String),
     Interrupted(i32),
 }
@@ -71,11 +65,7 @@ impl std::fmt::Display for FlightError {
         match self {
             FlightError::Launch(m) => write!(f, "could not launch the graph: {m}"),
             FlightError::Transport(m) => write!(f, "transport failure: {m}"),
-            FlightError::StageDied {
-                stage,
-                status,
-                log_tail,
-            } => {
+            FlightError::StageDied { stage, status, log_tail } => {
                 write!(f, "stage {stage} died ({status})")?;
                 if !log_tail.is_empty() {
                     write!(f, "; its last words:\n{log_tail}")?;
@@ -102,11 +92,7 @@ pub fn default_bin_dir() -> PathBuf {
     }
     let exe = std::env::current_exe().unwrap_or_default();
     let dir = exe.parent().map(Path::to_path_buf).unwrap_or_default();
-    if dir.file_name().is_some_and(|n| n == "deps") {
-        dir.parent().map(Path::to_path_buf).unwrap_or(dir)
-    } else {
-        dir
-    }
+    if dir.file_name().is_some_and(|n| n == "deps") { dir.parent().map(Path::to_path_buf).unwrap_or(dir) } else { dir }
 }
 
 /// The run's private folder and shared-memory files; removed when dropped.
@@ -118,14 +104,8 @@ struct RunFiles {
 impl RunFiles {
     fn create(run_id: &str, run_dir: &Path) -> std::io::Result<RunFiles> {
         std::fs::create_dir_all(run_dir)?;
-        std::fs::write(
-            run_dir.join("supervisor.pid"),
-            std::process::id().to_string(),
-        )?;
-        Ok(RunFiles {
-            run_id: run_id.to_string(),
-            run_dir: run_dir.to_path_buf(),
-        })
+        std::fs::write(run_dir.join("supervisor.pid"), std::process::id().to_string())?;
+        Ok(RunFiles { run_id: run_id.to_string(), run_dir: run_dir.to_path_buf() })
     }
 }
 
@@ -152,12 +132,7 @@ pub fn remove_run_files(run_id: &str, run_dir: &Path) {
 pub fn leftover_shm_files(run_id: &str) -> Vec<PathBuf> {
     let prefix = iox_prefix(run_id);
     std::fs::read_dir("/dev/shm")
-        .map(|rd| {
-            rd.flatten()
-                .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
-                .map(|e| e.path())
-                .collect()
-        })
+        .map(|rd| rd.flatten().filter(|e| e.file_name().to_string_lossy().starts_with(&prefix)).map(|e| e.path()).collect())
         .unwrap_or_default()
 }
 
@@ -176,10 +151,7 @@ pub fn clean_stale_runs() -> Vec<String> {
             .and_then(|p| p.trim().parse::<i32>().ok())
             // SAFETY: kill with signal 0 only checks that the process exists.
             .is_some_and(|pid| unsafe { libc::kill(pid, 0) } == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM));
-        let young = e
-            .metadata()
-            .and_then(|m| m.modified())
-            .is_ok_and(|t| t.elapsed().unwrap_or_default() < Duration::from_secs(2));
+        let young = e.metadata().and_then(|m| m.modified()).is_ok_and(|t| t.elapsed().unwrap_or_default() < Duration::from_secs(2));
         if !alive && !young {
             remove_run_files(&run_id, &dir);
             cleaned.push(run_id);
@@ -203,23 +175,16 @@ struct Children {
 
 impl Children {
     fn spawn(run_json: &Path, opts: &GraphOptions) -> Result<Children, FlightError> {
-        let mut children = Children {
-            procs: Vec::new(),
-            grace: opts.stop_grace,
-        };
+        let mut children = Children { procs: Vec::new(), grace: opts.stop_grace };
         let parent = std::process::id() as i32;
         for stage in Stage::GRAPH {
             let exe = opts.bin_dir.join(stage.executable());
             let mut cmd = Command::new(&exe);
-            cmd.arg(run_json)
-                .stdin(Stdio::null())
-                .stdout(Stdio::null())
-                .process_group(0);
+            cmd.arg(run_json).stdin(Stdio::null()).stdout(Stdio::null()).process_group(0);
             let log = match &opts.log_dir {
                 Some(dir) => {
                     let path = dir.join(format!("{}.log", stage.name()));
-                    let file = std::fs::File::create(&path)
-                        .map_err(|e| FlightError::Launch(format!("{}: {e}", path.display())))?;
+                    let file = std::fs::File::create(&path).map_err(|e| FlightError::Launch(format!("{}: {e}", path.display())))?;
                     cmd.stderr(file);
                     Some(path)
                 }
@@ -236,19 +201,11 @@ impl Children {
                     Ok(())
                 });
             }
-            let child = cmd.spawn().map_err(|e| {
-                FlightError::Launch(format!(
-                    "{}: {e} (build the workspace first: cargo build --release)",
-                    exe.display()
-                ))
-            })?;
+            let child = cmd
+                .spawn()
+                .map_err(|e| FlightError::Launch(format!("{}: {e} (build the workspace first: cargo build --release)", exe.display())))?;
             tracing::debug!(%stage, pid = child.id(), "spawned");
-            children.procs.push(StageProcess {
-                stage,
-                child,
-                log,
-                exit: None,
-            });
+            children.procs.push(StageProcess { stage, child, log, exit: None });
         }
         Ok(children)
     }
@@ -295,10 +252,7 @@ impl Children {
             std::thread::sleep(Duration::from_millis(5));
         }
         if !self.all_exited() {
-            tracing::warn!(
-                "stages still alive after SIGTERM and {:?}: SIGKILL",
-                self.grace
-            );
+            tracing::warn!("stages still alive after SIGTERM and {:?}: SIGKILL", self.grace);
             self.signal_alive(libc::SIGKILL);
             for p in &mut self.procs {
                 if p.exit.is_none() {
@@ -337,10 +291,7 @@ impl Health {
 
     fn all_at_least(&self, state: StageState) -> bool {
         Stage::GRAPH.iter().all(|s| {
-            self.last.get(s).is_some_and(|h| {
-                StageState::from_code(h.state) as u32 >= state as u32
-                    && h.state != StageState::Failed as u32
-            })
+            self.last.get(s).is_some_and(|h| StageState::from_code(h.state) as u32 >= state as u32 && h.state != StageState::Failed as u32)
         })
     }
 
@@ -349,15 +300,7 @@ impl Health {
             .iter()
             .map(|s| {
                 let h = self.last.get(s).copied().unwrap_or_default();
-                (
-                    *s,
-                    ProcessCounters {
-                        restarts: 0,
-                        frames_in: h.frames_in,
-                        frames_out: h.frames_out,
-                        deadline_misses: h.deadline_misses,
-                    },
-                )
+                (*s, ProcessCounters { restarts: 0, frames_in: h.frames_in, frames_out: h.frames_out, deadline_misses: h.deadline_misses })
             })
             .collect()
     }
@@ -374,11 +317,9 @@ impl Progress {
         let s = &plan.run.scenario;
         let bar = indicatif::ProgressBar::new(s.frame_count());
         bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{msg} [{bar:40}] {pos}/{len} frames, {elapsed} elapsed, eta {eta}",
-            )
-            .expect("progress template")
-            .progress_chars("=> "),
+            indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames, {elapsed} elapsed, eta {eta}")
+                .expect("progress template")
+                .progress_chars("=> "),
         );
         bar.set_message(format!("flying {} ({} pace)", s.name, plan.run.pace.name()));
         Progress(Some(bar))
@@ -413,14 +354,10 @@ pub fn fly(plan: &FlightPlan, opts: &GraphOptions) -> Result<Report, FlightError
     for stale in clean_stale_runs() {
         tracing::info!(run = %stale, "removed the files of a crashed earlier run");
     }
-    let files = RunFiles::create(&run.run_id, &run.run_dir)
-        .map_err(|e| FlightError::Launch(format!("{}: {e}", run.run_dir.display())))?;
-    let run_json = run
-        .write()
-        .map_err(|e| FlightError::Launch(format!("writing run.json: {e}")))?;
+    let files = RunFiles::create(&run.run_id, &run.run_dir).map_err(|e| FlightError::Launch(format!("{}: {e}", run.run_dir.display())))?;
+    let run_json = run.write().map_err(|e| FlightError::Launch(format!("writing run.json: {e}")))?;
     if let Some(d) = &opts.log_dir {
-        std::fs::create_dir_all(d)
-            .map_err(|e| FlightError::Launch(format!("{}: {e}", d.display())))?;
+        std::fs::create_dir_all(d).map_err(|e| FlightError::Launch(format!("{}: {e}", d.display())))?;
     }
     let result = {
         let bus = Bus::open(&run.run_id, &run.run_dir, Stage::Supervisor.name())?;
@@ -433,12 +370,7 @@ pub fn fly(plan: &FlightPlan, opts: &GraphOptions) -> Result<Report, FlightError
     result
 }
 
-fn supervise(
-    plan: &FlightPlan,
-    opts: &GraphOptions,
-    bus: &Bus,
-    run_json: &Path,
-) -> Result<Report, FlightError> {
+fn supervise(plan: &FlightPlan, opts: &GraphOptions, bus: &Bus, run_json: &Path) -> Result<Report, FlightError> {
     let run = &plan.run;
     let total = run.frames_total();
     let truth_in = bus.inbox::<TruthFrame>(&TRUTH)?;
@@ -463,10 +395,7 @@ fn supervise(
     let mut all_ready_at: Option<u64> = None;
     loop {
         if let Some(t) = all_ready_at {
-            if Stage::GRAPH
-                .iter()
-                .all(|s| health.last.get(s).is_some_and(|h| h.t_mono_ns > t))
-            {
+            if Stage::GRAPH.iter().all(|s| health.last.get(s).is_some_and(|h| h.t_mono_ns > t)) {
                 break;
             }
         } else if health.all_at_least(StageState::Ready) {
@@ -482,24 +411,13 @@ fn supervise(
             return Err(died(stage, status, &log));
         }
         if started.elapsed() > opts.start_timeout {
-            let missing: Vec<_> = Stage::GRAPH
-                .iter()
-                .filter(|s| !health.last.contains_key(s))
-                .map(|s| s.name())
-                .collect();
-            return Err(FlightError::Launch(format!(
-                "stages not ready after {:?}: {}",
-                opts.start_timeout,
-                missing.join(", ")
-            )));
+            let missing: Vec<_> = Stage::GRAPH.iter().filter(|s| !health.last.contains_key(s)).map(|s| s.name()).collect();
+            return Err(FlightError::Launch(format!("stages not ready after {:?}: {}", opts.start_timeout, missing.join(", "))));
         }
         waker.wait(Duration::from_millis(5))?;
         hb_in.drain(|h| health.on(h))?;
     }
-    control.send(&[ControlFrame {
-        kind: ControlKind::Go as u32,
-        ..Default::default()
-    }])?;
+    control.send(&[ControlFrame { kind: ControlKind::Go as u32, ..Default::default() }])?;
     tracing::debug!(run = %run.run_id, scenario = %run.scenario.name, "go");
 
     let progress = Progress::new(opts.progress, plan);
@@ -516,31 +434,17 @@ fn supervise(
         if let Some((stage, status, log)) = children.poll_exit() {
             return Err(died(stage, status, &log));
         }
-        if let Some(h) = health
-            .last
-            .values()
-            .find(|h| h.state == StageState::Failed as u32)
-        {
+        if let Some(h) = health.last.values().find(|h| h.state == StageState::Failed as u32) {
             let stage = Stage::from_code(h.stage).unwrap_or(Stage::Supervisor);
-            return Err(FlightError::Transport(format!(
-                "stage {stage} reported a failure"
-            )));
+            return Err(FlightError::Transport(format!("stage {stage} reported a failure")));
         }
         let n = recorder.navigated();
         progress.set(n);
         if n != last_progress.0 {
             last_progress = (n, Instant::now());
         } else if last_progress.1.elapsed() > opts.stall_timeout {
-            let where_: Vec<_> = health
-                .last
-                .iter()
-                .map(|(s, h)| {
-                    format!(
-                        "{s}: {} done, {} in, {} out",
-                        h.frames_done, h.frames_in, h.frames_out
-                    )
-                })
-                .collect();
+            let where_: Vec<_> =
+                health.last.iter().map(|(s, h)| format!("{s}: {} done, {} in, {} out", h.frames_done, h.frames_in, h.frames_out)).collect();
             return Err(FlightError::Stalled(format!(
                 "{n} of {total} frames navigated, none for {:?} ({})",
                 opts.stall_timeout,
@@ -552,10 +456,7 @@ fn supervise(
         }
     }
     drop(progress);
-    control.send(&[ControlFrame {
-        kind: ControlKind::Shutdown as u32,
-        ..Default::default()
-    }])?;
+    control.send(&[ControlFrame { kind: ControlKind::Shutdown as u32, ..Default::default() }])?;
     children.stop(Duration::from_secs(5));
     ev_in.drain(|e| recorder.on_event(e))?;
     for p in &children.procs {
@@ -563,9 +464,5 @@ fn supervise(
             tracing::warn!(stage = %p.stage, %status, "stage exited with an error after the flight");
         }
     }
-    Ok(recorder.report(
-        &health.counters(),
-        "process graph (iceoryx2)",
-        plan.notes.clone(),
-    ))
+    Ok(recorder.report(&health.counters(), "process graph (iceoryx2)", plan.notes.clone()))
 }

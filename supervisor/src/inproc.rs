@@ -76,10 +76,7 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
                 }
             }
             c.frames_in += raws.len() as u64;
-            let out: Vec<_> = raws
-                .iter()
-                .filter_map(|r| comp.step(r, &mut events))
-                .collect();
+            let out: Vec<_> = raws.iter().filter_map(|r| comp.step(r, &mut events)).collect();
             c.frames_out += out.len() as u64;
             if !events.is_empty() {
                 let _ = ev.send(events);
@@ -99,10 +96,7 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
         for comps in comp_fdi_rx {
             let mut events = Vec::new();
             c.frames_in += comps.len() as u64;
-            let out: Vec<_> = comps
-                .iter()
-                .filter_map(|f| w.step(f, &mut events))
-                .collect();
+            let out: Vec<_> = comps.iter().filter_map(|f| w.step(f, &mut events)).collect();
             c.frames_out += out.len() as u64;
             if !events.is_empty() {
                 let _ = ev.send(events);
@@ -124,10 +118,7 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
         for ests in est_nav_rx {
             let mut events = Vec::new();
             c.frames_in += ests.len() as u64;
-            let out: Vec<_> = ests
-                .iter()
-                .filter_map(|e| nav.step(e, &mut events))
-                .collect();
+            let out: Vec<_> = ests.iter().filter_map(|e| nav.step(e, &mut events)).collect();
             c.frames_out += out.len() as u64;
             if !events.is_empty() {
                 let _ = ev.send(events);
@@ -147,16 +138,11 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
             recv(ev_rx) -> m => match m { Ok(b) => b.iter().for_each(|e| recorder.on_event(e)), Err(_) => ev_open = false },
         }
     }
-    let counts = [emulator, compensator, weigher, calibrator, navigator]
-        .map(|h| h.join().expect("stage thread panicked"));
+    let counts = [emulator, compensator, weigher, calibrator, navigator].map(|h| h.join().expect("stage thread panicked"));
     (recorder, counts.to_vec())
 }
 
-fn calibrate(
-    comp_rx: Receiver<Vec<CompFrame>>,
-    est_rx: Receiver<Vec<EstFrame>>,
-    coeff_tx: Sender<Vec<CoeffUpdate>>,
-) -> Counts {
+fn calibrate(comp_rx: Receiver<Vec<CompFrame>>, est_rx: Receiver<Vec<EstFrame>>, coeff_tx: Sender<Vec<CoeffUpdate>>) -> Counts {
     let mut cal = Calibrator::new();
     let mut c = ProcessCounters::default();
     let (mut comp_open, mut est_open) = (true, true);

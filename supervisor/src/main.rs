@@ -12,11 +12,7 @@ use supervisor::plan::FlightPlan;
 use supervisor::report::Report;
 
 #[derive(Parser)]
-#[command(
-    name = "supervisor",
-    version,
-    about = "hexad: fault-tolerant inertial navigation as a graph of processes over iceoryx2"
-)]
+#[command(name = "supervisor", version, about = "hexad: fault-tolerant inertial navigation as a graph of processes over iceoryx2")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -77,9 +73,7 @@ fn load(scenario: &str, seed: Option<u64>) -> Result<(Scenario, Option<PathBuf>)
 }
 
 fn default_out(name: &str) -> PathBuf {
-    let t = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
+    let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
     PathBuf::from("runs").join(format!("{t}-{name}"))
 }
 
@@ -107,14 +101,7 @@ fn main() -> ExitCode {
             },
             Err(e) => bad_input(&e),
         },
-        Command::Run {
-            scenario,
-            pace,
-            out,
-            seed,
-            transport,
-            quiet,
-        } => {
+        Command::Run { scenario, pace, out, seed, transport, quiet } => {
             let (s, dir) = match load(&scenario, seed) {
                 Ok(x) => x,
                 Err(e) => return bad_input(&e),
@@ -138,10 +125,7 @@ fn main() -> ExitCode {
                     match graph::fly(&plan, &opts) {
                         Ok(r) => r,
                         Err(e) => {
-                            eprintln!(
-                                "error: flight {} not completed: {e}",
-                                plan.run.scenario.name
-                            );
+                            eprintln!("error: flight {} not completed: {e}", plan.run.scenario.name);
                             return ExitCode::from(1);
                         }
                     }

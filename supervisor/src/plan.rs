@@ -2,7 +2,7 @@
 
 use icd::calibration::GroundCalibration;
 use icd::run::{Pace, RunConfig};
-use icd::scenario::{InputError, Scenario, Scheme};
+use icd::scenario::{InputError, Scenario};
 use sensor_emulator::Emulator;
 use std::path::{Path, PathBuf};
 
@@ -23,11 +23,8 @@ pub fn new_run_id() -> String {
     use std::sync::atomic::{AtomicU32, Ordering};
     static COUNTER: AtomicU32 = AtomicU32::new(0);
     let n = COUNTER.fetch_add(1, Ordering::SeqCst);
-    let t = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64);
-    let mixed = (t ^ ((std::process::id() as u64) << 32) ^ ((n as u64) << 48))
-        .wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
+    let mixed = (t ^ ((std::process::id() as u64) << 32) ^ ((n as u64) << 48)).wrapping_mul(0x9e37_79b9_7f4a_7c15);
     format!("{:010x}", mixed >> 24)
 }
 
@@ -43,11 +40,7 @@ pub const MAX_RUNS_ROOT_LEN: usize = 40;
 
 impl FlightPlan {
     /// `scenario_dir` is where relative paths in the scenario resolve.
-    pub fn new(
-        mut scenario: Scenario,
-        scenario_dir: Option<&Path>,
-        pace: Pace,
-    ) -> Result<FlightPlan, Vec<InputError>> {
+    pub fn new(mut scenario: Scenario, scenario_dir: Option<&Path>, pace: Pace) -> Result<FlightPlan, Vec<InputError>> {
         let ground = match &scenario.ground_calibration {
             None => GroundCalibration::builtin(),
             Some(p) => {
@@ -56,12 +49,11 @@ impl FlightPlan {
             }
         };
         let mut notes = Vec::new();
-        if scenario.scheme != Scheme::CLASSICAL {
-            notes.push(format!(
-                "the scenario asks for in-flight calibration = {}, weighted LSE = {}; this build flies the classical scheme only (the calibrator listens, the weigher uses equal weights)",
-                scenario.scheme.in_flight_calibration, scenario.scheme.weighted_lse
-            ));
-            scenario.scheme = Scheme::CLASSICAL;
+        if scenario.scheme.in_flight_calibration {
+            notes.push(
+                "the scenario asks for in-flight calibration; this build does not close the calibration loop yet (the calibrator listens), so it flies without it".to_string(),
+            );
+            scenario.scheme.in_flight_calibration = false;
         }
         if !scenario.process_faults.is_empty() {
             notes.push(format!(
@@ -78,19 +70,11 @@ impl FlightPlan {
             run_dir: runs_root().join(&run_id),
             run_id,
             pace,
-            batch_frames: if pace == Pace::Fast {
-                FAST_BATCH_FRAMES
-            } else {
-                1
-            },
+            batch_frames: if pace == Pace::Fast { FAST_BATCH_FRAMES } else { 1 },
             alignment: emu.alignment(),
             scenario,
             ground,
         };
-        Ok(FlightPlan {
-            injection_s: emu.injection_s(),
-            run,
-            notes,
-        })
+        Ok(FlightPlan { injection_s: emu.injection_s(), run, notes })
     }
 }

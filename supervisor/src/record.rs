@@ -52,9 +52,7 @@ impl FlightRecorder {
         let rate = run.scenario.rate_hz as f64;
         let duration = run.scenario.duration_s();
         // The injection frame is the one whose interval ends at burn-out.
-        let injection = injection_s
-            .filter(|t| *t <= duration + 1e-9)
-            .map(|t| (((t * rate).round() as u64).saturating_sub(1), t));
+        let injection = injection_s.filter(|t| *t <= duration + 1e-9).map(|t| (((t * rate).round() as u64).saturating_sub(1), t));
         FlightRecorder {
             run: run.clone(),
             injection,
@@ -65,8 +63,7 @@ impl FlightRecorder {
             truth_count: 0,
             nav_count: 0,
             events: Vec::new(),
-            latency_ns: hdrhistogram::Histogram::new_with_bounds(1, 60_000_000_000, 3)
-                .expect("histogram bounds"),
+            latency_ns: hdrhistogram::Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("histogram bounds"),
             digest: FNV_OFFSET,
             started: std::time::Instant::now(),
         }
@@ -118,21 +115,11 @@ impl FlightRecorder {
 
     fn elements(r: &[f64; 3], v: &[f64; 3]) -> Elements {
         let el = orbit_elements(&Vector3::from(*r), &Vector3::from(*v));
-        Elements {
-            apogee_km: el.apogee_km,
-            perigee_km: el.perigee_km,
-            inclination_deg: el.inclination_deg,
-            r_eci_m: *r,
-            v_eci_mps: *v,
-        }
+        Elements { apogee_km: el.apogee_km, perigee_km: el.perigee_km, inclination_deg: el.inclination_deg, r_eci_m: *r, v_eci_mps: *v }
     }
 
     fn pct(&self, q: f64) -> f64 {
-        if self.latency_ns.is_empty() {
-            0.0
-        } else {
-            self.latency_ns.value_at_quantile(q) as f64 / 1e3
-        }
+        if self.latency_ns.is_empty() { 0.0 } else { self.latency_ns.value_at_quantile(q) as f64 / 1e3 }
     }
 
     fn event(e: &EventFrame) -> Event {
@@ -140,28 +127,26 @@ impl FlightRecorder {
         let detail = match kind {
             Some(EventKind::Detected) => {
                 let who = if e.sensor > 0 {
-                    format!(
-                        ", sensor {} blamed, its estimated error {:.3} mg",
-                        e.sensor,
-                        e.value / MG_MPS2
-                    )
+                    format!(", sensor {} blamed, its estimated error {:.3} mg", e.sensor, e.value / MG_MPS2)
                 } else {
                     String::new()
                 };
                 format!("parity χ² {:.1}{who}", e.value2)
             }
-            Some(EventKind::Isolated) => format!(
-                "estimated error {:.3} mg (parity χ² {:.1})",
-                e.value / MG_MPS2,
-                e.value2
-            ),
+            Some(EventKind::Isolated) => match e.value2 as u32 {
+                0 => format!("estimated error {:.3} mg past the classical threshold", e.value / MG_MPS2),
+                1 => "suspended: blamed by the parity test in consecutive frames".to_string(),
+                2 => format!("2-s estimated error {:.0} µg past the last weight band", e.value / icd::UG_MPS2),
+                _ => "condemned by the calibrator: beyond correction".to_string(),
+            },
+            Some(EventKind::Reinstated) => format!("back in the solution at weight {:.2}", e.value2),
+            Some(EventKind::WeightChange) => {
+                format!("weight {:.2} for a 2-s estimated error of {:.0} µg", e.value2, e.value / icd::UG_MPS2)
+            }
             Some(EventKind::CoeffUpdate) => {
                 format!("coefficient set version {} in effect", e.value as u64)
             }
-            Some(EventKind::CoeffRejected) => format!(
-                "update version {} (effective frame {}) rejected",
-                e.value as u64, e.value2 as u64
-            ),
+            Some(EventKind::CoeffRejected) => format!("update version {} (effective frame {}) rejected", e.value as u64, e.value2 as u64),
             Some(EventKind::FrameGap) => {
                 format!("{} frame(s) missing before frame {}", e.value as u64, e.seq)
             }
@@ -184,22 +169,10 @@ impl FlightRecorder {
     }
 
     /// The report of the flight; `processes` in graph order, `transport` says how it flew.
-    pub fn report(
-        &self,
-        processes: &[(Stage, ProcessCounters)],
-        transport: &str,
-        notes: Vec<String>,
-    ) -> Report {
+    pub fn report(&self, processes: &[(Stage, ProcessCounters)], transport: &str, notes: Vec<String>) -> Report {
         let s = &self.run.scenario;
-        let emitted = processes
-            .iter()
-            .find(|(st, _)| *st == Stage::SensorEmulator)
-            .map_or(self.truth_count, |(_, c)| c.frames_out);
-        let injection = match (
-            self.injection,
-            self.truth_at_injection,
-            self.nav_at_injection,
-        ) {
+        let emitted = processes.iter().find(|(st, _)| *st == Stage::SensorEmulator).map_or(self.truth_count, |(_, c)| c.frames_out);
+        let injection = match (self.injection, self.truth_at_injection, self.nav_at_injection) {
             (Some((_, t_s)), Some(t), Some(n)) => {
                 let truth = Self::elements(&t.r_eci_m, &t.v_eci_mps);
                 let ins = Self::elements(&n.r_eci_m, &n.v_eci_mps);
@@ -225,10 +198,7 @@ impl FlightRecorder {
                 position_m: (Vector3::from(n.r_eci_m) - Vector3::from(t.r_eci_m)).norm(),
                 velocity_mps: (Vector3::from(n.v_eci_mps) - Vector3::from(t.v_eci_mps)).norm(),
             },
-            _ => NavError {
-                position_m: f64::MAX,
-                velocity_mps: f64::MAX,
-            },
+            _ => NavError { position_m: f64::MAX, velocity_mps: f64::MAX },
         };
         let last_truth = self.last_truth.unwrap_or_default();
         let last_nav = self.last_nav.unwrap_or_default();
@@ -255,11 +225,7 @@ impl FlightRecorder {
             seed: s.seed,
             in_flight_calibration: s.scheme.in_flight_calibration,
             weighted_lse: s.scheme.weighted_lse,
-            frames: Frames {
-                emitted,
-                navigated: self.nav_count,
-                dropped: emitted.saturating_sub(self.nav_count),
-            },
+            frames: Frames { emitted, navigated: self.nav_count, dropped: emitted.saturating_sub(self.nav_count) },
             injection,
             final_nav_error,
             sensors,
@@ -273,12 +239,7 @@ impl FlightRecorder {
                     frames_out: c.frames_out,
                 })
                 .collect(),
-            latency_us: Percentiles {
-                p50: self.pct(0.5),
-                p99: self.pct(0.99),
-                p999: self.pct(0.999),
-                max: self.pct(1.0),
-            },
+            latency_us: Percentiles { p50: self.pct(0.5), p99: self.pct(0.99), p999: self.pct(0.999), max: self.pct(1.0) },
             transport: transport.to_string(),
             wall_s: self.started.elapsed().as_secs_f64(),
             duration_s: s.duration_s(),

@@ -119,11 +119,7 @@ impl Report {
         let Some(inj) = &self.injection else {
             return format!(
                 "{} ({}): no injection (profile {} reaches no orbit); final navigation error {:.3} m, {:.4} m/s\n",
-                self.scenario,
-                self.transport,
-                self.profile,
-                self.final_nav_error.position_m,
-                self.final_nav_error.velocity_mps
+                self.scenario, self.transport, self.profile, self.final_nav_error.position_m, self.final_nav_error.velocity_mps
             );
         };
         let mut s = format!(
@@ -135,18 +131,12 @@ impl Report {
             "  Trajectory  {:>11.2}   {:>12.2}   {:>17.3}\n",
             inj.truth.apogee_km, inj.truth.perigee_km, inj.truth.inclination_deg
         );
-        s += &format!(
-            "  INS         {:>11.2}   {:>12.2}   {:>17.3}\n",
-            inj.ins.apogee_km, inj.ins.perigee_km, inj.ins.inclination_deg
-        );
+        s += &format!("  INS         {:>11.2}   {:>12.2}   {:>17.3}\n", inj.ins.apogee_km, inj.ins.perigee_km, inj.ins.inclination_deg);
         s += &format!(
             "  INS-Traj    {:>11.2}   {:>12.2}   {:>17.3}\n",
             inj.error.apogee_km, inj.error.perigee_km, inj.error.inclination_deg
         );
-        s += &format!(
-            "  position error {:.1} m, velocity error {:.3} m/s at injection\n",
-            inj.error.position_m, inj.error.velocity_mps
-        );
+        s += &format!("  position error {:.1} m, velocity error {:.3} m/s at injection\n", inj.error.position_m, inj.error.velocity_mps);
         s
     }
 
@@ -154,25 +144,12 @@ impl Report {
         let mut s = self.injection_table();
         s += &format!(
             "  frames: {} emitted, {} navigated, {} dropped; {:.2} s wall for {:.0} s of flight\n",
-            self.frames.emitted,
-            self.frames.navigated,
-            self.frames.dropped,
-            self.wall_s,
-            self.duration_s
+            self.frames.emitted, self.frames.navigated, self.frames.dropped, self.wall_s, self.duration_s
         );
-        let isolated: Vec<_> = self
-            .sensors
-            .iter()
-            .filter(|x| x.isolated)
-            .map(|x| x.id.to_string())
-            .collect();
+        let isolated: Vec<_> = self.sensors.iter().filter(|x| x.isolated).map(|x| x.id.to_string()).collect();
         s += &format!(
             "  sensors isolated: {}; events: {}\n",
-            if isolated.is_empty() {
-                "none".to_string()
-            } else {
-                isolated.join(", ")
-            },
+            if isolated.is_empty() { "none".to_string() } else { isolated.join(", ") },
             self.events.len()
         );
         s += &format!(
@@ -202,15 +179,9 @@ impl Report {
             s += &format!("## Injection (T0 + {:.1} s)\n\n", inj.t_s);
             s += "| | Apogee (km) | Perigee (km) | Inclination (deg) |\n|---|---:|---:|---:|\n";
             for (name, e) in [("Trajectory", &inj.truth), ("INS", &inj.ins)] {
-                s += &format!(
-                    "| {name} | {:.2} | {:.2} | {:.3} |\n",
-                    e.apogee_km, e.perigee_km, e.inclination_deg
-                );
+                s += &format!("| {name} | {:.2} | {:.2} | {:.3} |\n", e.apogee_km, e.perigee_km, e.inclination_deg);
             }
-            s += &format!(
-                "| INS−Traj | {:.2} | {:.2} | {:.3} |\n\n",
-                inj.error.apogee_km, inj.error.perigee_km, inj.error.inclination_deg
-            );
+            s += &format!("| INS−Traj | {:.2} | {:.2} | {:.3} |\n\n", inj.error.apogee_km, inj.error.perigee_km, inj.error.inclination_deg);
             s += &format!(
                 "Position error {:.1} m, velocity error {:.4} m/s at injection.\n\n",
                 inj.error.position_m, inj.error.velocity_mps
@@ -247,22 +218,12 @@ impl Report {
         }
         for e in &self.events {
             let who = e.sensor.map(|x| format!(" sensor {x}")).unwrap_or_default();
-            let by = e
-                .process
-                .as_deref()
-                .map(|p| format!(" ({p})"))
-                .unwrap_or_default();
-            s += &format!(
-                "- T0 + {:.4} s: **{}**{who}{by}: {}\n",
-                e.t_s, e.kind, e.detail
-            );
+            let by = e.process.as_deref().map(|p| format!(" ({p})")).unwrap_or_default();
+            s += &format!("- T0 + {:.4} s: **{}**{who}{by}: {}\n", e.t_s, e.kind, e.detail);
         }
         s += "\n## Processes\n\n| process | restarts | frames in | frames out |\n|---|---:|---:|---:|\n";
         for p in &self.processes {
-            s += &format!(
-                "| {} | {} | {} | {} |\n",
-                p.name, p.restarts, p.frames_in, p.frames_out
-            );
+            s += &format!("| {} | {} | {} | {} |\n", p.name, p.restarts, p.frames_in, p.frames_out);
         }
         s += &format!(
             "\nLatency emit→nav (µs): p50 {:.1}, p99 {:.1}, p99.9 {:.1}, max {:.1}.\n",

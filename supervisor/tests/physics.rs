@@ -36,46 +36,25 @@ fn ten_mg_bias_on_any_sensor_costs_300_to_3000_km_of_apogee_in_the_classical_sch
             "name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}[[fault]]\nsensor = {k}\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 10.0\n"
         ));
         let err = r.injection.as_ref().unwrap().error.apogee_km.abs();
-        assert!(
-            (300.0..=3000.0).contains(&err),
-            "sensor {k}: {}",
-            r.summary()
-        );
-        assert!(
-            r.sensors.iter().all(|s| !s.isolated),
-            "classical threshold must not isolate 10 mg"
-        );
+        assert!((300.0..=3000.0).contains(&err), "sensor {k}: {}", r.summary());
+        assert!(r.sensors.iter().all(|s| !s.isolated), "classical threshold must not isolate 10 mg");
         let detected: Vec<_> = r.events.iter().filter(|e| e.kind == "detected").collect();
-        assert_eq!(
-            detected[0].sensor,
-            Some(k),
-            "the parity test blames the faulty sensor"
-        );
-        assert!(
-            detected[0].t_s >= 100.0 && detected[0].t_s < 100.05,
-            "detected within 50 ms of onset: {}",
-            detected[0].t_s
-        );
+        assert_eq!(detected[0].sensor, Some(k), "the parity test blames the faulty sensor");
+        assert!(detected[0].t_s >= 100.0 && detected[0].t_s < 100.05, "detected within 50 ms of onset: {}", detected[0].t_s);
     }
 }
 
 /// A hard failure is isolated by the classical scheme, and the flight continues on five.
 #[test]
 fn a_dead_sensor_is_isolated_and_the_flight_goes_on() {
-    let r = fly(&format!(
-        "name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}[[fault]]\nsensor = 5\nkind = \"dead\"\nstart_s = 50.0\n"
-    ));
+    let r = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}[[fault]]\nsensor = 5\nkind = \"dead\"\nstart_s = 50.0\n"));
     assert!(r.sensors[4].isolated && r.sensors[4].weight == 0.0);
     assert!(r.sensors.iter().filter(|s| s.isolated).count() == 1);
     let iso = r.events.iter().find(|e| e.kind == "isolated").unwrap();
     assert_eq!(iso.sensor, Some(5));
     assert!(iso.t_s < 50.1);
     // Isolated within a few frames: the navigation barely notices.
-    assert!(
-        r.injection.as_ref().unwrap().error.apogee_km.abs() < 30.0,
-        "{}",
-        r.summary()
-    );
+    assert!(r.injection.as_ref().unwrap().error.apogee_km.abs() < 30.0, "{}", r.summary());
 }
 
 #[test]
@@ -83,19 +62,44 @@ fn the_polar_ascent_navigates_to_its_orbit() {
     let r = fly(&format!("name = \"t\"\nprofile = \"polar\"\n{CLASSICAL}"));
     let inj = r.injection.as_ref().unwrap();
     assert!((780.0..=880.0).contains(&inj.truth.perigee_km));
-    assert!(
-        inj.error.apogee_km.abs() < 5.0 && inj.error.perigee_km.abs() < 5.0,
-        "{}",
-        r.summary()
-    );
+    assert!(inj.error.apogee_km.abs() < 5.0 && inj.error.perigee_km.abs() < 5.0, "{}", r.summary());
 }
 
 #[test]
 fn a_test_stand_profile_has_no_injection() {
-    let r = fly(&format!(
-        "name = \"t\"\nprofile = \"sine\"\nduration_s = 20.0\n{CLASSICAL}"
-    ));
+    let r = fly(&format!("name = \"t\"\nprofile = \"sine\"\nduration_s = 20.0\n{CLASSICAL}"));
     assert!(r.injection.is_none());
     assert_eq!(r.frames.navigated, 8000);
     assert!(r.final_nav_error.position_m < 10.0, "{}", r.summary());
+}
+
+const WEIGHTED: &str = "[scheme]\nin_flight_calibration = false\nweighted_lse = true\n";
+
+/// The paper's table 1 case with the proposed weigher (no calibration yet): the fault is
+/// detected in its first frame and out of the solution within three, so the apogee error
+/// is that of a fault-free flight — far below the classical scheme's.
+#[test]
+fn ten_mg_bias_is_suspended_at_once_by_the_proposed_weigher() {
+    let fault = "[[fault]]\nsensor = 3\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 10.0\n";
+    let nominal = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{WEIGHTED}"));
+    let classical = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}{fault}"));
+    let weighted = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{WEIGHTED}{fault}"));
+    let err = |r: &Report| r.injection.as_ref().unwrap().error.apogee_km.abs();
+    assert!(err(&weighted) <= err(&nominal) + 5.0, "{}", weighted.summary());
+    assert!(err(&weighted) * 100.0 <= err(&classical), "{} vs {}", err(&weighted), err(&classical));
+    let iso = weighted.events.iter().find(|e| e.kind == "isolated").unwrap();
+    assert_eq!(iso.sensor, Some(3));
+    assert!(iso.t_s >= 100.0 && iso.t_s < 100.01, "out within a few frames: {}", iso.t_s);
+}
+
+/// Fault-free flights with navigation-grade sensors: the proposed weigher never takes a
+/// weight below 100 % nor isolates (several seeds).
+#[test]
+fn fault_free_flights_keep_every_weight_at_100_percent() {
+    for seed in 1..=4 {
+        let r = fly(&format!("name = \"t\"\nprofile = \"gto\"\nseed = {seed}\n{WEIGHTED}"));
+        let changes: Vec<_> = r.events.iter().filter(|e| e.kind != "detected").collect();
+        assert!(changes.is_empty(), "seed {seed}: {changes:?}");
+        assert!(r.sensors.iter().all(|s| s.weight == 1.0 && !s.isolated));
+    }
 }

@@ -10,36 +10,20 @@ fn a_malformed_scenario_exits_2_naming_the_file_and_the_field() {
     let tmp = TempDir::new("bad");
     let file = tmp.path().join("bad.toml");
     for (text, field) in [
-        (
-            "name = \"x\"\nprofile = \"gto\"\nrate_hz = 400\nsede = 3\n",
-            "sede",
-        ),
-        (
-            "name = \"x\"\nprofile = \"gto\"\n[[fault]]\nsensor = 9\nkind = \"bias\"\nstart_s = 1.0\nmagnitude = 1.0\n",
-            "fault[1].sensor",
-        ),
+        ("name = \"x\"\nprofile = \"gto\"\nrate_hz = 400\nsede = 3\n", "sede"),
+        ("name = \"x\"\nprofile = \"gto\"\n[[fault]]\nsensor = 9\nkind = \"bias\"\nstart_s = 1.0\nmagnitude = 1.0\n", "fault[1].sensor"),
         ("name = \"x\"\nprofile = \"venus\"\n", "venus"),
-        (
-            "name = \"x\"\nprofile = \"gto\"\n[sensors]\naccel_noise_ug_rthz = -1.0\n",
-            "sensors.accel_noise_ug_rthz",
-        ),
+        ("name = \"x\"\nprofile = \"gto\"\n[sensors]\naccel_noise_ug_rthz = -1.0\n", "sensors.accel_noise_ug_rthz"),
     ] {
         std::fs::write(&file, text).unwrap();
         for cmd in ["run", "check"] {
             let out = supervisor_cmd(tmp.path())
-                .args(
-                    [cmd, file.to_str().unwrap(), "--quiet"]
-                        .iter()
-                        .take(if cmd == "run" { 3 } else { 2 }),
-                )
+                .args([cmd, file.to_str().unwrap(), "--quiet"].iter().take(if cmd == "run" { 3 } else { 2 }))
                 .output()
                 .unwrap();
             let err = String::from_utf8_lossy(&out.stderr);
             assert_eq!(out.status.code(), Some(2), "{cmd} {text}: {err}");
-            assert!(
-                err.contains("bad.toml") && err.contains(field),
-                "{cmd}: message must name the file and {field}: {err}"
-            );
+            assert!(err.contains("bad.toml") && err.contains(field), "{cmd}: message must name the file and {field}: {err}");
         }
     }
 }
@@ -47,10 +31,7 @@ fn a_malformed_scenario_exits_2_naming_the_file_and_the_field() {
 #[test]
 fn an_unknown_scenario_name_lists_the_built_ins() {
     let tmp = TempDir::new("unknown");
-    let out = supervisor_cmd(tmp.path())
-        .args(["check", "gto-nonexistent"])
-        .output()
-        .unwrap();
+    let out = supervisor_cmd(tmp.path()).args(["check", "gto-nonexistent"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("gto-bias-10mg"));
 }
@@ -58,44 +39,22 @@ fn an_unknown_scenario_name_lists_the_built_ins() {
 #[test]
 fn check_says_what_a_scenario_would_fly() {
     let tmp = TempDir::new("check");
-    let out = supervisor_cmd(tmp.path())
-        .args(["check", "gto-bias-10mg"])
-        .output()
-        .unwrap();
+    let out = supervisor_cmd(tmp.path()).args(["check", "gto-bias-10mg"]).output().unwrap();
     assert_eq!(out.status.code(), Some(0));
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        text.contains("valid")
-            && text.contains("480000 frames")
-            && text.contains("accelerometer 3 bias 10 mg from 100 s"),
-        "{text}"
-    );
+    assert!(text.contains("valid") && text.contains("480000 frames") && text.contains("accelerometer 3 bias 10 mg from 100 s"), "{text}");
 }
 
 #[test]
 fn a_bad_ground_calibration_file_exits_2() {
     let tmp = TempDir::new("ground");
-    std::fs::write(
-        tmp.path().join("ground.toml"),
-        "[[accel]]\nsensor = 1\nc0_mps2 = 0.0\nc1 = 0.0\nc2_per_mps2 = 0.0\n",
-    )
-    .unwrap();
+    std::fs::write(tmp.path().join("ground.toml"), "[[accel]]\nsensor = 1\nc0_mps2 = 0.0\nc1 = 0.0\nc2_per_mps2 = 0.0\n").unwrap();
     let file = tmp.path().join("s.toml");
-    std::fs::write(
-        &file,
-        "name = \"x\"\nprofile = \"gto\"\nground_calibration = \"ground.toml\"\n",
-    )
-    .unwrap();
-    let out = supervisor_cmd(tmp.path())
-        .args(["check", file.to_str().unwrap()])
-        .output()
-        .unwrap();
+    std::fs::write(&file, "name = \"x\"\nprofile = \"gto\"\nground_calibration = \"ground.toml\"\n").unwrap();
+    let out = supervisor_cmd(tmp.path()).args(["check", file.to_str().unwrap()]).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("ground.toml") && err.contains("missing"),
-        "{err}"
-    );
+    assert!(err.contains("ground.toml") && err.contains("missing"), "{err}");
 }
 
 /// `supervisor run` writes report.json and report.md, the report keeps the shared
@@ -106,72 +65,28 @@ fn run_writes_a_report_that_keeps_the_contract() {
     let out_dir = tmp.path().join("out");
     let file = tmp.path().join("short.toml");
     std::fs::write(&file, "name = \"short\"\nprofile = \"gto\"\nduration_s = 150.0\n[[fault]]\nsensor = 4\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 10.0\n").unwrap();
-    let out = supervisor_cmd(tmp.path())
-        .args([
-            "run",
-            file.to_str().unwrap(),
-            "--quiet",
-            "--out",
-            out_dir.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let out =
+        supervisor_cmd(tmp.path()).args(["run", file.to_str().unwrap(), "--quiet", "--out", out_dir.to_str().unwrap()]).output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{stdout}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(
-        stdout.contains("frames: 60000 emitted, 60000 navigated, 0 dropped"),
-        "{stdout}"
-    );
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap())
-            .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("frames: 60000 emitted, 60000 navigated, 0 dropped"), "{stdout}");
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap()).unwrap();
     assert_eq!(json["schema"], "hexad.report.v1");
-    assert_eq!(
-        json["injection"],
-        serde_json::Value::Null,
-        "150 s is before injection"
-    );
+    assert_eq!(json["injection"], serde_json::Value::Null, "150 s is before injection");
     assert!(out_dir.join("report.md").exists());
-    let check = std::process::Command::new("python3")
-        .arg(check_report_tool())
-        .arg(out_dir.join("report.json"))
-        .output()
-        .unwrap();
-    assert!(
-        check.status.success(),
-        "check-report: {}",
-        String::from_utf8_lossy(&check.stdout)
-    );
-    assert!(
-        out_dir.join("logs/navigator.log").exists(),
-        "stage logs are kept with the report"
-    );
+    let check = std::process::Command::new("python3").arg(check_report_tool()).arg(out_dir.join("report.json")).output().unwrap();
+    assert!(check.status.success(), "check-report: {}", String::from_utf8_lossy(&check.stdout));
+    assert!(out_dir.join("logs/navigator.log").exists(), "stage logs are kept with the report");
 }
 
 #[test]
 fn every_stage_binary_refuses_to_start_without_a_run_file() {
     for stage in Stage::GRAPH {
-        let out = std::process::Command::new(exe(&stage.executable()))
-            .output()
-            .unwrap();
+        let out = std::process::Command::new(exe(&stage.executable())).output().unwrap();
         assert_eq!(out.status.code(), Some(2), "{stage}");
-        assert!(
-            String::from_utf8_lossy(&out.stderr).contains("usage"),
-            "{stage}"
-        );
-        let out = std::process::Command::new(exe(&stage.executable()))
-            .arg("/nonexistent/run.json")
-            .output()
-            .unwrap();
+        assert!(String::from_utf8_lossy(&out.stderr).contains("usage"), "{stage}");
+        let out = std::process::Command::new(exe(&stage.executable())).arg("/nonexistent/run.json").output().unwrap();
         assert_eq!(out.status.code(), Some(2), "{stage}");
-        assert!(
-            String::from_utf8_lossy(&out.stderr).contains("/nonexistent/run.json"),
-            "{stage}"
-        );
+        assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/run.json"), "{stage}");
     }
 }

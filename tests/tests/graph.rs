@@ -10,98 +10,57 @@ use icd::stage::Stage;
 /// crossbeam, same scenario and seed in fast pace, give bit-identical navigation.
 #[test]
 fn graph_and_in_process_pipeline_navigate_bit_identically() {
-    let text = "name = \"eq\"\nprofile = \"gto\"\nduration_s = 300.0\n[scheme]\nin_flight_calibration = false\nweighted_lse = false\n\
+    for weighted in [false, true] {
+        fly_both_ways(weighted);
+    }
+}
+
+fn fly_both_ways(weighted: bool) {
+    let text = format!(
+        "name = \"eq\"\nprofile = \"gto\"\nduration_s = 300.0\n[scheme]\nin_flight_calibration = false\nweighted_lse = {weighted}\n\
                 [[fault]]\nsensor = 2\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 10.0\n\
-                [[fault]]\nsensor = 5\nkind = \"dead\"\nstart_s = 200.0\n";
-    let p = plan(text, Pace::Fast);
+                [[fault]]\nsensor = 5\nkind = \"dead\"\nstart_s = 200.0\n"
+    );
+    let p = plan(&text, Pace::Fast);
     let graph = fly_graph(&p);
     let inproc = supervisor::fly_inproc(&p);
     assert_eq!(graph.frames.navigated, 120_000);
     assert_eq!(graph.frames.dropped, 0);
-    assert_eq!(
-        graph.nav_digest, inproc.nav_digest,
-        "navigation differs between transports"
-    );
+    assert_eq!(graph.nav_digest, inproc.nav_digest, "navigation differs between transports");
     assert_eq!(graph.final_nav_error, inproc.final_nav_error);
     assert_eq!(graph.events, inproc.events);
     assert_eq!(graph.sensors, inproc.sensors);
     // The run did something worth comparing: a detection and an isolation.
     let kinds: Vec<_> = graph.events.iter().map(|e| e.kind.as_str()).collect();
-    assert!(
-        kinds.contains(&"detected") && kinds.contains(&"isolated"),
-        "{kinds:?}"
-    );
+    assert!(kinds.contains(&"detected") && kinds.contains(&"isolated"), "{kinds:?}");
     for p in &graph.processes {
-        assert!(
-            p.frames_out > 0 || p.name == Stage::Calibrator.name(),
-            "{p:?}"
-        );
+        assert!(p.frames_out > 0 || p.name == Stage::Calibrator.name(), "{p:?}");
     }
 }
 
 /// A whole 1200 s GTO ascent at 400 Hz through the graph: every frame navigated, none dropped.
 #[test]
 fn a_full_gto_ascent_flies_through_the_graph() {
-    let p = plan(
-        "name = \"full\"\nprofile = \"gto\"\n[scheme]\nin_flight_calibration = false\nweighted_lse = false\n",
-        Pace::Fast,
-    );
+    let p = plan("name = \"full\"\nprofile = \"gto\"\n[scheme]\nin_flight_calibration = false\nweighted_lse = false\n", Pace::Fast);
     let r = fly_graph(&p);
-    assert_eq!(
-        (r.frames.emitted, r.frames.navigated, r.frames.dropped),
-        (480_000, 480_000, 0)
-    );
+    assert_eq!((r.frames.emitted, r.frames.navigated, r.frames.dropped), (480_000, 480_000, 0));
     let inj = r.injection.expect("injection");
-    assert!(
-        (150.0..=250.0).contains(&inj.truth.perigee_km)
-            && (33_000.0..=39_000.0).contains(&inj.truth.apogee_km)
-    );
-    assert!(
-        inj.error.apogee_km.abs() < 20.0,
-        "fault-free flight with default sensors: {}",
-        inj.error.apogee_km
-    );
+    assert!((150.0..=250.0).contains(&inj.truth.perigee_km) && (33_000.0..=39_000.0).contains(&inj.truth.apogee_km));
+    assert!(inj.error.apogee_km.abs() < 20.0, "fault-free flight with default sensors: {}", inj.error.apogee_km);
     let names: Vec<_> = r.processes.iter().map(|p| p.name.as_str()).collect();
-    assert_eq!(
-        names,
-        [
-            "sensor-emulator",
-            "compensator",
-            "fdi-weigher",
-            "calibrator",
-            "navigator"
-        ]
-    );
-    assert!(
-        r.processes.iter().all(|p| p.frames_in == 480_000
-            || p.name == "sensor-emulator"
-            || p.name == "calibrator")
-    );
+    assert_eq!(names, ["sensor-emulator", "compensator", "fdi-weigher", "calibrator", "navigator"]);
+    assert!(r.processes.iter().all(|p| p.frames_in == 480_000 || p.name == "sensor-emulator" || p.name == "calibrator"));
 }
 
 /// A run removes its processes, its folder and its shared memory.
 #[test]
 fn a_run_leaves_no_process_and_no_shared_memory() {
-    let p = plan(
-        "name = \"clean\"\nprofile = \"static\"\nduration_s = 5.0\n",
-        Pace::Fast,
-    );
+    let p = plan("name = \"clean\"\nprofile = \"static\"\nduration_s = 5.0\n", Pace::Fast);
     let r = fly_graph(&p);
     assert_eq!(r.frames.navigated, 2000);
-    assert!(
-        supervisor::graph::leftover_shm_files(&p.run.run_id).is_empty(),
-        "{:?}",
-        supervisor::graph::leftover_shm_files(&p.run.run_id)
-    );
-    assert!(
-        !p.run.run_dir.exists(),
-        "{} left behind",
-        p.run.run_dir.display()
-    );
-    assert!(
-        processes_mentioning(&p.run.run_id).is_empty(),
-        "stage processes left behind"
-    );
+    assert!(supervisor::graph::leftover_shm_files(&p.run.run_id).is_empty(), "{:?}", supervisor::graph::leftover_shm_files(&p.run.run_id));
+    assert!(!p.run.run_dir.exists(), "{} left behind", p.run.run_dir.display());
+    assert!(processes_mentioning(&p.run.run_id).is_empty(), "stage processes left behind");
 }
 
 /// Parallel runs do not meet: each has its own prefix and services.

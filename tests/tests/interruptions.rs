@@ -5,13 +5,9 @@ mod common;
 use common::*;
 use std::time::{Duration, Instant};
 
-const LONG_REALTIME: &str =
-    "name = \"long\"\nprofile = \"static\"\nduration_s = 120.0\nrate_hz = 100\n";
+const LONG_REALTIME: &str = "name = \"long\"\nprofile = \"static\"\nduration_s = 120.0\nrate_hz = 100\n";
 
-fn wait_exit(
-    child: &mut std::process::Child,
-    timeout: Duration,
-) -> Option<std::process::ExitStatus> {
+fn wait_exit(child: &mut std::process::Child, timeout: Duration) -> Option<std::process::ExitStatus> {
     let start = Instant::now();
     while start.elapsed() < timeout {
         if let Some(s) = child.try_wait().unwrap() {
@@ -39,38 +35,21 @@ fn ctrl_c_stops_the_flight_and_leaves_nothing_behind() {
     let file = tmp.path().join("long.toml");
     std::fs::write(&file, LONG_REALTIME).unwrap();
     let mut child = supervisor_cmd(tmp.path())
-        .args([
-            "run",
-            file.to_str().unwrap(),
-            "--pace",
-            "realtime",
-            "--quiet",
-            "--out",
-            tmp.path().join("out").to_str().unwrap(),
-        ])
+        .args(["run", file.to_str().unwrap(), "--pace", "realtime", "--quiet", "--out", tmp.path().join("out").to_str().unwrap()])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
     let (run_id, run_dir) = wait_for_run_dir(tmp.path(), Duration::from_secs(10));
-    assert!(
-        wait_until(Duration::from_secs(10), || processes_mentioning(&run_id)
-            .len()
-            == 5),
-        "five stage processes"
-    );
+    assert!(wait_until(Duration::from_secs(10), || processes_mentioning(&run_id).len() == 5), "five stage processes");
     std::thread::sleep(Duration::from_millis(500));
     // SAFETY: signalling our own child.
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
-    let status =
-        wait_exit(&mut child, Duration::from_secs(10)).expect("supervisor exits after Ctrl-C");
+    let status = wait_exit(&mut child, Duration::from_secs(10)).expect("supervisor exits after Ctrl-C");
     let mut err = String::new();
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
     assert_eq!(status.code(), Some(1), "{err}");
     assert!(err.contains("interrupted"), "{err}");
-    assert!(
-        processes_mentioning(&run_id).is_empty(),
-        "stages outlived the supervisor"
-    );
+    assert!(processes_mentioning(&run_id).is_empty(), "stages outlived the supervisor");
     assert!(!run_dir.exists());
     assert!(supervisor::graph::leftover_shm_files(&run_id).is_empty());
 }
@@ -81,65 +60,32 @@ fn a_killed_supervisor_takes_its_stages_along_and_the_next_run_cleans_up() {
     let file = tmp.path().join("long.toml");
     std::fs::write(&file, LONG_REALTIME).unwrap();
     let mut child = supervisor_cmd(tmp.path())
-        .args([
-            "run",
-            file.to_str().unwrap(),
-            "--pace",
-            "realtime",
-            "--quiet",
-            "--out",
-            tmp.path().join("out").to_str().unwrap(),
-        ])
+        .args(["run", file.to_str().unwrap(), "--pace", "realtime", "--quiet", "--out", tmp.path().join("out").to_str().unwrap()])
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
     let (run_id, run_dir) = wait_for_run_dir(tmp.path(), Duration::from_secs(10));
-    assert!(wait_until(
-        Duration::from_secs(10),
-        || processes_mentioning(&run_id).len() == 5
-    ));
+    assert!(wait_until(Duration::from_secs(10), || processes_mentioning(&run_id).len() == 5));
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(
-        wait_until(Duration::from_secs(5), || processes_mentioning(&run_id)
-            .is_empty()),
+        wait_until(Duration::from_secs(5), || processes_mentioning(&run_id).is_empty()),
         "orphaned stages: {:?}",
         processes_mentioning(&run_id)
     );
     assert!(run_dir.exists(), "a SIGKILLed supervisor cannot clean up");
-    assert!(
-        !supervisor::graph::leftover_shm_files(&run_id).is_empty(),
-        "stale shared memory expected"
-    );
+    assert!(!supervisor::graph::leftover_shm_files(&run_id).is_empty(), "stale shared memory expected");
     std::thread::sleep(Duration::from_millis(2100));
     // The next run notices the dead run and removes what it left.
     let next = tmp.path().join("next.toml");
-    std::fs::write(
-        &next,
-        "name = \"next\"\nprofile = \"static\"\nduration_s = 2.0\n",
-    )
-    .unwrap();
+    std::fs::write(&next, "name = \"next\"\nprofile = \"static\"\nduration_s = 2.0\n").unwrap();
     let out = supervisor_cmd(tmp.path())
-        .args([
-            "run",
-            next.to_str().unwrap(),
-            "--quiet",
-            "--out",
-            tmp.path().join("out2").to_str().unwrap(),
-        ])
+        .args(["run", next.to_str().unwrap(), "--quiet", "--out", tmp.path().join("out2").to_str().unwrap()])
         .output()
         .unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(!run_dir.exists(), "stale run folder not cleaned");
-    assert!(
-        supervisor::graph::leftover_shm_files(&run_id).is_empty(),
-        "stale shared memory not cleaned"
-    );
+    assert!(supervisor::graph::leftover_shm_files(&run_id).is_empty(), "stale shared memory not cleaned");
 }
 
 /// Until restarts exist, a stage that dies ends the flight: exit 1 naming the stage, and
@@ -150,43 +96,25 @@ fn a_dead_stage_ends_the_flight_cleanly() {
     let file = tmp.path().join("long.toml");
     std::fs::write(&file, LONG_REALTIME).unwrap();
     let mut child = supervisor_cmd(tmp.path())
-        .args([
-            "run",
-            file.to_str().unwrap(),
-            "--pace",
-            "realtime",
-            "--quiet",
-            "--out",
-            tmp.path().join("out").to_str().unwrap(),
-        ])
+        .args(["run", file.to_str().unwrap(), "--pace", "realtime", "--quiet", "--out", tmp.path().join("out").to_str().unwrap()])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
     let (run_id, run_dir) = wait_for_run_dir(tmp.path(), Duration::from_secs(10));
-    assert!(wait_until(
-        Duration::from_secs(10),
-        || processes_mentioning(&run_id).len() == 5
-    ));
+    assert!(wait_until(Duration::from_secs(10), || processes_mentioning(&run_id).len() == 5));
     std::thread::sleep(Duration::from_millis(300));
     let victim = processes_mentioning(&run_id)
         .into_iter()
-        .find(|pid| {
-            std::fs::read_to_string(format!("/proc/{pid}/comm"))
-                .is_ok_and(|c| c.trim() == "hexad-navigator")
-        })
+        .find(|pid| std::fs::read_to_string(format!("/proc/{pid}/comm")).is_ok_and(|c| c.trim() == "hexad-navigator"))
         .expect("navigator process");
     // SAFETY: killing a process this test's supervisor started.
     unsafe { libc::kill(victim, libc::SIGKILL) };
-    let status = wait_exit(&mut child, Duration::from_secs(15))
-        .expect("supervisor gives up on a dead stage");
+    let status = wait_exit(&mut child, Duration::from_secs(15)).expect("supervisor gives up on a dead stage");
     let mut err = String::new();
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
     assert_eq!(status.code(), Some(1), "{err}");
     assert!(err.contains("navigator died"), "{err}");
-    assert!(wait_until(Duration::from_secs(5), || processes_mentioning(
-        &run_id
-    )
-    .is_empty()));
+    assert!(wait_until(Duration::from_secs(5), || processes_mentioning(&run_id).is_empty()));
     assert!(!run_dir.exists());
     assert!(supervisor::graph::leftover_shm_files(&run_id).is_empty());
 }

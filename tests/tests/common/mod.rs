@@ -16,11 +16,7 @@ pub fn bin_dir() -> PathBuf {
 /// A stage or supervisor executable, which must have been built.
 pub fn exe(name: &str) -> PathBuf {
     let p = bin_dir().join(name);
-    assert!(
-        p.exists(),
-        "{} missing: run `cargo build --release` before the tests (the README's test command does)",
-        p.display()
-    );
+    assert!(p.exists(), "{} missing: run `cargo build --release` before the tests (the README's test command does)", p.display());
     p
 }
 
@@ -33,8 +29,7 @@ pub fn plan(text: &str, pace: Pace) -> FlightPlan {
 }
 
 pub fn fly_graph(plan: &FlightPlan) -> Report {
-    graph::fly(plan, &GraphOptions::new(bin_dir()))
-        .unwrap_or_else(|e| panic!("graph flight failed: {e}"))
+    graph::fly(plan, &GraphOptions::new(bin_dir())).unwrap_or_else(|e| panic!("graph flight failed: {e}"))
 }
 
 /// A private temporary folder (removed when dropped).
@@ -63,8 +58,7 @@ impl Drop for TempDir {
 /// The supervisor binary, with its runs' private folders under `tmp`.
 pub fn supervisor_cmd(tmp: &Path) -> Command {
     let mut c = Command::new(exe("supervisor"));
-    c.env("HEXAD_RUNS_DIR", tmp.join("r"))
-        .env("RUST_LOG", "warn");
+    c.env("HEXAD_RUNS_DIR", tmp.join("r")).env("RUST_LOG", "warn");
     c
 }
 
@@ -93,11 +87,7 @@ pub fn wait_for_run_dir(tmp: &Path, timeout: std::time::Duration) -> (String, Pa
                 return (e.file_name().to_string_lossy().to_string(), e.path());
             }
         }
-        assert!(
-            start.elapsed() < timeout,
-            "no run folder appeared under {}",
-            root.display()
-        );
+        assert!(start.elapsed() < timeout, "no run folder appeared under {}", root.display());
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
 }
@@ -105,13 +95,7 @@ pub fn wait_for_run_dir(tmp: &Path, timeout: std::time::Duration) -> (String, Pa
 /// The shared contract checker beside the repository (`../shared/tools/check-report`).
 pub fn check_report_tool() -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
-    let tool = std::env::var_os("HEXAD_CHECK_REPORT")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root.join("../shared/tools/check-report"));
-    assert!(
-        tool.exists(),
-        "{} not found: set HEXAD_CHECK_REPORT to the shared check-report tool",
-        tool.display()
-    );
+    let tool = std::env::var_os("HEXAD_CHECK_REPORT").map(PathBuf::from).unwrap_or_else(|| root.join("../shared/tools/check-report"));
+    assert!(tool.exists(), "{} not found: set HEXAD_CHECK_REPORT to the shared check-report tool", tool.display());
     tool
 }
