@@ -1,32 +1,124 @@
-//! The calibrator stage: watches the compensated outputs and the weigher's estimate of
-//! every frame, pairs them by `seq`, and (with in-flight calibration) turns the per-sensor
-//! error estimates into coefficient corrections for the compensator.
+//! The calibrator stage: in-flight estimation of the accelerometer coefficients (paper
+//! §4.2), closing the loop through the compensator.
 //!
-//! This version joins the graph and listens: it pairs and counts frames and issues no
-//! update. The estimation (LMS noise filter, recursive least squares on c0/c1/c2, dead,
-//! correction and isolation bands) is the next increment, and the classical scheme needs
-//! none of it.
+//! It pairs the compensated outputs and the weigher's estimate of every frame by `seq`.
+//! For each sensor the weigher's fault attribution holds at fault, it takes that sensor's
+//! estimated error (against the other sensors, robust to two faults at once), removes the
+//! random part with a normalized-LMS line enhancer, and fits e = c0 + c1·m + c2·m² over a
+//! sliding window (m: the sensor's input predicted from the solution). Every quarter of a
+//! second it judges each fit: inside the dead band nothing changes; in the correction band
+//! the correction is added to the sensor's coefficient set and sent; past the isolation
+//! limit the sensor is condemned. Each update names the frame from which it applies
+//! (`latency` frames ahead), and every message carries the watermark that lets the
+//! compensator wait for it deterministically.
 //!
 //! The requirements this stage meets and the tests that prove them: `DESIGN.md` of this crate.
 
-use icd::frames::{CoeffUpdate, CompFrame, EstFrame};
+pub mod fit;
+pub mod lms;
+
+use fit::WindowFit;
+use icd::frames::{CoeffUpdate, CompFrame, EstFrame, SensorMask};
+use icd::geometry::hexad_h;
+use icd::scenario::Scenario;
+use icd::{ACCELS, MG_MPS2, UG_MPS2};
+use lms::Nlms;
+use nalgebra::SMatrix;
 use std::collections::VecDeque;
 
-#[derive(Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CalibratorConfig {
+    /// Off in the classical scheme: the calibrator then only pairs and counts.
+    pub enabled: bool,
+    pub dead_band_mps2: f64,
+    pub isolation_c0_mps2: f64,
+    pub isolation_c1: f64,
+    pub window_frames: usize,
+    pub min_fit_frames: usize,
+    pub fit_every: u64,
+    pub lms_taps: usize,
+    pub lms_step: f64,
+    pub latency_frames: u64,
+    /// σ of one error estimate (white noise of a sensor against the others).
+    pub sigma_error_mps2: f64,
+}
+
+impl CalibratorConfig {
+    pub fn from_scenario(s: &Scenario) -> CalibratorConfig {
+        let c = &s.calibration;
+        let rate = s.rate_hz as f64;
+        let white = s.sensors.accel_noise_ug_rthz * rate.sqrt() * UG_MPS2;
+        CalibratorConfig {
+            enabled: s.scheme.in_flight_calibration,
+            dead_band_mps2: c.dead_band_ug * UG_MPS2,
+            isolation_c0_mps2: c.isolation_limit_mg * MG_MPS2,
+            isolation_c1: c.isolation_limit_ppm * 1e-6,
+            window_frames: (c.window_s * rate).round().max(1.0) as usize,
+            min_fit_frames: (c.min_fit_s * rate).round().max(1.0) as usize,
+            fit_every: (s.rate_hz as u64 / 4).max(1),
+            lms_taps: c.lms_taps as usize,
+            lms_step: c.lms_step,
+            latency_frames: c.update_latency_frames as u64,
+            // Against the other five the error of a sensor is its noise over 1 − P_ii = 1/2.
+            sigma_error_mps2: (white * 2f64.sqrt()).max(UG_MPS2),
+        }
+    }
+}
+
+/// The coefficient corrections the calibrator holds (totals against the ground calibration).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Corrections {
+    pub dc0_mps2: [f64; ACCELS],
+    pub dc1: [f64; ACCELS],
+    pub dc2_per_mps2: [f64; ACCELS],
+}
+
+struct SensorTrack {
+    lms: Nlms,
+    fit: WindowFit,
+    last_input: f64,
+}
+
 pub struct Calibrator {
+    cfg: CalibratorConfig,
+    h: SMatrix<f64, ACCELS, 3>,
     comp: VecDeque<CompFrame>,
     est: VecDeque<EstFrame>,
     paired: u64,
+    tracks: Vec<SensorTrack>,
+    totals: Corrections,
+    version: u32,
+    /// After an update: frames compensated with an older set are not fitted.
+    awaiting_version: u32,
+    condemned: SensorMask,
 }
 
 impl Calibrator {
-    pub fn new() -> Calibrator {
-        Calibrator::default()
+    pub fn new(cfg: CalibratorConfig) -> Calibrator {
+        let tracks = (0..ACCELS)
+            .map(|_| SensorTrack { lms: Nlms::new(cfg.lms_taps, cfg.lms_step), fit: WindowFit::new(cfg.window_frames), last_input: 0.0 })
+            .collect();
+        Calibrator {
+            cfg,
+            h: hexad_h(),
+            comp: VecDeque::new(),
+            est: VecDeque::new(),
+            paired: 0,
+            tracks,
+            totals: Corrections::default(),
+            version: 0,
+            awaiting_version: 0,
+            condemned: 0,
+        }
     }
 
     /// Frames seen on both inputs and worked on.
     pub fn frames_done(&self) -> u64 {
         self.paired
+    }
+
+    pub fn corrections(&self) -> &Corrections {
+        &self.totals
     }
 
     pub fn push_comp(&mut self, c: &CompFrame) {
@@ -37,11 +129,13 @@ impl Calibrator {
         self.est.push_back(*e);
     }
 
-    /// Works on every frame seen on both inputs; returns the updates to send.
-    pub fn drain(&mut self, updates: &mut Vec<CoeffUpdate>) {
+    /// Works on every frame seen on both inputs; appends the messages to send: updates as
+    /// they are decided, then one watermark if any frame was worked on.
+    pub fn drain(&mut self, out: &mut Vec<CoeffUpdate>) {
+        let mut last_seq = None;
         while let (Some(c), Some(e)) = (self.comp.front(), self.est.front()) {
             if c.seq < e.seq {
-                // The weigher skipped it (a repeat it dropped): nothing to pair with.
+                // The weigher dropped it (a repeat): nothing to pair with.
                 self.comp.pop_front();
                 continue;
             }
@@ -50,33 +144,193 @@ impl Calibrator {
                 continue;
             }
             let (c, e) = (self.comp.pop_front().expect("front"), self.est.pop_front().expect("front"));
-            self.step(&c, &e, updates);
+            self.paired += 1;
+            last_seq = Some(c.seq);
+            if self.cfg.enabled {
+                if let Some(u) = self.step(&c, &e) {
+                    out.push(u);
+                }
+            }
+        }
+        if let Some(s) = last_seq {
+            out.push(CoeffUpdate { watermark_seq: s + 1, ..Default::default() });
         }
     }
 
-    fn step(&mut self, _c: &CompFrame, _e: &EstFrame, _updates: &mut Vec<CoeffUpdate>) {
-        self.paired += 1;
+    fn step(&mut self, c: &CompFrame, e: &EstFrame) -> Option<CoeffUpdate> {
+        if c.coeff_version < self.awaiting_version {
+            return None;
+        }
+        for i in 0..ACCELS {
+            let track = &mut self.tracks[i];
+            let suspect = e.suspects & (1 << i) != 0 && c.valid & (1 << i) != 0 && self.condemned & (1 << i) == 0;
+            if !suspect {
+                if !track.fit.is_empty() {
+                    track.fit.clear();
+                    track.lms.reset();
+                }
+                continue;
+            }
+            let m = self.h.row(i).transpose().dot(&nalgebra::Vector3::from(e.f_body_mps2));
+            let filtered = track.lms.step(e.fault_estimate_mps2[i]);
+            track.fit.push(m, filtered);
+            track.last_input = m;
+        }
+        if c.seq % self.cfg.fit_every != 0 {
+            return None;
+        }
+        let mut changed: SensorMask = 0;
+        let mut condemn: SensorMask = 0;
+        let mut next = self.totals;
+        for i in 0..ACCELS {
+            let track = &self.tracks[i];
+            if track.fit.len() < self.cfg.min_fit_frames {
+                continue;
+            }
+            let Some(theta) = track.fit.solve(self.cfg.sigma_error_mps2) else { continue };
+            let m = track.last_input;
+            let at_input = theta[0] + theta[1] * m + theta[2] * m * m;
+            if at_input.abs() < self.cfg.dead_band_mps2 && theta[0].abs() < self.cfg.dead_band_mps2 {
+                continue;
+            }
+            next.dc0_mps2[i] += theta[0];
+            next.dc1[i] += theta[1];
+            next.dc2_per_mps2[i] += theta[2];
+            if next.dc0_mps2[i].abs() > self.cfg.isolation_c0_mps2 || next.dc1[i].abs() > self.cfg.isolation_c1 {
+                condemn |= 1 << i;
+                next.dc0_mps2[i] = self.totals.dc0_mps2[i];
+                next.dc1[i] = self.totals.dc1[i];
+                next.dc2_per_mps2[i] = self.totals.dc2_per_mps2[i];
+            } else {
+                changed |= 1 << i;
+            }
+        }
+        if changed == 0 && condemn == 0 {
+            return None;
+        }
+        self.totals = next;
+        self.condemned |= condemn;
+        self.version += 1;
+        self.awaiting_version = self.version;
+        for t in &mut self.tracks {
+            t.fit.clear();
+            t.lms.reset();
+        }
+        tracing::info!(version = self.version, seq = c.seq, sensors = changed, condemn, "coefficient update");
+        Some(CoeffUpdate {
+            watermark_seq: c.seq + 1,
+            effective_seq: c.seq + self.cfg.latency_frames,
+            t_emit_ns: 0,
+            version: self.version,
+            sensors: changed,
+            condemn: self.condemned,
+            _pad: [0; 2],
+            dc0_mps2: self.totals.dc0_mps2,
+            dc1: self.totals.dc1,
+            dc2_per_mps2: self.totals.dc2_per_mps2,
+        })
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use icd::scenario::Scheme;
+
+    fn config(enabled: bool) -> CalibratorConfig {
+        let (mut s, _) = Scenario::load("gto-nominal").unwrap();
+        s.scheme = if enabled { Scheme::PROPOSED } else { Scheme::CLASSICAL };
+        CalibratorConfig::from_scenario(&s)
+    }
 
     #[test]
     fn frames_pair_by_seq_in_any_arrival_order() {
-        let mut cal = Calibrator::new();
+        let mut cal = Calibrator::new(config(false));
         let mut up = Vec::new();
         for s in 0..5 {
             cal.push_comp(&CompFrame { seq: s, ..Default::default() });
         }
         cal.drain(&mut up);
         assert_eq!(cal.frames_done(), 0);
+        assert!(up.is_empty(), "no watermark before any work");
         for s in [0, 1, 3, 4] {
             cal.push_est(&EstFrame { seq: s, ..Default::default() });
         }
         cal.drain(&mut up);
         assert_eq!(cal.frames_done(), 4);
-        assert!(up.is_empty());
+        assert_eq!(up, [CoeffUpdate { watermark_seq: 5, ..Default::default() }]);
+    }
+
+    fn frames(seq: u64, bias_on: usize, bias: f64, version: u32) -> (CompFrame, EstFrame) {
+        let c = CompFrame { seq, coeff_version: version, valid: icd::frames::ALL_ACCELS, ..Default::default() };
+        let mut e = EstFrame { seq, f_body_mps2: [20.0, 0.0, 0.0], ..Default::default() };
+        if bias != 0.0 {
+            e.suspects = 1 << bias_on;
+            e.fault_estimate_mps2[bias_on] = bias;
+        }
+        (c, e)
+    }
+
+    /// A steady 10 mg error on a suspect becomes one update, 1 % close or better, applying
+    /// `latency` frames after the frame it was decided on; then, once the compensator has
+    /// applied it and the error is gone, nothing more.
+    #[test]
+    fn a_bias_on_a_suspect_becomes_one_update() {
+        let cfg = config(true);
+        let mut cal = Calibrator::new(cfg);
+        let mut out = Vec::new();
+        let b = 10.0 * MG_MPS2;
+        for seq in 0..450 {
+            let (c, e) = frames(seq, 2, b, 0);
+            cal.push_comp(&c);
+            cal.push_est(&e);
+        }
+        cal.drain(&mut out);
+        let updates: Vec<_> = out.iter().filter(|u| u.sensors != 0).collect();
+        assert_eq!(updates.len(), 1, "{out:?}");
+        let u = *updates[0];
+        assert_eq!(u.sensors, 1 << 2);
+        assert!((u.dc0_mps2[2] - b).abs() < 0.01 * b, "{}", u.dc0_mps2[2]);
+        // Decided on frame 400 (a full second of data, on the quarter-second grid).
+        assert_eq!(u.watermark_seq, 401);
+        assert_eq!(u.effective_seq, 400 + cfg.latency_frames);
+        assert_eq!(out.last().unwrap().watermark_seq, 450);
+        out.clear();
+        for seq in 450..3000 {
+            let version = if seq >= u.effective_seq { 1 } else { 0 };
+            let (c, e) = frames(seq, 2, if version == 1 { 1e-6 } else { b }, version);
+            cal.push_comp(&c);
+            cal.push_est(&e);
+        }
+        cal.drain(&mut out);
+        assert!(out.iter().all(|u| u.sensors == 0 && u.condemn == 0), "{out:?}");
+    }
+
+    #[test]
+    fn an_error_past_the_isolation_limit_condemns_the_sensor() {
+        let mut cal = Calibrator::new(config(true));
+        let mut out = Vec::new();
+        for seq in 0..450 {
+            let (c, e) = frames(seq, 4, 2.0, 0);
+            cal.push_comp(&c);
+            cal.push_est(&e);
+        }
+        cal.drain(&mut out);
+        let u = out.iter().find(|u| u.condemn != 0).expect("condemned");
+        assert_eq!((u.condemn, u.sensors), (1 << 4, 0));
+        assert_eq!(cal.corrections().dc0_mps2[4], 0.0, "no correction for a condemned sensor");
+    }
+
+    #[test]
+    fn the_classical_scheme_only_counts() {
+        let mut cal = Calibrator::new(config(false));
+        let mut out = Vec::new();
+        for seq in 0..400 {
+            let (c, e) = frames(seq, 2, 0.1, 0);
+            cal.push_comp(&c);
+            cal.push_est(&e);
+        }
+        cal.drain(&mut out);
+        assert_eq!(out, [CoeffUpdate { watermark_seq: 400, ..Default::default() }]);
     }
 }

@@ -1,7 +1,7 @@
 //! hexad-calibrator: comp and est in, coeff out. All logic is in the library.
 
 use bus::{BusError, StageContext, Work};
-use calibrator::Calibrator;
+use calibrator::{Calibrator, CalibratorConfig};
 use icd::frames::{CoeffUpdate, CompFrame, EstFrame};
 use icd::services::{COEFF, COMP, EST};
 use icd::stage::Stage;
@@ -17,7 +17,7 @@ fn main() -> ExitCode {
     };
     let total = ctx.run.frames_total();
     let ports = || -> Result<_, BusError> {
-        Ok((ctx.bus.inbox::<CompFrame>(&COMP)?, ctx.bus.inbox::<EstFrame>(&EST)?, ctx.bus.outbox::<CoeffUpdate>(&COEFF, 1)?))
+        Ok((ctx.bus.inbox::<CompFrame>(&COMP)?, ctx.bus.inbox::<EstFrame>(&EST)?, ctx.bus.outbox::<CoeffUpdate>(&COEFF, 16)?))
     };
     let (comp_in, est_in, coeff_out) = match ports() {
         Ok(p) => p,
@@ -26,7 +26,7 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    let mut cal = Calibrator::new();
+    let mut cal = Calibrator::new(CalibratorConfig::from_scenario(&ctx.run.scenario));
     let mut updates = Vec::new();
     ctx.run(&[&comp_in, &est_in, &coeff_out], |tick| {
         let c = &mut *tick.counters;
@@ -34,7 +34,7 @@ fn main() -> ExitCode {
         c.frames_in += n as u64;
         cal.drain(&mut updates);
         coeff_out.send(&updates)?;
-        c.frames_out += updates.len() as u64;
+        c.frames_out += updates.iter().filter(|u| u.sensors != 0 || u.condemn != 0).count() as u64;
         updates.clear();
         c.frames_done = cal.frames_done();
         Ok(if c.frames_done >= total {

@@ -121,6 +121,22 @@ impl Compensator {
         self.loop_latency.is_none_or(|l| seq < self.watermark + l)
     }
 
+    /// Opens the loop (the calibrator is gone for good): compensate with what is in hand.
+    pub fn release_loop(&mut self) {
+        self.loop_latency = None;
+    }
+
+    /// Compensates, in order, every waiting frame the loop allows; the rest keeps waiting.
+    pub fn step_ready(&mut self, waiting: &mut VecDeque<RawFrame>, out: &mut Vec<CompFrame>, events: &mut Vec<EventFrame>) {
+        while let Some(raw) = waiting.front() {
+            if !self.ready_for(raw.seq) {
+                break;
+            }
+            let raw = waiting.pop_front().expect("front");
+            out.extend(self.step(&raw, events));
+        }
+    }
+
     pub fn coefficients(&self) -> &CoeffSet {
         &self.current
     }
@@ -283,6 +299,21 @@ mod tests {
         comp.offer(&CoeffUpdate { watermark_seq: 2, ..Default::default() }).unwrap();
         assert!(comp.ready_for(13));
         assert!(Compensator::new(&GroundCalibration::builtin()).ready_for(1_000_000));
+    }
+
+    #[test]
+    fn waiting_frames_go_out_as_the_watermark_allows() {
+        let mut comp = Compensator::in_loop(&GroundCalibration::builtin(), 2);
+        let mut waiting: VecDeque<_> = (0..5).map(|k| raw(k, [1.0; 6])).collect();
+        let (mut out, mut ev) = (Vec::new(), Vec::new());
+        comp.step_ready(&mut waiting, &mut out, &mut ev);
+        assert_eq!(out.iter().map(|c| c.seq).collect::<Vec<_>>(), [0, 1]);
+        comp.offer(&CoeffUpdate { watermark_seq: 2, ..Default::default() }).unwrap();
+        comp.step_ready(&mut waiting, &mut out, &mut ev);
+        assert_eq!(out.len(), 4);
+        comp.release_loop();
+        comp.step_ready(&mut waiting, &mut out, &mut ev);
+        assert_eq!(out.len(), 5);
     }
 
     #[test]

@@ -228,6 +228,8 @@ impl Weigher {
         est.parity_chi2 = chi2;
         est.detected = fired as u8;
         est.blamed = blamed.map_or(0, |b| b as u8 + 1);
+        // The detection event tells the blamed sensor's single-fault estimate.
+        est.fault_estimate_mps2 = unweighted.error_estimate(usable);
         self.note_detection(&est, events);
         // Suspend at once only what one faulty sensor explains: several small faults
         // together are the window's business (the per-sample blame would be fooled).

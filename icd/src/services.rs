@@ -33,7 +33,9 @@ pub const TRUTH: ServiceSpec = stream("truth", &[Stage::Supervisor]);
 pub const COMP: ServiceSpec = stream("comp", &[Stage::FdiWeigher, Stage::Calibrator]);
 pub const EST: ServiceSpec = stream("est", &[Stage::Navigator, Stage::Calibrator]);
 pub const NAV: ServiceSpec = stream("nav", &[Stage::Supervisor]);
-pub const COEFF: ServiceSpec = stream("coeff", &[Stage::Compensator]);
+/// Deeper than the frame streams: the calibrator must never wait on the compensator,
+/// which may be waiting for the calibrator to drain its comp frames.
+pub const COEFF: ServiceSpec = ServiceSpec { buffer_samples: 256, ..stream("coeff", &[Stage::Compensator, Stage::Supervisor]) };
 pub const CONTROL: ServiceSpec = ServiceSpec {
     topic: "control",
     max_publishers: 1,

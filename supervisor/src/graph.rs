@@ -13,8 +13,8 @@ use crate::record::{FlightRecorder, ProcessCounters};
 use crate::report::Report;
 use bus::ports::iox_prefix;
 use bus::{Bus, BusError, Connect, signals};
-use icd::frames::{ControlFrame, ControlKind, EventFrame, Heartbeat, NavFrame, StageState, TruthFrame};
-use icd::services::{CONTROL, EVENTS, HEARTBEAT, NAV, TRUTH};
+use icd::frames::{CoeffUpdate, ControlFrame, ControlKind, EventFrame, Heartbeat, NavFrame, StageState, TruthFrame};
+use icd::services::{COEFF, CONTROL, EVENTS, HEARTBEAT, NAV, TRUTH};
 use icd::stage::Stage;
 use std::collections::BTreeMap;
 use std::os::unix::process::CommandExt;
@@ -377,6 +377,7 @@ fn supervise(plan: &FlightPlan, opts: &GraphOptions, bus: &Bus, run_json: &Path)
     let nav_in = bus.inbox::<NavFrame>(&NAV)?;
     let hb_in = bus.inbox::<Heartbeat>(&HEARTBEAT)?;
     let ev_in = bus.inbox::<EventFrame>(&EVENTS)?;
+    let coeff_in = bus.inbox::<CoeffUpdate>(&COEFF)?;
     let control = bus.outbox::<ControlFrame>(&CONTROL, 4)?;
     let waker = bus.waker(Stage::Supervisor)?;
     let mut recorder = FlightRecorder::new(run, plan.injection_s);
@@ -400,7 +401,7 @@ fn supervise(plan: &FlightPlan, opts: &GraphOptions, bus: &Bus, run_json: &Path)
             }
         } else if health.all_at_least(StageState::Ready) {
             all_ready_at = Some(icd::frames::monotonic_ns());
-            for p in [&truth_in as &dyn Connect, &nav_in, &hb_in, &ev_in, &control] {
+            for p in [&truth_in as &dyn Connect, &nav_in, &hb_in, &ev_in, &coeff_in, &control] {
                 p.connect()?;
             }
         }
@@ -430,6 +431,7 @@ fn supervise(plan: &FlightPlan, opts: &GraphOptions, bus: &Bus, run_json: &Path)
         truth_in.drain(|t| recorder.on_truth(t))?;
         nav_in.drain(|n| recorder.on_nav(n))?;
         ev_in.drain(|e| recorder.on_event(e))?;
+        coeff_in.drain(|u| recorder.on_coeff(u))?;
         hb_in.drain(|h| health.on(h))?;
         if let Some((stage, status, log)) = children.poll_exit() {
             return Err(died(stage, status, &log));
@@ -459,6 +461,7 @@ fn supervise(plan: &FlightPlan, opts: &GraphOptions, bus: &Bus, run_json: &Path)
     control.send(&[ControlFrame { kind: ControlKind::Shutdown as u32, ..Default::default() }])?;
     children.stop(Duration::from_secs(5));
     ev_in.drain(|e| recorder.on_event(e))?;
+    coeff_in.drain(|u| recorder.on_coeff(u))?;
     for p in &children.procs {
         if let Some(status) = p.exit.filter(|s| !s.success()) {
             tracing::warn!(stage = %p.stage, %status, "stage exited with an error after the flight");

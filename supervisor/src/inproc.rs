@@ -3,7 +3,7 @@
 //! frames. Same scenario and seed in fast pace ⇒ bit-identical navigation to the graph.
 
 use crate::record::{FlightRecorder, ProcessCounters};
-use calibrator::Calibrator;
+use calibrator::{Calibrator, CalibratorConfig};
 use compensator::Compensator;
 use crossbeam_channel::{Receiver, Sender, bounded, select};
 use fdi_weigher::{Weigher, WeigherConfig};
@@ -12,6 +12,7 @@ use icd::run::RunConfig;
 use icd::stage::Stage;
 use navigator::Navigator;
 use sensor_emulator::Emulator;
+use std::collections::VecDeque;
 use std::thread;
 
 /// Slices in flight per channel, as the graph's subscriber buffers.
@@ -38,7 +39,9 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
     let (est_nav_tx, est_nav_rx) = bounded::<Vec<EstFrame>>(CHANNEL_SLICES);
     let (est_cal_tx, est_cal_rx) = bounded::<Vec<EstFrame>>(CHANNEL_SLICES);
     let (nav_tx, nav_rx) = bounded::<Vec<NavFrame>>(CHANNEL_SLICES);
-    let (coeff_tx, coeff_rx) = bounded::<Vec<CoeffUpdate>>(CHANNEL_SLICES);
+    // Unbounded on purpose: the calibrator must never wait on the compensator, which may be
+    // waiting on it (one message per batch worked on, so the backlog stays small).
+    let (coeff_tx, coeff_rx) = crossbeam_channel::unbounded::<Vec<CoeffUpdate>>();
     let (ev_tx, ev_rx) = bounded::<Vec<EventFrame>>(1024);
 
     let emulator = thread::spawn(move || {
@@ -64,25 +67,53 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
     });
 
     let ground = run.ground.clone();
+    let latency = run.scenario.scheme.in_flight_calibration.then_some(run.scenario.calibration.update_latency_frames as u64);
     let ev = ev_tx.clone();
     let compensator = thread::spawn(move || {
-        let mut comp = Compensator::new(&ground);
+        let mut comp = match latency {
+            Some(l) => Compensator::in_loop(&ground, l),
+            None => Compensator::new(&ground),
+        };
         let mut c = ProcessCounters::default();
-        for raws in raw_rx {
+        let mut waiting = VecDeque::new();
+        let mut raw_open = true;
+        loop {
             let mut events = Vec::new();
             while let Ok(updates) = coeff_rx.try_recv() {
-                for u in &updates {
-                    comp.offer_logged(u, &mut events);
-                }
+                updates.iter().for_each(|u| comp.offer_logged(u, &mut events));
             }
-            c.frames_in += raws.len() as u64;
-            let out: Vec<_> = raws.iter().filter_map(|r| comp.step(r, &mut events)).collect();
+            let mut out = Vec::new();
+            comp.step_ready(&mut waiting, &mut out, &mut events);
             c.frames_out += out.len() as u64;
             if !events.is_empty() {
                 let _ = ev.send(events);
             }
-            if !send_all(&[&comp_fdi_tx, &comp_cal_tx], &out) {
+            if !out.is_empty() && !send_all(&[&comp_fdi_tx, &comp_cal_tx], &out) {
                 break;
+            }
+            if waiting.is_empty() && !raw_open {
+                break;
+            }
+            if waiting.front().is_some_and(|r| !comp.ready_for(r.seq)) {
+                // Blocked on the calibrator's watermark: it comes once what we sent is worked on.
+                match coeff_rx.recv() {
+                    Ok(updates) => {
+                        let mut events = Vec::new();
+                        updates.iter().for_each(|u| comp.offer_logged(u, &mut events));
+                        if !events.is_empty() {
+                            let _ = ev.send(events);
+                        }
+                    }
+                    Err(_) => comp.release_loop(),
+                }
+            } else if raw_open {
+                match raw_rx.recv() {
+                    Ok(raws) => {
+                        c.frames_in += raws.len() as u64;
+                        waiting.extend(raws);
+                    }
+                    Err(_) => raw_open = false,
+                }
             }
         }
         (Stage::Compensator, c)
@@ -108,7 +139,9 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
         (Stage::FdiWeigher, c)
     });
 
-    let calibrator = thread::spawn(move || calibrate(comp_cal_rx, est_cal_rx, coeff_tx));
+    let cal_cfg = CalibratorConfig::from_scenario(&run.scenario);
+    let (coeff_rec_tx, coeff_rec_rx) = crossbeam_channel::unbounded::<Vec<CoeffUpdate>>();
+    let calibrator = thread::spawn(move || calibrate(cal_cfg, comp_cal_rx, est_cal_rx, coeff_tx, coeff_rec_tx));
 
     let alignment = run.alignment;
     let ev = ev_tx;
@@ -130,9 +163,10 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
         (Stage::Navigator, c)
     });
 
-    let (mut truth_open, mut nav_open, mut ev_open) = (true, true, true);
-    while truth_open || nav_open || ev_open {
+    let (mut truth_open, mut nav_open, mut ev_open, mut coeff_open) = (true, true, true, true);
+    while truth_open || nav_open || ev_open || coeff_open {
         select! {
+            recv(coeff_rec_rx) -> m => match m { Ok(b) => b.iter().for_each(|u| recorder.on_coeff(u)), Err(_) => coeff_open = false },
             recv(truth_rx) -> m => match m { Ok(b) => b.iter().for_each(|t| recorder.on_truth(t)), Err(_) => truth_open = false },
             recv(nav_rx) -> m => match m { Ok(b) => b.iter().for_each(|n| recorder.on_nav(n)), Err(_) => nav_open = false },
             recv(ev_rx) -> m => match m { Ok(b) => b.iter().for_each(|e| recorder.on_event(e)), Err(_) => ev_open = false },
@@ -142,8 +176,14 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
     (recorder, counts.to_vec())
 }
 
-fn calibrate(comp_rx: Receiver<Vec<CompFrame>>, est_rx: Receiver<Vec<EstFrame>>, coeff_tx: Sender<Vec<CoeffUpdate>>) -> Counts {
-    let mut cal = Calibrator::new();
+fn calibrate(
+    cfg: CalibratorConfig,
+    comp_rx: Receiver<Vec<CompFrame>>,
+    est_rx: Receiver<Vec<EstFrame>>,
+    coeff_tx: Sender<Vec<CoeffUpdate>>,
+    recorder_tx: Sender<Vec<CoeffUpdate>>,
+) -> Counts {
+    let mut cal = Calibrator::new(cfg);
     let mut c = ProcessCounters::default();
     let (mut comp_open, mut est_open) = (true, true);
     let mut updates = Vec::new();
@@ -160,7 +200,11 @@ fn calibrate(comp_rx: Receiver<Vec<CompFrame>>, est_rx: Receiver<Vec<EstFrame>>,
         }
         cal.drain(&mut updates);
         if !updates.is_empty() {
-            c.frames_out += updates.len() as u64;
+            c.frames_out += updates.iter().filter(|u| u.sensors != 0 || u.condemn != 0).count() as u64;
+            let real: Vec<_> = updates.iter().filter(|u| u.sensors != 0 || u.condemn != 0).copied().collect();
+            if !real.is_empty() {
+                let _ = recorder_tx.send(real);
+            }
             if coeff_tx.send(std::mem::take(&mut updates)).is_err() {
                 // The compensator has finished: later updates would apply past the flight.
                 updates.clear();

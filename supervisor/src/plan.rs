@@ -40,7 +40,7 @@ pub const MAX_RUNS_ROOT_LEN: usize = 40;
 
 impl FlightPlan {
     /// `scenario_dir` is where relative paths in the scenario resolve.
-    pub fn new(mut scenario: Scenario, scenario_dir: Option<&Path>, pace: Pace) -> Result<FlightPlan, Vec<InputError>> {
+    pub fn new(scenario: Scenario, scenario_dir: Option<&Path>, pace: Pace) -> Result<FlightPlan, Vec<InputError>> {
         let ground = match &scenario.ground_calibration {
             None => GroundCalibration::builtin(),
             Some(p) => {
@@ -49,12 +49,6 @@ impl FlightPlan {
             }
         };
         let mut notes = Vec::new();
-        if scenario.scheme.in_flight_calibration {
-            notes.push(
-                "the scenario asks for in-flight calibration; this build does not close the calibration loop yet (the calibrator listens), so it flies without it".to_string(),
-            );
-            scenario.scheme.in_flight_calibration = false;
-        }
         if !scenario.process_faults.is_empty() {
             notes.push(format!(
                 "{} process fault(s) in the scenario are not injected by `run` in this build",

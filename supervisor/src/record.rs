@@ -5,7 +5,7 @@
 
 use crate::report::*;
 use icd::earth::orbit_elements;
-use icd::frames::{EventFrame, EventKind, NavFrame, TruthFrame, monotonic_ns};
+use icd::frames::{CoeffUpdate, EventFrame, EventKind, NavFrame, TruthFrame, monotonic_ns};
 use icd::run::RunConfig;
 use icd::stage::Stage;
 use icd::{ACCELS, MG_MPS2};
@@ -21,6 +21,8 @@ pub struct FlightRecorder {
     truth_count: u64,
     nav_count: u64,
     events: Vec<EventFrame>,
+    /// The calibrator's corrections as they were decided (the last is in force at the end).
+    coeff_updates: Vec<CoeffUpdate>,
     latency_ns: hdrhistogram::Histogram<u64>,
     digest: u64,
     started: std::time::Instant,
@@ -63,6 +65,7 @@ impl FlightRecorder {
             truth_count: 0,
             nav_count: 0,
             events: Vec::new(),
+            coeff_updates: Vec::new(),
             latency_ns: hdrhistogram::Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("histogram bounds"),
             digest: FNV_OFFSET,
             started: std::time::Instant::now(),
@@ -103,6 +106,17 @@ impl FlightRecorder {
             self.nav_at_injection = Some(*n);
         }
         self.last_nav = Some(*n);
+    }
+
+    /// A calibrator message; only those that carry a correction are kept.
+    pub fn on_coeff(&mut self, u: &CoeffUpdate) {
+        if u.sensors != 0 || u.condemn != 0 {
+            self.coeff_updates.push(*u);
+        }
+    }
+
+    pub fn coeff_updates(&self) -> &[CoeffUpdate] {
+        &self.coeff_updates
     }
 
     pub fn on_event(&mut self, e: &EventFrame) {
@@ -201,18 +215,19 @@ impl FlightRecorder {
             _ => NavError { position_m: f64::MAX, velocity_mps: f64::MAX },
         };
         let last_truth = self.last_truth.unwrap_or_default();
+        let est = self.coeff_updates.last().copied().unwrap_or_default();
         let last_nav = self.last_nav.unwrap_or_default();
         let sensors = (0..ACCELS)
             .map(|i| SensorReport {
                 id: i as u32 + 1,
                 weight: last_nav.weights[i],
-                isolated: last_nav.isolated & (1 << i) != 0,
+                isolated: (last_nav.isolated | est.condemn) & (1 << i) != 0,
                 c0_true_mps2: last_truth.c0_err_mps2[i],
-                c0_est_mps2: 0.0,
+                c0_est_mps2: est.dc0_mps2[i],
                 c1_true: last_truth.c1_err[i],
-                c1_est: 0.0,
+                c1_est: est.dc1[i],
                 c2_true_per_mps2: last_truth.c2_err_per_mps2[i],
-                c2_est_per_mps2: 0.0,
+                c2_est_per_mps2: est.dc2_per_mps2[i],
             })
             .collect();
         let mut events: Vec<Event> = self.events.iter().map(Self::event).collect();
@@ -237,6 +252,25 @@ impl FlightRecorder {
                     restarts: c.restarts,
                     frames_in: c.frames_in,
                     frames_out: c.frames_out,
+                })
+                .collect(),
+            coefficient_updates: self
+                .coeff_updates
+                .iter()
+                .map(|u| {
+                    let dt = s.dt_ns() as f64 * 1e-9;
+                    let ids = |m: u8| (0..ACCELS).filter(|i| m & (1 << i) != 0).map(|i| i as u32 + 1).collect();
+                    CoefficientUpdate {
+                        decided_t_s: u.watermark_seq as f64 * dt,
+                        effective_t_s: (u.effective_seq + 1) as f64 * dt,
+                        effective_seq: u.effective_seq,
+                        version: u.version,
+                        sensors: ids(u.sensors),
+                        condemned: ids(u.condemn),
+                        c0_mps2: u.dc0_mps2,
+                        c1: u.dc1,
+                        c2_per_mps2: u.dc2_per_mps2,
+                    }
                 })
                 .collect(),
             latency_us: Percentiles { p50: self.pct(0.5), p99: self.pct(0.99), p999: self.pct(0.999), max: self.pct(1.0) },

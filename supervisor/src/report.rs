@@ -68,6 +68,22 @@ pub struct Event {
     pub seq: u64,
 }
 
+/// A correction the calibrator decided (hexad addition): totals against the ground
+/// calibration, for all six sensors.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct CoefficientUpdate {
+    /// When it was decided (end of the frame it was fitted up to) and when it took effect.
+    pub decided_t_s: f64,
+    pub effective_t_s: f64,
+    pub effective_seq: u64,
+    pub version: u32,
+    pub sensors: Vec<u32>,
+    pub condemned: Vec<u32>,
+    pub c0_mps2: [f64; 6],
+    pub c1: [f64; 6],
+    pub c2_per_mps2: [f64; 6],
+}
+
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ProcessReport {
     pub name: String,
@@ -100,6 +116,8 @@ pub struct Report {
     pub events: Vec<Event>,
     pub processes: Vec<ProcessReport>,
     pub latency_us: Percentiles,
+    /// hexad additions: the calibrator's corrections in order.
+    pub coefficient_updates: Vec<CoefficientUpdate>,
     /// hexad additions: how the flight was flown and what it cost.
     pub transport: String,
     pub wall_s: f64,

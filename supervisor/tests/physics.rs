@@ -92,14 +92,64 @@ fn ten_mg_bias_is_suspended_at_once_by_the_proposed_weigher() {
     assert!(iso.t_s >= 100.0 && iso.t_s < 100.01, "out within a few frames: {}", iso.t_s);
 }
 
-/// Fault-free flights with navigation-grade sensors: the proposed weigher never takes a
-/// weight below 100 % nor isolates (several seeds).
+/// Fault-free flights with navigation-grade sensors and the whole proposed scheme: no
+/// weight below 100 %, no isolation, no coefficient update (several seeds).
 #[test]
-fn fault_free_flights_keep_every_weight_at_100_percent() {
+fn fault_free_flights_keep_every_weight_and_coefficient() {
     for seed in 1..=4 {
-        let r = fly(&format!("name = \"t\"\nprofile = \"gto\"\nseed = {seed}\n{WEIGHTED}"));
+        let r = fly(&format!("name = \"t\"\nprofile = \"gto\"\nseed = {seed}\n{PROPOSED}"));
         let changes: Vec<_> = r.events.iter().filter(|e| e.kind != "detected").collect();
         assert!(changes.is_empty(), "seed {seed}: {changes:?}");
+        assert!(r.coefficient_updates.is_empty(), "seed {seed}: {:?}", r.coefficient_updates);
         assert!(r.sensors.iter().all(|s| s.weight == 1.0 && !s.isolated));
+    }
+}
+
+const PROPOSED: &str = "[scheme]\nin_flight_calibration = true\nweighted_lse = true\n";
+
+fn apogee_error(r: &Report) -> f64 {
+    r.injection.as_ref().unwrap().error.apogee_km.abs()
+}
+
+/// The paper's table 1 with the loop closed: detected within 50 ms, out of the solution at
+/// once, c0 estimated within 1 % within 10 s, the sensor back in the solution, and the
+/// apogee error that of a fault-free flight — at least 100× below the classical scheme's.
+#[test]
+fn the_calibration_loop_removes_a_10mg_bias() {
+    let fault = "[[fault]]\nsensor = 3\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 10.0\n";
+    let nominal = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{PROPOSED}"));
+    let without = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}{fault}"));
+    let with = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{PROPOSED}{fault}"));
+    assert!(apogee_error(&with) <= apogee_error(&nominal) + 5.0, "{}", with.summary());
+    assert!(apogee_error(&with) * 100.0 <= apogee_error(&without), "{} vs {}", apogee_error(&with), apogee_error(&without));
+    let detected = with.events.iter().find(|e| e.kind == "detected").unwrap();
+    assert!(detected.t_s - 100.0 < 0.05 && detected.sensor == Some(3));
+    let b = 10.0 * icd::MG_MPS2;
+    let first = with.coefficient_updates.iter().find(|u| u.sensors.contains(&3)).expect("a correction of sensor 3");
+    assert!(first.decided_t_s < 110.0, "decided at {}", first.decided_t_s);
+    assert!((first.c0_mps2[2] - b).abs() < 0.01 * b, "c0 {} mg", first.c0_mps2[2] / icd::MG_MPS2);
+    assert!(with.events.iter().any(|e| e.kind == "reinstated" && e.sensor == Some(3)));
+    assert!(!with.sensors[2].isolated && with.sensors[2].weight == 1.0);
+    assert_eq!(with.frames.dropped, 0);
+}
+
+/// Two small faults at 120° and at 180° (table 5's case in those geometries): corrected on
+/// the right two sensors, the apogee error at least ten times smaller.
+#[test]
+fn two_small_faults_are_calibrated_out_on_the_right_sensors() {
+    for (j, k) in [(1, 3), (1, 4)] {
+        let faults = format!(
+            "[[fault]]\nsensor = {j}\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 0.25\n[[fault]]\nsensor = {k}\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 0.4\n"
+        );
+        let without = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}{faults}"));
+        let with = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{PROPOSED}{faults}"));
+        assert!(
+            apogee_error(&with) * 10.0 <= apogee_error(&without),
+            "pair {j},{k}: {} vs {}",
+            apogee_error(&with),
+            apogee_error(&without)
+        );
+        let corrected: Vec<u32> = with.sensors.iter().filter(|s| s.c0_est_mps2.abs() > 0.1 * icd::MG_MPS2).map(|s| s.id).collect();
+        assert_eq!(corrected, [j, k], "pair {j},{k}: {:?}", with.sensors);
     }
 }

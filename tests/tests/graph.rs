@@ -10,14 +10,16 @@ use icd::stage::Stage;
 /// crossbeam, same scenario and seed in fast pace, give bit-identical navigation.
 #[test]
 fn graph_and_in_process_pipeline_navigate_bit_identically() {
-    for weighted in [false, true] {
-        fly_both_ways(weighted);
+    for (calibration, weighted) in [(false, false), (false, true), (true, true)] {
+        fly_both_ways(calibration, weighted);
     }
 }
 
-fn fly_both_ways(weighted: bool) {
+/// With the calibration loop closed the feedback is deterministic too: updates apply at
+/// the frame they name in both transports.
+fn fly_both_ways(calibration: bool, weighted: bool) {
     let text = format!(
-        "name = \"eq\"\nprofile = \"gto\"\nduration_s = 300.0\n[scheme]\nin_flight_calibration = false\nweighted_lse = {weighted}\n\
+        "name = \"eq\"\nprofile = \"gto\"\nduration_s = 300.0\n[scheme]\nin_flight_calibration = {calibration}\nweighted_lse = {weighted}\n\
                 [[fault]]\nsensor = 2\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 10.0\n\
                 [[fault]]\nsensor = 5\nkind = \"dead\"\nstart_s = 200.0\n"
     );
@@ -30,6 +32,8 @@ fn fly_both_ways(weighted: bool) {
     assert_eq!(graph.final_nav_error, inproc.final_nav_error);
     assert_eq!(graph.events, inproc.events);
     assert_eq!(graph.sensors, inproc.sensors);
+    assert_eq!(graph.coefficient_updates, inproc.coefficient_updates);
+    assert_eq!(calibration, !graph.coefficient_updates.is_empty(), "the loop corrects the 10 mg bias");
     // The run did something worth comparing: a detection and an isolation.
     let kinds: Vec<_> = graph.events.iter().map(|e| e.kind.as_str()).collect();
     assert!(kinds.contains(&"detected") && kinds.contains(&"isolated"), "{kinds:?}");

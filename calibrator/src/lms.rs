@@ -1,0 +1,74 @@
+//! Normalized LMS adaptive line enhancer: predicts a sensor's error from its own recent
+//! past, which keeps what persists (the deterministic error) and drops what does not
+//! (white noise) — the paper's M_filt = LMS(M, n_model), eq. (7).
+
+#[derive(Debug, Clone)]
+pub struct Nlms {
+    weights: Vec<f64>,
+    history: Vec<f64>,
+    next: usize,
+    filled: usize,
+    step: f64,
+}
+
+impl Nlms {
+    /// `taps` past samples, step size `step` in (0, 2). Starts as a moving average, so its
+    /// first outputs are already unbiased.
+    pub fn new(taps: usize, step: f64) -> Nlms {
+        let taps = taps.max(1);
+        Nlms { weights: vec![1.0 / taps as f64; taps], history: vec![0.0; taps], next: 0, filled: 0, step }
+    }
+
+    pub fn reset(&mut self) {
+        let taps = self.weights.len();
+        *self = Nlms::new(taps, self.step);
+    }
+
+    /// Filters one sample: returns the prediction of `x` from the samples before it (or
+    /// `x` itself until the history is full), then adapts.
+    pub fn step(&mut self, x: f64) -> f64 {
+        let taps = self.weights.len();
+        let out = if self.filled < taps {
+            x
+        } else {
+            let y: f64 = (0..taps).map(|k| self.weights[k] * self.history[(self.next + taps - 1 - k) % taps]).sum();
+            let power: f64 = self.history.iter().map(|h| h * h).sum();
+            let err = x - y;
+            let g = self.step * err / (power + 1e-30);
+            for k in 0..taps {
+                self.weights[k] += g * self.history[(self.next + taps - 1 - k) % taps];
+            }
+            y
+        };
+        self.history[self.next] = x;
+        self.next = (self.next + 1) % taps;
+        self.filled = (self.filled + 1).min(taps);
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_constant_in_noise_comes_out_with_far_less_noise() {
+        let mut f = Nlms::new(16, 0.05);
+        // Deterministic pseudo-noise, σ ≈ 0.58.
+        let mut s: u64 = 12345;
+        let mut noise = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let (mut sum2_in, mut sum2_out) = (0.0, 0.0);
+        for k in 0..20_000 {
+            let x = 3.0 + noise();
+            let y = f.step(x);
+            if k > 1000 {
+                sum2_in += (x - 3.0).powi(2);
+                sum2_out += (y - 3.0).powi(2);
+            }
+        }
+        assert!(sum2_out < sum2_in / 5.0, "in {sum2_in} out {sum2_out}");
+    }
+}
