@@ -351,6 +351,10 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("gto-bias-10mg", include_str!("../../scenarios/gto-bias-10mg.toml")),
     ("polar-nominal", include_str!("../../scenarios/polar-nominal.toml")),
     ("sine-bias-3mg", include_str!("../../scenarios/sine-bias-3mg.toml")),
+    ("t2-gto-scale-1000ppm", include_str!("../../scenarios/t2-gto-scale-1000ppm.toml")),
+    ("t2-gto-scale-10000ppm", include_str!("../../scenarios/t2-gto-scale-10000ppm.toml")),
+    ("t3-polar-bias-scale", include_str!("../../scenarios/t3-polar-bias-scale.toml")),
+    ("t5-gto-two-biases", include_str!("../../scenarios/t5-gto-two-biases.toml")),
 ];
 
 /// The scenario `supervisor run` flies when given none.

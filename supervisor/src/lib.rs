@@ -5,7 +5,9 @@
 //! * [`graph`] — one OS process per stage over iceoryx2: spawn, start, watch, stop, clean.
 //! * [`inproc`] — the same stages as threads over crossbeam channels.
 //! * [`record`] — the flight recorder both feed; [`report`] — report.json and its tables.
+//! * [`compare`] — without and with in-flight calibration, beside the paper's tables.
 
+pub mod compare;
 pub mod graph;
 pub mod inproc;
 pub mod plan;

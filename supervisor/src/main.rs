@@ -7,6 +7,7 @@ use icd::run::Pace;
 use icd::scenario::{DEFAULT_SCENARIO, InputError, Scenario};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use supervisor::compare::{self, CASES, Comparison};
 use supervisor::graph::{self, GraphOptions};
 use supervisor::plan::FlightPlan;
 use supervisor::report::Report;
@@ -39,22 +40,92 @@ enum Command {
         /// A scenario TOML file or the name of a built-in one.
         #[arg(default_value = DEFAULT_SCENARIO)]
         scenario: String,
-        #[arg(long, value_enum, default_value = "fast")]
-        pace: PaceArg,
-        /// Where report.json and report.md go (default: a new folder under runs/).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Overrides the scenario's seed.
-        #[arg(long)]
-        seed: Option<u64>,
-        #[arg(long, value_enum, default_value = "graph")]
-        transport: TransportArg,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Fly a scenario twice — classical scheme, then proposed — and print the paper-style
+    /// table; writes compare.json = {"without": report, "with": report}.
+    Compare {
+        #[arg(default_value = DEFAULT_SCENARIO)]
+        scenario: String,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Every case of the paper (tables 1, 2, 3, 5 and figure 4), ours beside the paper's
+    /// numbers; writes paper.md and compare-<case>.json for each.
+    Paper {
+        #[command(flatten)]
+        common: Common,
     },
     /// Validate a scenario file and say what it would fly.
     Check { scenario: String },
+}
+
+#[derive(clap::Args)]
+struct Common {
+    #[arg(long, value_enum, default_value = "fast")]
+    pace: PaceArg,
+    /// Where the output files go (default: a new folder under runs/).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Overrides the scenario's seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    #[arg(long, value_enum, default_value = "graph")]
+    transport: TransportArg,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+impl Common {
+    fn pace(&self) -> Pace {
+        match self.pace {
+            PaceArg::Fast => Pace::Fast,
+            PaceArg::Realtime => Pace::Realtime,
+        }
+    }
+}
+
+/// Flies a plan by the chosen transport; stage logs go to `log_dir`.
+fn fly(plan: &FlightPlan, transport: TransportArg, log_dir: PathBuf, quiet: bool) -> Result<Report, String> {
+    match transport {
+        TransportArg::Inproc => Ok(supervisor::fly_inproc(plan)),
+        TransportArg::Graph => {
+            let mut opts = GraphOptions::new(graph::default_bin_dir());
+            opts.log_dir = Some(log_dir);
+            opts.progress = !quiet;
+            graph::fly(plan, &opts).map_err(|e| format!("flight {} not completed: {e}", plan.run.scenario.name))
+        }
+    }
+}
+
+/// Flies a scenario under both schemes.
+fn compare(s: &Scenario, dir: Option<&std::path::Path>, c: &Common, out: &std::path::Path) -> Result<Comparison, ExitCode> {
+    let (without, with) = compare::pair(s);
+    let mut reports = Vec::new();
+    for (side, scn) in [("without", without), ("with", with)] {
+        let plan = FlightPlan::new(scn, dir, c.pace()).map_err(|e| bad_input(&e))?;
+        let r = fly(&plan, c.transport, out.join("logs").join(format!("{}-{side}", s.name)), c.quiet).map_err(|e| {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        })?;
+        reports.push(r);
+    }
+    let with = reports.pop().expect("two flights");
+    let without = reports.pop().expect("two flights");
+    Ok(Comparison { without, with })
+}
+
+fn write_json(path: &std::path::Path, value: &serde_json::Value) -> Result<(), ExitCode> {
+    let write = || -> std::io::Result<()> {
+        std::fs::create_dir_all(path.parent().unwrap_or(std::path::Path::new(".")))?;
+        std::fs::write(path, serde_json::to_string_pretty(value).map_err(std::io::Error::other)? + "\n")
+    };
+    write().map_err(|e| {
+        eprintln!("error: {}: cannot write: {e}", path.display());
+        ExitCode::from(1)
+    })
 }
 
 fn bad_input(errors: &[InputError]) -> ExitCode {
@@ -88,6 +159,56 @@ fn main() -> ExitCode {
     bus::init_tracing();
     let cli = Cli::parse();
     match cli.command {
+        Command::Compare { scenario, common } => {
+            let (s, dir) = match load(&scenario, common.seed) {
+                Ok(x) => x,
+                Err(e) => return bad_input(&e),
+            };
+            let out = common.out.clone().unwrap_or_else(|| default_out(&format!("compare-{}", s.name)));
+            bus::signals::install();
+            let cmp = match compare(&s, dir.as_deref(), &common, &out) {
+                Ok(c) => c,
+                Err(code) => return code,
+            };
+            let paper = CASES.iter().find(|c| c.scenario == s.name).and_then(|c| c.paper);
+            println!("{} ({} pace, seed {})", s.name, common.pace().name(), s.seed);
+            print!("{}", cmp.table(paper.as_ref()));
+            if let Err(code) = write_json(&out.join("compare.json"), &cmp.json()) {
+                return code;
+            }
+            println!("  compare: {}", out.join("compare.json").display());
+            ExitCode::SUCCESS
+        }
+        Command::Paper { common } => {
+            let out = common.out.clone().unwrap_or_else(|| default_out("paper"));
+            bus::signals::install();
+            let mut md = String::from(
+                "# hexad against the paper\n\nEach case flown twice, without in-flight calibration (classical scheme) and with it (proposed scheme), same seed. Our trajectories are not the paper's: compare the shape — how much in-flight calibration reduces the error.\n\n",
+            );
+            for case in CASES {
+                let (s, dir) = match load(case.scenario, common.seed) {
+                    Ok(x) => x,
+                    Err(e) => return bad_input(&e),
+                };
+                let cmp = match compare(&s, dir.as_deref(), &common, &out) {
+                    Ok(c) => c,
+                    Err(code) => return code,
+                };
+                let table = cmp.table(case.paper.as_ref());
+                println!("{} — {} ({})", case.id, case.what, case.scenario);
+                print!("{table}");
+                md += &format!("## {} — {}\n\nScenario `{}`.\n\n```\n{table}```\n\n", case.id, case.what, case.scenario);
+                if let Err(code) = write_json(&out.join(format!("compare-{}.json", case.id)), &cmp.json()) {
+                    return code;
+                }
+            }
+            if let Err(e) = std::fs::write(out.join("paper.md"), md) {
+                eprintln!("error: {}: {e}", out.display());
+                return ExitCode::from(1);
+            }
+            println!("  paper: {}", out.join("paper.md").display());
+            ExitCode::SUCCESS
+        }
         Command::Check { scenario } => match load(&scenario, None) {
             Ok((s, dir)) => match FlightPlan::new(s, dir.as_deref(), Pace::Fast) {
                 Ok(plan) => {
@@ -101,34 +222,22 @@ fn main() -> ExitCode {
             },
             Err(e) => bad_input(&e),
         },
-        Command::Run { scenario, pace, out, seed, transport, quiet } => {
-            let (s, dir) = match load(&scenario, seed) {
+        Command::Run { scenario, common } => {
+            let (s, dir) = match load(&scenario, common.seed) {
                 Ok(x) => x,
                 Err(e) => return bad_input(&e),
             };
-            let pace = match pace {
-                PaceArg::Fast => Pace::Fast,
-                PaceArg::Realtime => Pace::Realtime,
-            };
-            let plan = match FlightPlan::new(s, dir.as_deref(), pace) {
+            let plan = match FlightPlan::new(s, dir.as_deref(), common.pace()) {
                 Ok(p) => p,
                 Err(e) => return bad_input(&e),
             };
-            let out = out.unwrap_or_else(|| default_out(&plan.run.scenario.name));
+            let out = common.out.clone().unwrap_or_else(|| default_out(&plan.run.scenario.name));
             bus::signals::install();
-            let report = match transport {
-                TransportArg::Inproc => supervisor::fly_inproc(&plan),
-                TransportArg::Graph => {
-                    let mut opts = GraphOptions::new(graph::default_bin_dir());
-                    opts.log_dir = Some(out.join("logs"));
-                    opts.progress = !quiet;
-                    match graph::fly(&plan, &opts) {
-                        Ok(r) => r,
-                        Err(e) => {
-                            eprintln!("error: flight {} not completed: {e}", plan.run.scenario.name);
-                            return ExitCode::from(1);
-                        }
-                    }
+            let report = match fly(&plan, common.transport, out.join("logs"), common.quiet) {
+                Ok(r) => r,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(1);
                 }
             };
             if let Err(e) = write_report(&out, &report) {

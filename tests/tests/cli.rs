@@ -90,3 +90,31 @@ fn every_stage_binary_refuses_to_start_without_a_run_file() {
         assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/run.json"), "{stage}");
     }
 }
+
+/// `supervisor compare` flies the classical and the proposed scheme and writes a
+/// compare.json that keeps the shared contract.
+#[test]
+fn compare_flies_both_schemes_and_keeps_the_contract() {
+    let tmp = TempDir::new("compare");
+    let out_dir = tmp.path().join("out");
+    let file = tmp.path().join("short.toml");
+    std::fs::write(&file, "name = \"short\"\nprofile = \"sine\"\nduration_s = 110.0\n[[fault]]\nsensor = 1\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 3.0\n").unwrap();
+    let out = supervisor_cmd(tmp.path())
+        .args(["compare", file.to_str().unwrap(), "--quiet", "--out", out_dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("compare.json")).unwrap()).unwrap();
+    assert_eq!(
+        (json["without"]["in_flight_calibration"].as_bool(), json["with"]["in_flight_calibration"].as_bool()),
+        (Some(false), Some(true))
+    );
+    assert_eq!((json["without"]["weighted_lse"].as_bool(), json["with"]["weighted_lse"].as_bool()), (Some(false), Some(true)));
+    // The paper's figure 4: the 3 mg bias estimated within 2 % within 10 s.
+    let first = &json["with"]["coefficient_updates"][0];
+    let c0 = first["c0_mps2"][0].as_f64().unwrap() / icd::MG_MPS2;
+    assert!((c0 - 3.0).abs() < 0.06 && first["decided_t_s"].as_f64().unwrap() < 110.0, "{first}");
+    let check = std::process::Command::new("python3").arg(check_report_tool()).arg(out_dir.join("compare.json")).output().unwrap();
+    assert!(check.status.success(), "check-report: {}", String::from_utf8_lossy(&check.stdout));
+}
