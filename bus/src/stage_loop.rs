@@ -51,6 +51,20 @@ pub struct Tick<'a> {
     pub events: &'a Outbox<EventFrame>,
 }
 
+impl Work {
+    /// What a stage does next that has finished `done` of `total` frames and produced
+    /// `produced` frames in this call.
+    pub fn after(done: u64, total: u64, produced: usize) -> Work {
+        if done >= total {
+            Work::Finished
+        } else if produced == 0 {
+            Work::Idle
+        } else {
+            Work::Busy
+        }
+    }
+}
+
 /// Longest block on the wake event: a lost notification costs at most this.
 pub const WAKE_TIMEOUT: Duration = Duration::from_millis(5);
 const HEARTBEAT_PERIOD: Duration = Duration::from_millis(50);
@@ -66,6 +80,25 @@ pub struct StageContext {
 }
 
 impl StageContext {
+    /// [`StageContext::from_args`] for a stage binary's `main`: on failure the reason is
+    /// printed and the exit status returned (2: no usable run file, the stage was not
+    /// started by the supervisor).
+    pub fn start(stage: Stage) -> Result<StageContext, ExitCode> {
+        StageContext::from_args(stage).map_err(|e| {
+            eprintln!("{}: {e}", stage.executable());
+            ExitCode::from(2)
+        })
+    }
+
+    /// Creates the stage's own ports with `make`; on failure the reason is printed and
+    /// the exit status returned.
+    pub fn ports<P>(&self, make: impl FnOnce(&Bus) -> Result<P, BusError>) -> Result<P, ExitCode> {
+        make(&self.bus).map_err(|e| {
+            eprintln!("{}: {e}", self.stage.executable());
+            ExitCode::FAILURE
+        })
+    }
+
     /// Reads `run.json` (the only argument), sets up logging, signals and the stage's
     /// common ports.
     pub fn from_args(stage: Stage) -> Result<StageContext, String> {
@@ -220,11 +253,5 @@ where
     outbox.send(&out)?;
     tick.events.send(&raised)?;
     c.frames_out += out.len() as u64;
-    Ok(if c.frames_done >= total {
-        Work::Finished
-    } else if out.is_empty() {
-        Work::Idle
-    } else {
-        Work::Busy
-    })
+    Ok(Work::after(c.frames_done, total, out.len()))
 }

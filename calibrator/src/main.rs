@@ -1,6 +1,6 @@
 //! hexad-calibrator: comp and est in, coeff out. All logic is in the library.
 
-use bus::{BusError, StageContext, Work};
+use bus::{StageContext, Work};
 use calibrator::{Calibrator, CalibratorConfig};
 use icd::frames::{CoeffUpdate, CompFrame, EstFrame};
 use icd::services::{COEFF, COMP, EST};
@@ -8,24 +8,16 @@ use icd::stage::Stage;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    let ctx = match StageContext::from_args(Stage::Calibrator) {
+    let ctx = match StageContext::start(Stage::Calibrator) {
         Ok(c) => c,
-        Err(e) => {
-            eprintln!("hexad-calibrator: {e}");
-            return ExitCode::from(2);
-        }
+        Err(code) => return code,
     };
     let total = ctx.run.frames_total();
-    let ports = || -> Result<_, BusError> {
-        Ok((ctx.bus.inbox::<CompFrame>(&COMP)?, ctx.bus.inbox::<EstFrame>(&EST)?, ctx.bus.outbox::<CoeffUpdate>(&COEFF, 16)?))
-    };
-    let (comp_in, est_in, coeff_out) = match ports() {
-        Ok(p) => p,
-        Err(e) => {
-            eprintln!("hexad-calibrator: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
+    let (comp_in, est_in, coeff_out) =
+        match ctx.ports(|bus| Ok((bus.inbox::<CompFrame>(&COMP)?, bus.inbox::<EstFrame>(&EST)?, bus.outbox::<CoeffUpdate>(&COEFF, 16)?))) {
+            Ok(p) => p,
+            Err(code) => return code,
+        };
     let mut cal = Calibrator::new(CalibratorConfig::from_scenario(&ctx.run.scenario));
     let mut updates = Vec::new();
     ctx.run(&[&comp_in, &est_in, &coeff_out], |tick| {
@@ -37,12 +29,6 @@ fn main() -> ExitCode {
         c.frames_out += updates.iter().filter(|u| u.sensors != 0 || u.condemn != 0).count() as u64;
         updates.clear();
         c.frames_done = cal.frames_done();
-        Ok(if c.frames_done >= total {
-            Work::Finished
-        } else if n == 0 {
-            Work::Idle
-        } else {
-            Work::Busy
-        })
+        Ok(Work::after(c.frames_done, total, n))
     })
 }

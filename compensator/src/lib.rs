@@ -7,7 +7,7 @@
 //! The requirements this stage meets and the tests that prove them: `DESIGN.md` of this crate.
 
 use icd::calibration::{GroundCalibration, MAX_C0_MPS2, MAX_C1, MAX_C2_PER_MPS2};
-use icd::frames::{CoeffUpdate, CompFrame, EventFrame, EventKind, RawFrame, SensorMask, SeqGuard, SeqVerdict};
+use icd::frames::{CoeffUpdate, CompFrame, EventFrame, EventKind, RawFrame, SensorMask, SeqGuard};
 use icd::stage::Stage;
 use icd::{ACCELS, G0_MPS2};
 use std::collections::VecDeque;
@@ -187,15 +187,8 @@ impl Compensator {
 
     /// Compensates one raw frame; `None` for a repeated frame (already compensated).
     pub fn step(&mut self, raw: &RawFrame, events: &mut Vec<EventFrame>) -> Option<CompFrame> {
-        match self.seq.check(raw.seq) {
-            SeqVerdict::Repeat => {
-                events.push(EventFrame::new(EventKind::BadFrame, Stage::Compensator, raw.seq, raw.t_ns).with_values(raw.seq as f64, 0.0));
-                return None;
-            }
-            SeqVerdict::Gap { missing } => {
-                events.push(EventFrame::new(EventKind::FrameGap, Stage::Compensator, raw.seq, raw.t_ns).with_values(missing as f64, 0.0));
-            }
-            SeqVerdict::Next => {}
+        if !self.seq.admit(raw.seq, raw.t_ns, Stage::Compensator, events) {
+            return None;
         }
         while self.pending.front().is_some_and(|u| u.effective_seq <= raw.seq) {
             let u = self.pending.pop_front().expect("front exists");

@@ -1,7 +1,7 @@
 //! hexad-compensator: raw (+ coeff) in, comp out. All logic is in the library; this loop
 //! holds the raw frames that wait for the calibrator's watermark (closed loop only).
 
-use bus::{BusError, StageContext, Work};
+use bus::{StageContext, Work};
 use compensator::Compensator;
 use icd::frames::{CoeffUpdate, CompFrame, RawFrame};
 use icd::services::{COEFF, COMP, RAW};
@@ -10,24 +10,17 @@ use std::collections::VecDeque;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    let ctx = match StageContext::from_args(Stage::Compensator) {
+    let ctx = match StageContext::start(Stage::Compensator) {
         Ok(c) => c,
-        Err(e) => {
-            eprintln!("hexad-compensator: {e}");
-            return ExitCode::from(2);
-        }
+        Err(code) => return code,
     };
     let batch = ctx.run.batch_frames as usize;
     let total = ctx.run.frames_total();
-    let ports = || -> Result<_, BusError> {
-        Ok((ctx.bus.inbox::<RawFrame>(&RAW)?, ctx.bus.inbox::<CoeffUpdate>(&COEFF)?, ctx.bus.outbox::<CompFrame>(&COMP, batch)?))
-    };
-    let (raw_in, coeff_in, comp_out) = match ports() {
+    let (raw_in, coeff_in, comp_out) = match ctx
+        .ports(|bus| Ok((bus.inbox::<RawFrame>(&RAW)?, bus.inbox::<CoeffUpdate>(&COEFF)?, bus.outbox::<CompFrame>(&COMP, batch)?)))
+    {
         Ok(p) => p,
-        Err(e) => {
-            eprintln!("hexad-compensator: {e}");
-            return ExitCode::FAILURE;
-        }
+        Err(code) => return code,
     };
     let scheme = ctx.run.scenario.scheme;
     let mut comp = if scheme.in_flight_calibration {
@@ -56,12 +49,6 @@ fn main() -> ExitCode {
         if let Some(last) = out.last() {
             c.frames_done = last.seq + 1;
         }
-        Ok(if c.frames_done >= total {
-            Work::Finished
-        } else if out.is_empty() {
-            Work::Idle
-        } else {
-            Work::Busy
-        })
+        Ok(Work::after(c.frames_done, total, out.len()))
     })
 }

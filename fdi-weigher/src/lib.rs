@@ -28,7 +28,7 @@ pub mod lse;
 pub mod proposed;
 pub mod weight_rule;
 
-use icd::frames::{ALL_ACCELS, CompFrame, EstFrame, EventFrame, EventKind, FdiMode, SensorMask, SeqGuard, SeqVerdict};
+use icd::frames::{ALL_ACCELS, CompFrame, EstFrame, EventFrame, EventKind, FdiMode, SensorMask, SeqGuard};
 use icd::geometry::hexad_h;
 use icd::scenario::{Scenario, Scheme};
 use icd::stage::Stage;
@@ -125,15 +125,8 @@ impl Weigher {
 
     /// One frame; `None` for a repeated frame.
     pub fn step(&mut self, c: &CompFrame, events: &mut Vec<EventFrame>) -> Option<EstFrame> {
-        match self.seq.check(c.seq) {
-            SeqVerdict::Repeat => {
-                events.push(EventFrame::new(EventKind::BadFrame, Stage::FdiWeigher, c.seq, c.t_ns).with_values(c.seq as f64, 0.0));
-                return None;
-            }
-            SeqVerdict::Gap { missing } => {
-                events.push(EventFrame::new(EventKind::FrameGap, Stage::FdiWeigher, c.seq, c.t_ns).with_values(missing as f64, 0.0));
-            }
-            SeqVerdict::Next => {}
+        if !self.seq.admit(c.seq, c.t_ns, Stage::FdiWeigher, events) {
+            return None;
         }
         let newly_condemned = c.condemned & !self.condemned & ALL_ACCELS;
         for i in (0..ACCELS).filter(|i| newly_condemned & (1 << i) != 0) {

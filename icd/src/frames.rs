@@ -474,6 +474,22 @@ impl SeqGuard {
         self.next
     }
 
+    /// Checks a frame and raises what the graph's promise broken means: `frame_gap` (the
+    /// frame is still used) or `bad_frame` for a repeat. Returns whether to use the frame.
+    pub fn admit(&mut self, seq: u64, t_ns: u64, stage: crate::stage::Stage, events: &mut Vec<EventFrame>) -> bool {
+        match self.check(seq) {
+            SeqVerdict::Repeat => {
+                events.push(EventFrame::new(EventKind::BadFrame, stage, seq, t_ns).with_values(seq as f64, 0.0));
+                false
+            }
+            SeqVerdict::Gap { missing } => {
+                events.push(EventFrame::new(EventKind::FrameGap, stage, seq, t_ns).with_values(missing as f64, 0.0));
+                true
+            }
+            SeqVerdict::Next => true,
+        }
+    }
+
     pub fn check(&mut self, seq: u64) -> SeqVerdict {
         if seq < self.next {
             return SeqVerdict::Repeat;

@@ -15,7 +15,7 @@
 //! The requirements this stage meets and the tests that prove them: `DESIGN.md` of this crate.
 
 use icd::earth::{OrbitElements, gravity_j2, orbit_elements};
-use icd::frames::{EstFrame, EventFrame, EventKind, FdiMode, NavFrame, SeqGuard, SeqVerdict};
+use icd::frames::{EstFrame, EventFrame, FdiMode, NavFrame, SeqGuard};
 use icd::geometry::gyro_triad;
 use icd::run::Alignment;
 use icd::stage::Stage;
@@ -67,15 +67,8 @@ impl Navigator {
 
     /// One frame; `None` for a repeated frame.
     pub fn step(&mut self, e: &EstFrame, events: &mut Vec<EventFrame>) -> Option<NavFrame> {
-        match self.seq.check(e.seq) {
-            SeqVerdict::Repeat => {
-                events.push(EventFrame::new(EventKind::BadFrame, Stage::Navigator, e.seq, e.t_ns).with_values(e.seq as f64, 0.0));
-                return None;
-            }
-            SeqVerdict::Gap { missing } => {
-                events.push(EventFrame::new(EventKind::FrameGap, Stage::Navigator, e.seq, e.t_ns).with_values(missing as f64, 0.0));
-            }
-            SeqVerdict::Next => {}
+        if !self.seq.admit(e.seq, e.t_ns, Stage::Navigator, events) {
+            return None;
         }
         let dt = e.dt_ns as f64 * 1e-9;
         let alpha = self.gyro_to_body * Vector3::from(e.gyro_rad);

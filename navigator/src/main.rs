@@ -1,6 +1,6 @@
 //! hexad-navigator: est in, nav out. All logic is in the library.
 
-use bus::{BusError, StageContext, pump};
+use bus::{StageContext, pump};
 use icd::frames::{EstFrame, NavFrame};
 use icd::services::{EST, NAV};
 use icd::stage::Stage;
@@ -8,22 +8,15 @@ use navigator::Navigator;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    let ctx = match StageContext::from_args(Stage::Navigator) {
+    let ctx = match StageContext::start(Stage::Navigator) {
         Ok(c) => c,
-        Err(e) => {
-            eprintln!("hexad-navigator: {e}");
-            return ExitCode::from(2);
-        }
+        Err(code) => return code,
     };
     let batch = ctx.run.batch_frames as usize;
     let total = ctx.run.frames_total();
-    let ports = || -> Result<_, BusError> { Ok((ctx.bus.inbox::<EstFrame>(&EST)?, ctx.bus.outbox::<NavFrame>(&NAV, batch)?)) };
-    let (est_in, nav_out) = match ports() {
+    let (est_in, nav_out) = match ctx.ports(|bus| Ok((bus.inbox::<EstFrame>(&EST)?, bus.outbox::<NavFrame>(&NAV, batch)?))) {
         Ok(p) => p,
-        Err(e) => {
-            eprintln!("hexad-navigator: {e}");
-            return ExitCode::FAILURE;
-        }
+        Err(code) => return code,
     };
     let mut nav = Navigator::new(&ctx.run.alignment);
     ctx.run(&[&est_in, &nav_out], |tick| pump(tick, &est_in, &nav_out, batch, total, |e, ev| nav.step(e, ev)))

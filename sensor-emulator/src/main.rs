@@ -2,7 +2,7 @@
 //! (fast pace) or on the wall clock at the sensor rate (realtime pace). All physics is in
 //! the library; this loop only paces, stamps and sends.
 
-use bus::{BusError, StageContext, Work};
+use bus::{StageContext, Work};
 use icd::frames::{EventFrame, EventKind, RawFrame, TruthFrame, monotonic_ns};
 use icd::run::Pace;
 use icd::services::{RAW, TRUTH};
@@ -11,22 +11,15 @@ use sensor_emulator::Emulator;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    let ctx = match StageContext::from_args(Stage::SensorEmulator) {
+    let ctx = match StageContext::start(Stage::SensorEmulator) {
         Ok(c) => c,
-        Err(e) => {
-            eprintln!("hexad-sensor-emulator: {e}");
-            return ExitCode::from(2);
-        }
+        Err(code) => return code,
     };
     let batch = ctx.run.batch_frames as usize;
     let pace = ctx.run.pace;
-    let ports = || -> Result<_, BusError> { Ok((ctx.bus.outbox::<RawFrame>(&RAW, batch)?, ctx.bus.outbox::<TruthFrame>(&TRUTH, batch)?)) };
-    let (raw_out, truth_out) = match ports() {
+    let (raw_out, truth_out) = match ctx.ports(|bus| Ok((bus.outbox::<RawFrame>(&RAW, batch)?, bus.outbox::<TruthFrame>(&TRUTH, batch)?))) {
         Ok(p) => p,
-        Err(e) => {
-            eprintln!("hexad-sensor-emulator: {e}");
-            return ExitCode::FAILURE;
-        }
+        Err(code) => return code,
     };
     let mut emu = Emulator::new(&ctx.run.scenario, &ctx.run.ground);
     let dt_ns = ctx.run.scenario.dt_ns();

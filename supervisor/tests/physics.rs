@@ -93,10 +93,10 @@ fn ten_mg_bias_is_suspended_at_once_by_the_proposed_weigher() {
 }
 
 /// Fault-free flights with navigation-grade sensors and the whole proposed scheme: no
-/// weight below 100 %, no isolation, no coefficient update (several seeds).
+/// weight below 100 %, no isolation, no coefficient update (20 seeds).
 #[test]
 fn fault_free_flights_keep_every_weight_and_coefficient() {
-    for seed in 1..=4 {
+    for seed in 1..=20 {
         let r = fly(&format!("name = \"t\"\nprofile = \"gto\"\nseed = {seed}\n{PROPOSED}"));
         let changes: Vec<_> = r.events.iter().filter(|e| e.kind != "detected").collect();
         assert!(changes.is_empty(), "seed {seed}: {changes:?}");

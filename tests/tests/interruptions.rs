@@ -29,18 +29,24 @@ fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
     false
 }
 
-#[test]
-fn ctrl_c_stops_the_flight_and_leaves_nothing_behind() {
-    let tmp = TempDir::new("sigint");
+/// Starts a long realtime flight and waits until its five stage processes run.
+fn start_long_flight(tmp: &TempDir) -> (std::process::Child, String, std::path::PathBuf) {
     let file = tmp.path().join("long.toml");
     std::fs::write(&file, LONG_REALTIME).unwrap();
-    let mut child = supervisor_cmd(tmp.path())
+    let child = supervisor_cmd(tmp.path())
         .args(["run", file.to_str().unwrap(), "--pace", "realtime", "--quiet", "--out", tmp.path().join("out").to_str().unwrap()])
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
     let (run_id, run_dir) = wait_for_run_dir(tmp.path(), Duration::from_secs(10));
     assert!(wait_until(Duration::from_secs(10), || processes_mentioning(&run_id).len() == 5), "five stage processes");
+    (child, run_id, run_dir)
+}
+
+#[test]
+fn ctrl_c_stops_the_flight_and_leaves_nothing_behind() {
+    let tmp = TempDir::new("sigint");
+    let (mut child, run_id, run_dir) = start_long_flight(&tmp);
     std::thread::sleep(Duration::from_millis(500));
     // SAFETY: signalling our own child.
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
@@ -57,15 +63,7 @@ fn ctrl_c_stops_the_flight_and_leaves_nothing_behind() {
 #[test]
 fn a_killed_supervisor_takes_its_stages_along_and_the_next_run_cleans_up() {
     let tmp = TempDir::new("sigkill");
-    let file = tmp.path().join("long.toml");
-    std::fs::write(&file, LONG_REALTIME).unwrap();
-    let mut child = supervisor_cmd(tmp.path())
-        .args(["run", file.to_str().unwrap(), "--pace", "realtime", "--quiet", "--out", tmp.path().join("out").to_str().unwrap()])
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let (run_id, run_dir) = wait_for_run_dir(tmp.path(), Duration::from_secs(10));
-    assert!(wait_until(Duration::from_secs(10), || processes_mentioning(&run_id).len() == 5));
+    let (mut child, run_id, run_dir) = start_long_flight(&tmp);
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(
@@ -93,15 +91,7 @@ fn a_killed_supervisor_takes_its_stages_along_and_the_next_run_cleans_up() {
 #[test]
 fn a_dead_stage_ends_the_flight_cleanly() {
     let tmp = TempDir::new("stagedeath");
-    let file = tmp.path().join("long.toml");
-    std::fs::write(&file, LONG_REALTIME).unwrap();
-    let mut child = supervisor_cmd(tmp.path())
-        .args(["run", file.to_str().unwrap(), "--pace", "realtime", "--quiet", "--out", tmp.path().join("out").to_str().unwrap()])
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let (run_id, run_dir) = wait_for_run_dir(tmp.path(), Duration::from_secs(10));
-    assert!(wait_until(Duration::from_secs(10), || processes_mentioning(&run_id).len() == 5));
+    let (mut child, run_id, run_dir) = start_long_flight(&tmp);
     std::thread::sleep(Duration::from_millis(300));
     let victim = processes_mentioning(&run_id)
         .into_iter()
