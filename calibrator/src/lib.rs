@@ -88,8 +88,8 @@ pub struct Calibrator {
     tracks: Vec<SensorTrack>,
     totals: Corrections,
     version: u32,
-    /// After an update: frames compensated with an older set are not fitted.
-    awaiting_version: u32,
+    /// The corrections of every version issued (version 0: none).
+    history: Vec<(u32, Corrections)>,
     condemned: SensorMask,
 }
 
@@ -107,7 +107,7 @@ impl Calibrator {
             tracks,
             totals: Corrections::default(),
             version: 0,
-            awaiting_version: 0,
+            history: vec![(0, Corrections::default())],
             condemned: 0,
         }
     }
@@ -157,14 +157,62 @@ impl Calibrator {
         }
     }
 
-    fn step(&mut self, c: &CompFrame, e: &EstFrame) -> Option<CoeffUpdate> {
-        if c.coeff_version < self.awaiting_version {
+    /// The corrections in force for a coefficient-set version.
+    fn totals_of(&self, version: u32) -> Corrections {
+        self.history.iter().rev().find(|(v, _)| *v == version).map_or(self.totals, |(_, t)| *t)
+    }
+
+    /// Errors of the sensors of `tracked` (at most two: three unknowns would fit the
+    /// three-dimensional parity space exactly, noise included), estimated jointly by least squares on the unweighted LSE residual —
+    /// jointly, so that two faulty sensors do not leak into each other's estimate.
+    fn joint_estimates(&self, c: &CompFrame, tracked: SensorMask) -> Option<[f64; ACCELS]> {
+        let valid = c.valid & !self.condemned;
+        let cols: Vec<usize> = (0..ACCELS).filter(|i| tracked & valid & (1 << i) != 0).collect();
+        if cols.is_empty() || cols.len() > 2 || valid.count_ones() < 5 {
             return None;
         }
+        let mut normal = nalgebra::Matrix3::zeros();
+        for i in (0..ACCELS).filter(|i| valid & (1 << i) != 0) {
+            let hi = self.h.row(i).transpose();
+            normal += hi * hi.transpose();
+        }
+        let inv = normal.try_inverse()?;
+        let ip = nalgebra::SMatrix::<f64, ACCELS, ACCELS>::from_fn(|r, k| {
+            if valid & (1 << r) == 0 || valid & (1 << k) == 0 {
+                return 0.0;
+            }
+            let p = self.h.row(r).transpose().dot(&(inv * self.h.row(k).transpose()));
+            if r == k { 1.0 - p } else { -p }
+        });
+        let m = nalgebra::SVector::<f64, ACCELS>::from_fn(|i, _| if valid & (1 << i) != 0 { c.accel_mps2[i] } else { 0.0 });
+        let r = ip * m;
+        let a = nalgebra::DMatrix::from_fn(ACCELS, cols.len(), |row, k| ip[(row, cols[k])]);
+        let b = (a.transpose() * &a).try_inverse()? * a.transpose() * nalgebra::DVector::from_iterator(ACCELS, r.iter().copied());
+        let mut out = [0.0; ACCELS];
+        for (k, &i) in cols.iter().enumerate() {
+            out[i] = b[k];
+        }
+        Some(out)
+    }
+
+    fn step(&mut self, c: &CompFrame, e: &EstFrame) -> Option<CoeffUpdate> {
+        // Errors are kept against the ground calibration (the correction in force for the
+        // frame's own coefficient set added back), so a window survives every update and
+        // keeps learning c1 from the whole burn's input variation.
+        let in_force = self.totals_of(c.coeff_version);
+        let calibrated: SensorMask = (0..ACCELS)
+            .filter(|&i| self.totals.dc0_mps2[i] != 0.0 || self.totals.dc1[i] != 0.0 || self.totals.dc2_per_mps2[i] != 0.0)
+            .fold(0, |m, i| m | (1 << i));
+        // Suspects and the sensors already corrected are tracked together; when they are
+        // too many to estimate jointly, the weigher's suspects alone.
+        let (tracked, estimates) = match self.joint_estimates(c, e.suspects | calibrated) {
+            Some(est) => (e.suspects | calibrated, est),
+            None => (e.suspects, e.fault_estimate_mps2),
+        };
         for i in 0..ACCELS {
+            let usable = c.valid & (1 << i) != 0 && self.condemned & (1 << i) == 0;
             let track = &mut self.tracks[i];
-            let suspect = e.suspects & (1 << i) != 0 && c.valid & (1 << i) != 0 && self.condemned & (1 << i) == 0;
-            if !suspect {
+            if !usable || tracked & (1 << i) == 0 {
                 if !track.fit.is_empty() {
                     track.fit.clear();
                     track.lms.reset();
@@ -172,11 +220,13 @@ impl Calibrator {
                 continue;
             }
             let m = self.h.row(i).transpose().dot(&nalgebra::Vector3::from(e.f_body_mps2));
-            let filtered = track.lms.step(e.fault_estimate_mps2[i]);
-            track.fit.push(m, filtered);
+            let against_ground = estimates[i] + in_force.dc0_mps2[i] + in_force.dc1[i] * m + in_force.dc2_per_mps2[i] * m * m;
+            track.fit.push(m, track.lms.step(against_ground));
             track.last_input = m;
         }
-        if c.seq % self.cfg.fit_every != 0 {
+        if c.seq % self.cfg.fit_every != 0 || c.coeff_version < self.version {
+            // Judge only on frames made with the newest set: the effect of the last
+            // update must be seen before the next is decided.
             return None;
         }
         let mut changed: SensorMask = 0;
@@ -189,19 +239,19 @@ impl Calibrator {
             }
             let Some(theta) = track.fit.solve(self.cfg.sigma_error_mps2) else { continue };
             let m = track.last_input;
-            let at_input = theta[0] + theta[1] * m + theta[2] * m * m;
-            if at_input.abs() < self.cfg.dead_band_mps2 && theta[0].abs() < self.cfg.dead_band_mps2 {
+            let d = [theta[0] - self.totals.dc0_mps2[i], theta[1] - self.totals.dc1[i], theta[2] - self.totals.dc2_per_mps2[i]];
+            let at_input = d[0] + d[1] * m + d[2] * m * m;
+            // Judged at the sensor's current input: a new split between c0 and c1·m that
+            // changes nothing there is not worth an update.
+            if at_input.abs() < self.cfg.dead_band_mps2 {
                 continue;
             }
-            next.dc0_mps2[i] += theta[0];
-            next.dc1[i] += theta[1];
-            next.dc2_per_mps2[i] += theta[2];
-            if next.dc0_mps2[i].abs() > self.cfg.isolation_c0_mps2 || next.dc1[i].abs() > self.cfg.isolation_c1 {
+            if theta[0].abs() > self.cfg.isolation_c0_mps2 || theta[1].abs() > self.cfg.isolation_c1 {
                 condemn |= 1 << i;
-                next.dc0_mps2[i] = self.totals.dc0_mps2[i];
-                next.dc1[i] = self.totals.dc1[i];
-                next.dc2_per_mps2[i] = self.totals.dc2_per_mps2[i];
             } else {
+                next.dc0_mps2[i] = theta[0];
+                next.dc1[i] = theta[1];
+                next.dc2_per_mps2[i] = theta[2];
                 changed |= 1 << i;
             }
         }
@@ -211,11 +261,7 @@ impl Calibrator {
         self.totals = next;
         self.condemned |= condemn;
         self.version += 1;
-        self.awaiting_version = self.version;
-        for t in &mut self.tracks {
-            t.fit.clear();
-            t.lms.reset();
-        }
+        self.history.push((self.version, self.totals));
         tracing::info!(version = self.version, seq = c.seq, sensors = changed, condemn, "coefficient update");
         Some(CoeffUpdate {
             watermark_seq: c.seq + 1,
@@ -261,8 +307,13 @@ mod tests {
         assert_eq!(up, [CoeffUpdate { watermark_seq: 5, ..Default::default() }]);
     }
 
+    /// A frame whose sensor `bias_on` carries `bias` (in its compensated output, as the
+    /// weigher's suspect).
     fn frames(seq: u64, bias_on: usize, bias: f64, version: u32) -> (CompFrame, EstFrame) {
-        let c = CompFrame { seq, coeff_version: version, valid: icd::frames::ALL_ACCELS, ..Default::default() };
+        let h = hexad_h();
+        let mut accel: [f64; 6] = std::array::from_fn(|i| h[(i, 0)] * 20.0);
+        accel[bias_on] += bias;
+        let c = CompFrame { seq, coeff_version: version, valid: icd::frames::ALL_ACCELS, accel_mps2: accel, ..Default::default() };
         let mut e = EstFrame { seq, f_body_mps2: [20.0, 0.0, 0.0], ..Default::default() };
         if bias != 0.0 {
             e.suspects = 1 << bias_on;

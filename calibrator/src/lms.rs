@@ -1,6 +1,11 @@
 //! Normalized LMS adaptive line enhancer: predicts a sensor's error from its own recent
 //! past, which keeps what persists (the deterministic error) and drops what does not
 //! (white noise) — the paper's M_filt = LMS(M, n_model), eq. (7).
+//!
+//! The output is normalized by the sum of the weights: the plain Wiener predictor of a
+//! level in noise shrinks it (for a level b, noise σ and L taps its weights sum to
+//! L·b²/(σ² + L·b²) < 1 — 11 % low for 400 µg in the 566 µg noise of a sensor against the
+//! others), and a coefficient fitted on it would be as low.
 
 #[derive(Debug, Clone)]
 pub struct Nlms {
@@ -31,9 +36,11 @@ impl Nlms {
         let out = if self.filled < taps {
             x
         } else {
-            let y: f64 = (0..taps).map(|k| self.weights[k] * self.history[(self.next + taps - 1 - k) % taps]).sum();
+            let raw: f64 = (0..taps).map(|k| self.weights[k] * self.history[(self.next + taps - 1 - k) % taps]).sum();
+            let gain: f64 = self.weights.iter().sum();
+            let y = if gain > 0.5 { raw / gain } else { self.history.iter().sum::<f64>() / taps as f64 };
             let power: f64 = self.history.iter().map(|h| h * h).sum();
-            let err = x - y;
+            let err = x - raw;
             let g = self.step * err / (power + 1e-30);
             for k in 0..taps {
                 self.weights[k] += g * self.history[(self.next + taps - 1 - k) % taps];
@@ -50,6 +57,20 @@ impl Nlms {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_level_in_noise_comes_out_unbiased() {
+        let mut f = Nlms::new(16, 0.05);
+        let mut s: u64 = 99;
+        let mut sum = 0.0;
+        let n = 200_000;
+        for _ in 0..n {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let noise = ((s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) * 1.7;
+            sum += f.step(0.7 + noise);
+        }
+        assert!((sum / n as f64 - 0.7).abs() < 0.01, "mean {}", sum / n as f64);
+    }
 
     #[test]
     fn a_constant_in_noise_comes_out_with_far_less_noise() {

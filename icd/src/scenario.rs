@@ -179,7 +179,7 @@ pub struct CalibrationSpec {
 impl Default for CalibrationSpec {
     fn default() -> Self {
         CalibrationSpec {
-            dead_band_ug: 50.0,
+            dead_band_ug: 20.0,
             isolation_limit_mg: 50.0,
             isolation_limit_ppm: 20_000.0,
             window_s: 10.0,

@@ -133,11 +133,13 @@ fn the_calibration_loop_removes_a_10mg_bias() {
     assert_eq!(with.frames.dropped, 0);
 }
 
-/// Two small faults at 120° and at 180° (table 5's case in those geometries): corrected on
-/// the right two sensors, the apogee error at least ten times smaller.
+/// Table 5's case — 250 µg and 400 µg on two sensors — adjacent, 120° apart and opposite:
+/// corrected on the right two sensors (though the plain residual blames a healthy one), the
+/// apogee error at least ten times smaller and no worse than twice the fault-free error + 2 km.
 #[test]
 fn two_small_faults_are_calibrated_out_on_the_right_sensors() {
-    for (j, k) in [(1, 3), (1, 4)] {
+    let nominal = apogee_error(&fly(&format!("name = \"t\"\nprofile = \"gto\"\n{PROPOSED}")));
+    for (j, k) in [(1, 2), (1, 3), (1, 4)] {
         let faults = format!(
             "[[fault]]\nsensor = {j}\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 0.25\n[[fault]]\nsensor = {k}\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 0.4\n"
         );
@@ -151,5 +153,33 @@ fn two_small_faults_are_calibrated_out_on_the_right_sensors() {
         );
         let corrected: Vec<u32> = with.sensors.iter().filter(|s| s.c0_est_mps2.abs() > 0.1 * icd::MG_MPS2).map(|s| s.id).collect();
         assert_eq!(corrected, [j, k], "pair {j},{k}: {:?}", with.sensors);
+    }
+}
+
+/// The target for scale-factor and combined faults: with calibration the apogee
+/// error is at most a tenth of the error without, and no worse than twice the fault-free
+/// flight's error + 2 km — met for 1000 ppm on GTO and for the polar case (table 3);
+/// 10 000 ppm on GTO meets the tenth (the second bound is not met yet: see the calibrator's
+/// design note).
+#[test]
+fn scale_and_combined_faults_are_calibrated_out() {
+    let gto_nominal = apogee_error(&fly(&format!("name = \"t\"\nprofile = \"gto\"\n{PROPOSED}")));
+    let polar_nominal = apogee_error(&fly(&format!("name = \"t\"\nprofile = \"polar\"\n{PROPOSED}")));
+    let cases = [
+        ("gto", "[[fault]]\nsensor = 2\nkind = \"scale\"\nstart_s = 100.0\nmagnitude = 1000.0\n", Some(gto_nominal)),
+        (
+            "polar",
+            "[[fault]]\nsensor = 4\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 2.0\n[[fault]]\nsensor = 4\nkind = \"scale\"\nstart_s = 100.0\nmagnitude = 1000.0\n",
+            Some(polar_nominal),
+        ),
+        ("gto", "[[fault]]\nsensor = 2\nkind = \"scale\"\nstart_s = 100.0\nmagnitude = 10000.0\n", None),
+    ];
+    for (profile, faults, nominal) in cases {
+        let without = apogee_error(&fly(&format!("name = \"t\"\nprofile = \"{profile}\"\n{CLASSICAL}{faults}")));
+        let with = apogee_error(&fly(&format!("name = \"t\"\nprofile = \"{profile}\"\n{PROPOSED}{faults}")));
+        assert!(with * 10.0 <= without, "{profile} {faults}: {with} vs {without}");
+        if let Some(n) = nominal {
+            assert!(with <= 2.0 * n + 2.0, "{profile} {faults}: {with} km vs fault-free {n} km");
+        }
     }
 }
