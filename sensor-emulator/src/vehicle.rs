@@ -103,31 +103,26 @@ impl Vehicle {
     }
 }
 
-/// Three stages into GTO, burn-out at 1200 s: a solid-like first stage (~1.3 g at
-/// lift-off, ~4 g at its burn-out), a storable second stage and a long cryogenic upper stage.
+/// The lower stages both ascents share: a solid-like first stage (~1.3 g at lift-off,
+/// ~4 g at its burn-out) and a storable second stage.
+const FIRST_STAGE: StageDef =
+    StageDef { ignition_s: 0.0, burnout_s: 140.0, thrust_n: 3.5e6, isp_s: 280.0, dry_mass_kg: 20_000.0, propellant_kg: 180_000.0 };
+const SECOND_STAGE: StageDef =
+    StageDef { ignition_s: 140.0, burnout_s: 310.0, thrust_n: 8.0e5, isp_s: 300.0, dry_mass_kg: 5_000.0, propellant_kg: 46_500.0 };
+
+/// A long cryogenic upper stage burning from second-stage burn-out to `burnout_s`.
+fn upper_stage(burnout_s: f64, propellant_kg: f64) -> StageDef {
+    StageDef { ignition_s: SECOND_STAGE.burnout_s, burnout_s, thrust_n: 8.2e4, isp_s: 450.0, dry_mass_kg: 2_400.0, propellant_kg }
+}
+
+/// Three stages into GTO, burn-out at 1200 s.
 pub fn gto_vehicle() -> Vehicle {
-    Vehicle {
-        payload_kg: 2_300.0,
-        stages: vec![
-            StageDef { ignition_s: 0.0, burnout_s: 140.0, thrust_n: 3.5e6, isp_s: 280.0, dry_mass_kg: 20_000.0, propellant_kg: 180_000.0 },
-            StageDef { ignition_s: 140.0, burnout_s: 310.0, thrust_n: 8.0e5, isp_s: 300.0, dry_mass_kg: 5_000.0, propellant_kg: 46_500.0 },
-            StageDef { ignition_s: 310.0, burnout_s: 1200.0, thrust_n: 8.2e4, isp_s: 450.0, dry_mass_kg: 2_400.0, propellant_kg: 16_600.0 },
-        ],
-        upper_throttle: 0.95,
-    }
+    Vehicle { payload_kg: 2_300.0, stages: vec![FIRST_STAGE, SECOND_STAGE, upper_stage(1200.0, 16_600.0)], upper_throttle: 0.95 }
 }
 
 /// Three stages into a ~820 km polar orbit, burn-out at 1000 s.
 pub fn polar_vehicle() -> Vehicle {
-    Vehicle {
-        payload_kg: 3_500.0,
-        stages: vec![
-            StageDef { ignition_s: 0.0, burnout_s: 140.0, thrust_n: 3.5e6, isp_s: 280.0, dry_mass_kg: 20_000.0, propellant_kg: 180_000.0 },
-            StageDef { ignition_s: 140.0, burnout_s: 310.0, thrust_n: 8.0e5, isp_s: 300.0, dry_mass_kg: 5_000.0, propellant_kg: 46_500.0 },
-            StageDef { ignition_s: 310.0, burnout_s: 1000.0, thrust_n: 8.2e4, isp_s: 450.0, dry_mass_kg: 2_400.0, propellant_kg: 13_000.0 },
-        ],
-        upper_throttle: 0.95,
-    }
+    Vehicle { payload_kg: 3_500.0, stages: vec![FIRST_STAGE, SECOND_STAGE, upper_stage(1000.0, 13_000.0)], upper_throttle: 0.95 }
 }
 
 #[cfg(test)]
