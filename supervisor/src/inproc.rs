@@ -119,49 +119,17 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
         (Stage::Compensator, c)
     });
 
-    let cfg = WeigherConfig::from_scenario(&run.scenario);
+    let mut w = Weigher::new(WeigherConfig::from_scenario(&run.scenario));
     let ev = ev_tx.clone();
-    let weigher = thread::spawn(move || {
-        let mut w = Weigher::new(cfg);
-        let mut c = ProcessCounters::default();
-        for comps in comp_fdi_rx {
-            let mut events = Vec::new();
-            c.frames_in += comps.len() as u64;
-            let out: Vec<_> = comps.iter().filter_map(|f| w.step(f, &mut events)).collect();
-            c.frames_out += out.len() as u64;
-            if !events.is_empty() {
-                let _ = ev.send(events);
-            }
-            if !send_all(&[&est_nav_tx, &est_cal_tx], &out) {
-                break;
-            }
-        }
-        (Stage::FdiWeigher, c)
-    });
+    let weigher =
+        thread::spawn(move || relay(Stage::FdiWeigher, comp_fdi_rx, &[est_nav_tx, est_cal_tx], ev, |f, events| w.step(f, events)));
 
     let cal_cfg = CalibratorConfig::from_scenario(&run.scenario);
     let (coeff_rec_tx, coeff_rec_rx) = crossbeam_channel::unbounded::<Vec<CoeffUpdate>>();
     let calibrator = thread::spawn(move || calibrate(cal_cfg, comp_cal_rx, est_cal_rx, coeff_tx, coeff_rec_tx));
 
-    let alignment = run.alignment;
-    let ev = ev_tx;
-    let navigator = thread::spawn(move || {
-        let mut nav = Navigator::new(&alignment);
-        let mut c = ProcessCounters::default();
-        for ests in est_nav_rx {
-            let mut events = Vec::new();
-            c.frames_in += ests.len() as u64;
-            let out: Vec<_> = ests.iter().filter_map(|e| nav.step(e, &mut events)).collect();
-            c.frames_out += out.len() as u64;
-            if !events.is_empty() {
-                let _ = ev.send(events);
-            }
-            if nav_tx.send(out).is_err() {
-                break;
-            }
-        }
-        (Stage::Navigator, c)
-    });
+    let mut nav = Navigator::new(&run.alignment);
+    let navigator = thread::spawn(move || relay(Stage::Navigator, est_nav_rx, &[nav_tx], ev_tx, |e, events| nav.step(e, events)));
 
     let (mut truth_open, mut nav_open, mut ev_open, mut coeff_open) = (true, true, true, true);
     while truth_open || nav_open || ev_open || coeff_open {
@@ -174,6 +142,31 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
     }
     let counts = [emulator, compensator, weigher, calibrator, navigator].map(|h| h.join().expect("stage thread panicked"));
     (recorder, counts.to_vec())
+}
+
+/// A one-input stage as a thread: steps every frame of every slice received, sends what
+/// came out to every consumer and the events raised to the recorder.
+fn relay<I, O: Clone>(
+    stage: Stage,
+    input: Receiver<Vec<I>>,
+    outputs: &[Sender<Vec<O>>],
+    events_tx: Sender<Vec<EventFrame>>,
+    mut step: impl FnMut(&I, &mut Vec<EventFrame>) -> Option<O>,
+) -> Counts {
+    let mut c = ProcessCounters::default();
+    for batch in input {
+        let mut events = Vec::new();
+        c.frames_in += batch.len() as u64;
+        let out: Vec<_> = batch.iter().filter_map(|f| step(f, &mut events)).collect();
+        c.frames_out += out.len() as u64;
+        if !events.is_empty() {
+            let _ = events_tx.send(events);
+        }
+        if !send_all(&outputs.iter().collect::<Vec<_>>(), &out) {
+            break;
+        }
+    }
+    (stage, c)
 }
 
 fn calibrate(
