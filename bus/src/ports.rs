@@ -195,8 +195,8 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Outbox<T> {
         self.notify()
     }
 
-    /// Wakes every consumer (also used to repeat a wake-up that may have been lost).
-    pub fn notify(&self) -> Result<(), BusError> {
+    /// Wakes every consumer.
+    fn notify(&self) -> Result<(), BusError> {
         for n in &self.wake {
             n.notify().map_err(ctx(format!("notify for {}", self.topic)))?;
         }

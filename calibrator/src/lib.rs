@@ -47,7 +47,7 @@ impl CalibratorConfig {
     pub fn from_scenario(s: &Scenario) -> CalibratorConfig {
         let c = &s.calibration;
         let rate = s.rate_hz as f64;
-        let white = s.sensors.accel_noise_ug_rthz * rate.sqrt() * UG_MPS2;
+        let white = s.sensors.accel_white_sigma_mps2(s.rate_hz);
         CalibratorConfig {
             enabled: s.scheme.in_flight_calibration,
             dead_band_mps2: c.dead_band_ug * UG_MPS2,
@@ -91,6 +91,8 @@ pub struct Calibrator {
     /// The corrections of every version issued (version 0: none).
     history: Vec<(u32, Corrections)>,
     condemned: SensorMask,
+    /// Residual projector of the last sensor set seen (it rarely changes).
+    projector: Option<(SensorMask, SMatrix<f64, ACCELS, ACCELS>)>,
 }
 
 impl Calibrator {
@@ -109,6 +111,7 @@ impl Calibrator {
             version: 0,
             history: vec![(0, Corrections::default())],
             condemned: 0,
+            projector: None,
         }
     }
 
@@ -165,25 +168,20 @@ impl Calibrator {
     /// Errors of the sensors of `tracked` (at most two: three unknowns would fit the
     /// three-dimensional parity space exactly, noise included), estimated jointly by least squares on the unweighted LSE residual —
     /// jointly, so that two faulty sensors do not leak into each other's estimate.
-    fn joint_estimates(&self, c: &CompFrame, tracked: SensorMask) -> Option<[f64; ACCELS]> {
+    fn joint_estimates(&mut self, c: &CompFrame, tracked: SensorMask) -> Option<[f64; ACCELS]> {
         let valid = c.valid & !self.condemned;
         let cols: Vec<usize> = (0..ACCELS).filter(|i| tracked & valid & (1 << i) != 0).collect();
         if cols.is_empty() || cols.len() > 2 || valid.count_ones() < 5 {
             return None;
         }
-        let mut normal = nalgebra::Matrix3::zeros();
-        for i in (0..ACCELS).filter(|i| valid & (1 << i) != 0) {
-            let hi = self.h.row(i).transpose();
-            normal += hi * hi.transpose();
-        }
-        let inv = normal.try_inverse()?;
-        let ip = nalgebra::SMatrix::<f64, ACCELS, ACCELS>::from_fn(|r, k| {
-            if valid & (1 << r) == 0 || valid & (1 << k) == 0 {
-                return 0.0;
+        let ip = match self.projector {
+            Some((mask, p)) if mask == valid => p,
+            _ => {
+                let p = icd::geometry::residual_projector(valid)?;
+                self.projector = Some((valid, p));
+                p
             }
-            let p = self.h.row(r).transpose().dot(&(inv * self.h.row(k).transpose()));
-            if r == k { 1.0 - p } else { -p }
-        });
+        };
         let m = nalgebra::SVector::<f64, ACCELS>::from_fn(|i, _| if valid & (1 << i) != 0 { c.accel_mps2[i] } else { 0.0 });
         let r = ip * m;
         let a = nalgebra::DMatrix::from_fn(ACCELS, cols.len(), |row, k| ip[(row, cols[k])]);

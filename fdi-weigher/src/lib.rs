@@ -54,7 +54,7 @@ pub struct WeigherConfig {
 impl WeigherConfig {
     pub fn from_scenario(s: &Scenario) -> WeigherConfig {
         let sn = &s.sensors;
-        let white = sn.accel_noise_ug_rthz * (s.rate_hz as f64).sqrt();
+        let white = sn.accel_white_sigma_mps2(s.rate_hz) / UG_MPS2;
         let quant = sn.accel_quantization_ug / 12f64.sqrt();
         // A floor of 1 µg keeps the test meaningful on ideal (noise-free) sensors.
         let sigma_ug = (white * white + sn.accel_bias_instability_ug.powi(2) + quant * quant).sqrt().max(1.0);
@@ -118,7 +118,7 @@ impl Weigher {
                 return Some(p);
             }
         }
-        let p = lse::residual_projector(&self.h, usable)?;
+        let p = icd::geometry::residual_projector(usable)?;
         self.projector = Some((usable, p));
         Some(p)
     }

@@ -31,27 +31,6 @@ impl Solution {
     }
 }
 
-/// The residual projector I − P of the sensors of `used` (P = H_S(H_SᵀH_S)⁻¹H_Sᵀ), embedded
-/// in 6×6 with zero rows and columns for the others; `None` below three sensors.
-pub fn residual_projector(h: &SMatrix<f64, ACCELS, 3>, used: SensorMask) -> Option<SMatrix<f64, ACCELS, ACCELS>> {
-    if used.count_ones() < 3 {
-        return None;
-    }
-    let mut normal = Matrix3::zeros();
-    for i in (0..ACCELS).filter(|i| used & (1 << i) != 0) {
-        let hi = h.row(i).transpose();
-        normal += hi * hi.transpose();
-    }
-    let inv = normal.try_inverse()?;
-    Some(SMatrix::from_fn(|r, c| {
-        if used & (1 << r) == 0 || used & (1 << c) == 0 {
-            return 0.0;
-        }
-        let p = h.row(r).transpose().dot(&(inv * h.row(c).transpose()));
-        if r == c { 1.0 - p } else { -p }
-    }))
-}
-
 /// Weighted LSE X = (HᵀWH)⁻¹HᵀW·M over the sensors of `used`; `None` if fewer than three
 /// sensors (or a degenerate subset) leave the normal matrix singular.
 pub fn solve(h: &SMatrix<f64, ACCELS, 3>, m: &[f64; ACCELS], used: SensorMask, weights: &[f64; ACCELS]) -> Option<Solution> {

@@ -8,6 +8,7 @@
 //! orthonormal: body rates are recovered as Gᵀ times the gyro outputs.
 
 use crate::ACCELS;
+use crate::frames::SensorMask;
 use nalgebra::{Matrix3, SMatrix, SymmetricEigen};
 
 /// Half-cone angle of the hexad, acos(1/√3) = 54.7356°.
@@ -46,6 +47,29 @@ pub fn projector() -> SMatrix<f64, ACCELS, ACCELS> {
     let h = hexad_h();
     let hth_inv = (h.transpose() * h).try_inverse().expect("hexad geometry is full rank");
     h * hth_inv * h.transpose()
+}
+
+/// The residual projector I − P of the sensors of `used` (P = H_S(H_SᵀH_S)⁻¹H_Sᵀ), embedded
+/// in 6×6 with zero rows and columns for the others; `None` below three sensors. The LSE
+/// residual of the subset is this matrix times the outputs.
+pub fn residual_projector(used: SensorMask) -> Option<SMatrix<f64, ACCELS, ACCELS>> {
+    if used.count_ones() < 3 {
+        return None;
+    }
+    let h = hexad_h();
+    let mut normal = Matrix3::zeros();
+    for i in (0..ACCELS).filter(|i| used & (1 << i) != 0) {
+        let hi = h.row(i).transpose();
+        normal += hi * hi.transpose();
+    }
+    let inv = normal.try_inverse()?;
+    Some(SMatrix::from_fn(|r, c| {
+        if used & (1 << r) == 0 || used & (1 << c) == 0 {
+            return 0.0;
+        }
+        let p = h.row(r).transpose().dot(&(inv * h.row(c).transpose()));
+        if r == c { 1.0 - p } else { -p }
+    }))
 }
 
 /// A parity matrix V (3×6) of the full hexad: VH = 0 and VVᵀ = I, so p = V·M sees only
@@ -96,6 +120,13 @@ mod tests {
         // VᵀV is the residual projector I − P.
         let ip = SMatrix::<f64, ACCELS, ACCELS>::identity() - projector();
         assert!((v.transpose() * v - ip).abs().max() < TOL);
+    }
+
+    #[test]
+    fn residual_projector_of_the_full_hexad_is_i_minus_p() {
+        let ip = SMatrix::<f64, ACCELS, ACCELS>::identity() - projector();
+        assert!((residual_projector(crate::frames::ALL_ACCELS).unwrap() - ip).abs().max() < TOL);
+        assert!(residual_projector(0b11).is_none());
     }
 
     #[test]

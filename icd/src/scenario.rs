@@ -120,6 +120,14 @@ pub struct SensorSpec {
     pub gyro_bias_deg_h: f64,
 }
 
+impl SensorSpec {
+    /// σ of the accelerometer white noise in one sample at `rate_hz` (the mean over the
+    /// sample interval of noise of density N has σ = N·√f_s).
+    pub fn accel_white_sigma_mps2(&self, rate_hz: u32) -> f64 {
+        self.accel_noise_ug_rthz * crate::UG_MPS2 * (rate_hz as f64).sqrt()
+    }
+}
+
 impl Default for SensorSpec {
     fn default() -> Self {
         SensorSpec {

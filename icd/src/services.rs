@@ -65,9 +65,6 @@ pub fn wake_name(run_id: &str, stage: Stage) -> String {
     format!("hexad/{run_id}/wake/{}", stage.name())
 }
 
-/// Largest number of frames in one sample (slice).
-pub const MAX_BATCH_FRAMES: usize = 64;
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -93,7 +93,7 @@ impl Imu {
             ground: ground.clone(),
             faults: scenario.faults.clone(),
             spiked: vec![false; scenario.faults.len()],
-            white_sigma: s.accel_noise_ug_rthz * UG_MPS2 * rate.sqrt(),
+            white_sigma: s.accel_white_sigma_mps2(scenario.rate_hz),
             bias_phi,
             bias_drive: bias_sigma * (1.0 - bias_phi * bias_phi).sqrt(),
             bias,

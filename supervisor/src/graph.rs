@@ -118,13 +118,8 @@ impl Drop for RunFiles {
 /// Removes a run's folder and every shared-memory file with its prefix.
 pub fn remove_run_files(run_id: &str, run_dir: &Path) {
     let _ = std::fs::remove_dir_all(run_dir);
-    let prefix = iox_prefix(run_id);
-    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
-        for e in entries.flatten() {
-            if e.file_name().to_string_lossy().starts_with(&prefix) {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
+    for f in leftover_shm_files(run_id) {
+        let _ = std::fs::remove_file(f);
     }
 }
 

@@ -80,11 +80,6 @@ impl FlightRecorder {
         self.truth_count
     }
 
-    /// Simulated time of the last nav frame (s).
-    pub fn nav_time_s(&self) -> f64 {
-        self.last_nav.map_or(0.0, |n| n.t_ns as f64 * 1e-9)
-    }
-
     pub fn on_truth(&mut self, t: &TruthFrame) {
         self.truth_count += 1;
         if self.injection.is_some_and(|(seq, _)| seq == t.seq) {
@@ -113,10 +108,6 @@ impl FlightRecorder {
         if u.sensors != 0 || u.condemn != 0 {
             self.coeff_updates.push(*u);
         }
-    }
-
-    pub fn coeff_updates(&self) -> &[CoeffUpdate] {
-        &self.coeff_updates
     }
 
     pub fn on_event(&mut self, e: &EventFrame) {
