@@ -17,7 +17,8 @@
 pub mod fit;
 pub mod lms;
 
-use fit::WindowFit;
+use fdi_weigher::attribution::{Hypothesis, ResidualWindow, chi2_quantiles, select};
+use fit::{MemoryFit, WindowFit};
 use icd::frames::{CoeffUpdate, CompFrame, EstFrame, SensorMask};
 use icd::geometry::hexad_h;
 use icd::scenario::Scenario;
@@ -35,12 +36,22 @@ pub struct CalibratorConfig {
     pub isolation_c1: f64,
     pub window_frames: usize,
     pub min_fit_frames: usize,
+    pub scale_memory_frames: f64,
+    pub attribution_frames: usize,
     pub fit_every: u64,
     pub lms_taps: usize,
     pub lms_step: f64,
     pub latency_frames: u64,
     /// σ of one error estimate (white noise of a sensor against the others).
     pub sigma_error_mps2: f64,
+    /// σ of one sensor's white noise in one sample, and of its bias instability: the noise
+    /// of the mean residual the calibrator attributes faults on.
+    pub sigma_white_mps2: f64,
+    pub sigma_bias_mps2: f64,
+    /// Correlation time of the bias instability, in frames.
+    pub bias_correlation_frames: f64,
+    /// False-alarm probability of "is there a fault at all" (the weigher's, `[fdi]`).
+    pub false_alarm_probability: f64,
 }
 
 impl CalibratorConfig {
@@ -55,12 +66,18 @@ impl CalibratorConfig {
             isolation_c1: c.isolation_limit_ppm * 1e-6,
             window_frames: (c.window_s * rate).round().max(1.0) as usize,
             min_fit_frames: (c.min_fit_s * rate).round().max(1.0) as usize,
+            scale_memory_frames: c.scale_memory_s * rate,
+            attribution_frames: (c.attribution_window_s * rate).round().max(1.0) as usize,
             fit_every: (s.rate_hz as u64 / 4).max(1),
             lms_taps: c.lms_taps as usize,
             lms_step: c.lms_step,
             latency_frames: c.update_latency_frames as u64,
             // Against the other five the error of a sensor is its noise over 1 − P_ii = 1/2.
             sigma_error_mps2: (white * 2f64.sqrt()).max(UG_MPS2),
+            sigma_white_mps2: white,
+            sigma_bias_mps2: s.sensors.accel_bias_instability_ug * UG_MPS2,
+            bias_correlation_frames: s.sensors.accel_bias_correlation_s * rate,
+            false_alarm_probability: s.fdi.false_alarm_probability,
         }
     }
 }
@@ -76,6 +93,8 @@ pub struct Corrections {
 struct SensorTrack {
     lms: Nlms,
     fit: WindowFit,
+    /// The long memory that finds the scale terms (see `fit`).
+    memory: MemoryFit,
     last_input: f64,
 }
 
@@ -93,12 +112,30 @@ pub struct Calibrator {
     condemned: SensorMask,
     /// Residual projector of the last sensor set seen (it rarely changes).
     projector: Option<(SensorMask, SMatrix<f64, ACCELS, ACCELS>)>,
+    /// Residuals of the outputs as the ground calibration alone would have made them,
+    /// since there was first something to explain: unlike the weigher's window they do not
+    /// change with each update, so their mean says which sensors are at fault with the
+    /// whole window's precision (see `attribute`).
+    evidence: ResidualWindow,
+    evidence_set: SensorMask,
+    /// The same residuals over the last quiet window before there was something to explain.
+    baseline: ResidualWindow,
+    baseline_set: SensorMask,
+    /// The calibrator's own attribution on that evidence, once there is enough of it.
+    hypothesis: Option<Hypothesis>,
+    detection: [f64; 3],
+    selection: [f64; 3],
 }
 
 impl Calibrator {
     pub fn new(cfg: CalibratorConfig) -> Calibrator {
         let tracks = (0..ACCELS)
-            .map(|_| SensorTrack { lms: Nlms::new(cfg.lms_taps, cfg.lms_step), fit: WindowFit::new(cfg.window_frames), last_input: 0.0 })
+            .map(|_| SensorTrack {
+                lms: Nlms::new(cfg.lms_taps, cfg.lms_step),
+                fit: WindowFit::new(cfg.window_frames),
+                memory: MemoryFit::new(cfg.scale_memory_frames),
+                last_input: 0.0,
+            })
             .collect();
         Calibrator {
             cfg,
@@ -112,6 +149,13 @@ impl Calibrator {
             history: vec![(0, Corrections::default())],
             condemned: 0,
             projector: None,
+            evidence: ResidualWindow::new(cfg.attribution_frames),
+            evidence_set: 0,
+            baseline: ResidualWindow::new(cfg.attribution_frames),
+            baseline_set: 0,
+            hypothesis: None,
+            detection: chi2_quantiles(cfg.false_alarm_probability),
+            selection: chi2_quantiles(fdi_weigher::proposed::SELECTION_PROBABILITY),
         }
     }
 
@@ -160,32 +204,115 @@ impl Calibrator {
         }
     }
 
+    /// The weigher's estimates (of the error left after the correction in force), taken
+    /// back to the ground calibration: the fallback when too many sensors are in question.
+    fn weigher_errors_against_ground(e: &EstFrame, inputs: &[f64; ACCELS], in_force: &Corrections) -> [f64; ACCELS] {
+        std::array::from_fn(|i| {
+            let m = inputs[i];
+            e.fault_estimate_mps2[i] + in_force.dc0_mps2[i] + in_force.dc1[i] * m + in_force.dc2_per_mps2[i] * m * m
+        })
+    }
+
     /// The corrections in force for a coefficient-set version.
     fn totals_of(&self, version: u32) -> Corrections {
         self.history.iter().rev().find(|(v, _)| *v == version).map_or(self.totals, |(_, t)| *t)
     }
 
+    fn residual_projector(&mut self, valid: SensorMask) -> Option<SMatrix<f64, ACCELS, ACCELS>> {
+        match self.projector {
+            Some((mask, p)) if mask == valid => Some(p),
+            _ => {
+                let p = icd::geometry::residual_projector(valid)?;
+                self.projector = Some((valid, p));
+                Some(p)
+            }
+        }
+    }
+
+    /// The frame's LSE residual as the ground calibration alone would have made it (the
+    /// correction in force for the frame's own coefficient set added back), over `valid`.
+    fn ground_residual(c: &CompFrame, ip: &SMatrix<f64, ACCELS, ACCELS>, valid: SensorMask, inputs: &[f64; ACCELS], in_force: &Corrections) -> [f64; ACCELS] {
+        let m = nalgebra::SVector::<f64, ACCELS>::from_fn(|i, _| {
+            let x = inputs[i];
+            let ground = c.accel_mps2[i] + in_force.dc0_mps2[i] + in_force.dc1[i] * x + in_force.dc2_per_mps2[i] * x * x;
+            if valid & (1 << i) != 0 { ground } else { 0.0 }
+        });
+        let r = ip * m;
+        std::array::from_fn(|i| r[i])
+    }
+
+    /// Feeds the evidence (or, while nothing is to be explained, the baseline) and, on the
+    /// judging grid, attributes the mean residual: at most two sensors, as the weigher does,
+    /// but over up to a whole window. In the first window after the onset the attribution
+    /// is on the change since the baseline, which takes out what the six sensors showed
+    /// before (their drift and ground-calibration residue, some 10–50 µg): that is when
+    /// near-equivalent pairs are told apart. Then the choice holds: later the baseline is
+    /// stale (the residue varies with the input — measured: judged against the drift floor
+    /// alone, the pair flipped to a near-equivalent one at the next staging).
+    fn attribute(&mut self, seq: u64, valid: SensorMask, ip: &SMatrix<f64, ACCELS, ACCELS>, r: &[f64; ACCELS], something_to_explain: bool) {
+        if !something_to_explain {
+            if valid != self.baseline_set {
+                self.baseline.clear();
+                self.baseline_set = valid;
+            }
+            self.baseline.push(r);
+            self.evidence.clear();
+            self.hypothesis = None;
+            return;
+        }
+        if valid != self.evidence_set {
+            tracing::debug!(seq, valid, was = self.evidence_set, "evidence restarts: new sensor set");
+            self.evidence.clear();
+            self.hypothesis = None;
+            self.evidence_set = valid;
+        }
+        if self.evidence.len() >= self.cfg.attribution_frames {
+            // The attribution is made; the evidence has done its work.
+            return;
+        }
+        self.evidence.push(r);
+        let with_baseline = self.baseline_set == valid && self.baseline.len() >= self.cfg.min_fit_frames;
+        let reference = if with_baseline { self.baseline.mean() } else { [0.0; ACCELS] };
+        if seq % self.cfg.fit_every == 0 && self.evidence.len() >= self.cfg.min_fit_frames && self.evidence.len() < self.cfg.attribution_frames {
+            let n = self.evidence.len() as f64;
+            let white2 = self.cfg.sigma_white_mps2.powi(2);
+            let (baseline_noise2, drift2) = if with_baseline {
+                // A Gauss–Markov bias moves by σ·√(2·Δt/τ) over Δt ≪ τ.
+                let since_frames = n + self.baseline.len() as f64 / 2.0;
+                (white2 / self.baseline.len() as f64, self.cfg.sigma_bias_mps2.powi(2) * (2.0 * since_frames / self.cfg.bias_correlation_frames).min(1.0))
+            } else {
+                (0.0, self.cfg.sigma_bias_mps2.powi(2))
+            };
+            let sigma_mean = (white2 / n + baseline_noise2 + drift2).sqrt();
+            let mean = self.evidence.mean();
+            let change: [f64; ACCELS] = std::array::from_fn(|i| mean[i] - reference[i]);
+            let current = self.hypothesis.take().unwrap_or_else(Hypothesis::none);
+            // No stickiness while the evidence grows: near-equivalent pairs (measured: the
+            // table-5 adjacent pair and sensors 3 + 5 stay within 3 χ² of each other after
+            // 10 s) must be free to swap until the choice is final at the window's end.
+            let h = select(ip, valid, &change, sigma_mean, &self.detection, &self.selection, &Hypothesis::none());
+            if tracing::enabled!(tracing::Level::TRACE) {
+                let top: Vec<_> = fdi_weigher::attribution::ranking(ip, valid, &change, sigma_mean, 2).into_iter().take(3).collect();
+                tracing::trace!(seq, ?top, sigma_mean_ug = sigma_mean / UG_MPS2, "pairs");
+            }
+            if h.suspects != current.suspects {
+                tracing::debug!(seq, suspects = h.suspects, was = current.suspects, with_baseline, "attribution on the evidence");
+            }
+            self.hypothesis = Some(h);
+        }
+    }
+
     /// Errors of the sensors of `tracked` (at most two: three unknowns would fit the
-    /// three-dimensional parity space exactly, noise included), estimated jointly by least squares on the unweighted LSE residual —
-    /// jointly, so that two faulty sensors do not leak into each other's estimate.
-    fn joint_estimates(&mut self, c: &CompFrame, tracked: SensorMask) -> Option<[f64; ACCELS]> {
-        let valid = c.valid & !self.condemned;
+    /// three-dimensional parity space exactly, noise included), estimated jointly by least
+    /// squares on the residual `r` — jointly, so that two faulty sensors do not leak into
+    /// each other's estimate.
+    fn joint_estimates(ip: &SMatrix<f64, ACCELS, ACCELS>, valid: SensorMask, r: &[f64; ACCELS], tracked: SensorMask) -> Option<[f64; ACCELS]> {
         let cols: Vec<usize> = (0..ACCELS).filter(|i| tracked & valid & (1 << i) != 0).collect();
         if cols.is_empty() || cols.len() > 2 || valid.count_ones() < 5 {
             return None;
         }
-        let ip = match self.projector {
-            Some((mask, p)) if mask == valid => p,
-            _ => {
-                let p = icd::geometry::residual_projector(valid)?;
-                self.projector = Some((valid, p));
-                p
-            }
-        };
-        let m = nalgebra::SVector::<f64, ACCELS>::from_fn(|i, _| if valid & (1 << i) != 0 { c.accel_mps2[i] } else { 0.0 });
-        let r = ip * m;
         let a = nalgebra::DMatrix::from_fn(ACCELS, cols.len(), |row, k| ip[(row, cols[k])]);
-        let b = (a.transpose() * &a).try_inverse()? * a.transpose() * nalgebra::DVector::from_iterator(ACCELS, r.iter().copied());
+        let b = (a.transpose() * &a).try_inverse()? * a.transpose() * nalgebra::DVector::from_row_slice(r);
         let mut out = [0.0; ACCELS];
         for (k, &i) in cols.iter().enumerate() {
             out[i] = b[k];
@@ -194,32 +321,52 @@ impl Calibrator {
     }
 
     fn step(&mut self, c: &CompFrame, e: &EstFrame) -> Option<CoeffUpdate> {
-        // Errors are kept against the ground calibration (the correction in force for the
-        // frame's own coefficient set added back), so a window survives every update and
-        // keeps learning c1 from the whole burn's input variation.
+        // Errors are kept against the ground calibration, so a window survives every
+        // update and keeps learning c1 from the whole burn's input variation.
         let in_force = self.totals_of(c.coeff_version);
         let calibrated: SensorMask = (0..ACCELS)
             .filter(|&i| self.totals.dc0_mps2[i] != 0.0 || self.totals.dc1[i] != 0.0 || self.totals.dc2_per_mps2[i] != 0.0)
             .fold(0, |m, i| m | (1 << i));
-        // Suspects and the sensors already corrected are tracked together; when they are
-        // too many to estimate jointly, the weigher's suspects alone.
-        let (tracked, estimates) = match self.joint_estimates(c, e.suspects | calibrated) {
-            Some(est) => (e.suspects | calibrated, est),
-            None => (e.suspects, e.fault_estimate_mps2),
+        let f = nalgebra::Vector3::from(e.f_body_mps2);
+        let inputs: [f64; ACCELS] = std::array::from_fn(|i| self.h.row(i).transpose().dot(&f));
+        let valid = c.valid & !self.condemned;
+        let ip = self.residual_projector(valid);
+        let (tracked, errors) = match ip {
+            Some(ip) => {
+                let r = Self::ground_residual(c, &ip, valid, &inputs, &in_force);
+                // While the evidence names sensors at fault, it goes on even when the weigher
+                // is quiet for a moment (a correction was just undone, say): restarting
+                // would take post-onset data into the baseline.
+                let attributed = self.hypothesis.as_ref().map_or(0, |h| h.suspects);
+                self.attribute(c.seq, valid, &ip, &r, e.suspects | calibrated | attributed != 0);
+                // The calibrator's own attribution once it has one; until then the
+                // weigher's suspects and the sensors already corrected.
+                let wanted = match &self.hypothesis {
+                    Some(h) if h.suspects != 0 => h.suspects,
+                    _ => e.suspects | calibrated,
+                };
+                match Self::joint_estimates(&ip, valid, &r, wanted) {
+                    Some(errors) => (wanted, errors),
+                    None => (e.suspects, Self::weigher_errors_against_ground(e, &inputs, &in_force)),
+                }
+            }
+            None => (e.suspects, Self::weigher_errors_against_ground(e, &inputs, &in_force)),
         };
         for i in 0..ACCELS {
-            let usable = c.valid & (1 << i) != 0 && self.condemned & (1 << i) == 0;
+            let usable = valid & (1 << i) != 0;
             let track = &mut self.tracks[i];
             if !usable || tracked & (1 << i) == 0 {
                 if !track.fit.is_empty() {
                     track.fit.clear();
+                    track.memory.clear();
                     track.lms.reset();
                 }
                 continue;
             }
-            let m = self.h.row(i).transpose().dot(&nalgebra::Vector3::from(e.f_body_mps2));
-            let against_ground = estimates[i] + in_force.dc0_mps2[i] + in_force.dc1[i] * m + in_force.dc2_per_mps2[i] * m * m;
-            track.fit.push(m, track.lms.step(against_ground));
+            let m = inputs[i];
+            let filtered = track.lms.step(errors[i]);
+            track.fit.push(m, filtered);
+            track.memory.push(m, filtered);
             track.last_input = m;
         }
         if c.seq % self.cfg.fit_every != 0 || c.coeff_version < self.version {
@@ -227,18 +374,35 @@ impl Calibrator {
             // update must be seen before the next is decided.
             return None;
         }
+        let Some(attributed) = self.hypothesis.as_ref().map(|h| h.suspects).filter(|&s| s != 0) else {
+            // Nothing is decided before the evidence names the sensors at fault.
+            return None;
+        };
         let mut changed: SensorMask = 0;
         let mut condemn: SensorMask = 0;
         let mut next = self.totals;
         for i in 0..ACCELS {
+            if calibrated & !attributed & (1 << i) != 0 {
+                // Corrected once, but the evidence now puts the fault elsewhere: undo it.
+                next.dc0_mps2[i] = 0.0;
+                next.dc1[i] = 0.0;
+                next.dc2_per_mps2[i] = 0.0;
+                changed |= 1 << i;
+                continue;
+            }
+            if attributed & (1 << i) == 0 {
+                continue;
+            }
             let track = &self.tracks[i];
             if track.fit.len() < self.cfg.min_fit_frames {
                 continue;
             }
-            let Some(theta) = track.fit.solve(self.cfg.sigma_error_mps2) else { continue };
+            let scale = track.memory.scale_terms(self.cfg.sigma_error_mps2);
+            let Some(theta) = track.fit.solve_about(self.cfg.sigma_error_mps2, scale) else { continue };
             let m = track.last_input;
             let d = [theta[0] - self.totals.dc0_mps2[i], theta[1] - self.totals.dc1[i], theta[2] - self.totals.dc2_per_mps2[i]];
             let at_input = d[0] + d[1] * m + d[2] * m * m;
+            tracing::debug!(sensor = i + 1, seq = c.seq, input_mps2 = m, c0 = theta[0], c1 = theta[1], c2 = theta[2], change_ug = at_input / UG_MPS2, "fit");
             // Judged at the sensor's current input: a new split between c0 and c1·m that
             // changes nothing there is not worth an update.
             if at_input.abs() < self.cfg.dead_band_mps2 {
@@ -353,6 +517,47 @@ mod tests {
         }
         cal.drain(&mut out);
         assert!(out.iter().all(|u| u.sensors == 0 && u.condemn == 0), "{out:?}");
+    }
+
+    /// The table-5 trap, fed as the weigher might in its first second: it suspects healthy
+    /// sensor 3 (the largest plain residual) while sensors 1 and 2 carry 250 and 400 µg. The
+    /// calibrator's own attribution on the evidence corrects the right two, and sensor 3
+    /// ends uncorrected.
+    #[test]
+    fn the_evidence_overrules_a_wrong_suspect() {
+        let cfg = config(true);
+        let mut cal = Calibrator::new(cfg);
+        let h = hexad_h();
+        let ug = UG_MPS2;
+        let mut out = Vec::new();
+        let mut version = 0;
+        let mut in_force = Corrections::default();
+        for seq in 0..3000u64 {
+            let mut accel: [f64; 6] = std::array::from_fn(|i| h[(i, 0)] * 20.0);
+            accel[0] += 250.0 * ug - in_force.dc0_mps2[0];
+            accel[1] += 400.0 * ug - in_force.dc0_mps2[1];
+            accel[2] -= in_force.dc0_mps2[2];
+            let c = CompFrame { seq, coeff_version: version, valid: icd::frames::ALL_ACCELS, accel_mps2: accel, ..Default::default() };
+            let mut e = EstFrame { seq, f_body_mps2: [20.0, 0.0, 0.0], ..Default::default() };
+            if seq < 800 {
+                e.suspects = 1 << 2;
+                e.fault_estimate_mps2[2] = -266.0 * ug;
+            }
+            cal.push_comp(&c);
+            cal.push_est(&e);
+            cal.drain(&mut out);
+            // The compensator's part, at once: the newest set from its effective frame.
+            for u in out.drain(..) {
+                if u.version <= version {
+                    continue;
+                }
+                version = u.version;
+                in_force = Corrections { dc0_mps2: u.dc0_mps2, dc1: u.dc1, dc2_per_mps2: u.dc2_per_mps2 };
+            }
+        }
+        let t = cal.corrections();
+        assert!((t.dc0_mps2[0] - 250.0 * ug).abs() < 5.0 * ug && (t.dc0_mps2[1] - 400.0 * ug).abs() < 5.0 * ug, "{t:?}");
+        assert_eq!(t.dc0_mps2[2], 0.0, "{t:?}");
     }
 
     #[test]

@@ -59,6 +59,12 @@ impl ResidualWindow {
     }
 }
 
+/// χ² quantiles for 1, 2 and 3 degrees of freedom at false-alarm probability `p`.
+pub fn chi2_quantiles(p: f64) -> [f64; 3] {
+    use statrs::distribution::{ChiSquared, ContinuousCDF};
+    std::array::from_fn(|k| ChiSquared::new((k + 1) as f64).expect("dof > 0").inverse_cdf(1.0 - p))
+}
+
 /// A fault hypothesis: the sensors at fault and the map from a residual to their errors.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Hypothesis {
@@ -93,6 +99,23 @@ fn hypothesis(residual_projector: &SMatrix<f64, ACCELS, ACCELS>, suspects: Senso
     let ata_inv = (a.transpose() * &a).try_inverse()?;
     let estimator = ata_inv * a.transpose();
     Some((Hypothesis { suspects, estimator }, a))
+}
+
+/// Every suspect set of `size` sensors within `usable`, with the χ² it leaves unexplained
+/// in the mean residual, best first: what a near-tie looks like, for diagnostics and for
+/// a caller that must know how clear its choice is.
+pub fn ranking(residual_projector: &SMatrix<f64, ACCELS, ACCELS>, usable: SensorMask, r_mean: &[f64; ACCELS], sigma_mean: f64, size: usize) -> Vec<(f64, SensorMask)> {
+    let r = DVector::from_row_slice(r_mean);
+    let mut out: Vec<(f64, SensorMask)> = (1..(1u8 << ACCELS))
+        .filter(|set| set.count_ones() as usize == size && set & !usable == 0)
+        .filter_map(|set| {
+            let (h, a) = hypothesis(residual_projector, set)?;
+            let b = &h.estimator * &r;
+            Some(((&r - &a * b).norm_squared() / (sigma_mean * sigma_mean), set))
+        })
+        .collect();
+    out.sort_by(|x, y| x.0.total_cmp(&y.0));
+    out
 }
 
 /// A hypothesis in force is kept while it explains the residual within this much χ² of

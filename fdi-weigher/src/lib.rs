@@ -35,7 +35,7 @@ use icd::stage::Stage;
 use icd::{ACCELS, MG_MPS2, UG_MPS2};
 use nalgebra::SMatrix;
 use proposed::{IsolationCause, Weigh, WeighingConfig};
-use statrs::distribution::{ChiSquared, ContinuousCDF};
+
 
 /// Settings of the weigher, derived from the scenario.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,8 +87,7 @@ pub struct Weigher {
 
 impl Weigher {
     pub fn new(cfg: WeigherConfig) -> Weigher {
-        let threshold =
-            std::array::from_fn(|k| ChiSquared::new((k + 1) as f64).expect("dof > 0").inverse_cdf(1.0 - cfg.false_alarm_probability));
+        let threshold = attribution::chi2_quantiles(cfg.false_alarm_probability);
         Weigher {
             cfg,
             h: hexad_h(),

@@ -88,8 +88,7 @@ pub struct Weigh {
 
 impl Weigh {
     pub fn new(cfg: WeighingConfig) -> Self {
-        use statrs::distribution::{ChiSquared, ContinuousCDF};
-        let selection = std::array::from_fn(|k| ChiSquared::new((k + 1) as f64).expect("dof > 0").inverse_cdf(1.0 - SELECTION_PROBABILITY));
+        let selection = crate::attribution::chi2_quantiles(SELECTION_PROBABILITY);
         Weigh {
             cfg,
             selection,

@@ -175,6 +175,12 @@ pub struct CalibrationSpec {
     pub window_s: f64,
     /// Least data in the window before a fit is trusted (s).
     pub min_fit_s: f64,
+    /// Evidence (after the onset) and baseline (before it) on which the calibrator decides
+    /// which sensors are at fault; near-equivalent pairs need tens of seconds (s).
+    pub attribution_window_s: f64,
+    /// Memory (time constant) of the long fit that learns the scale factor from the slow
+    /// rise of the thrust acceleration, which one short window cannot see (s).
+    pub scale_memory_s: f64,
     /// Taps of the normalized-LMS noise filter.
     pub lms_taps: u32,
     /// Step size of the normalized-LMS filter, in (0, 2).
@@ -192,6 +198,8 @@ impl Default for CalibrationSpec {
             isolation_limit_ppm: 20_000.0,
             window_s: 10.0,
             min_fit_s: 1.0,
+            scale_memory_s: 120.0,
+            attribution_window_s: 30.0,
             lms_taps: 16,
             lms_step: 0.05,
             update_latency_frames: 128,
@@ -469,6 +477,8 @@ impl Scenario {
             ("calibration.isolation_limit_ppm", c.isolation_limit_ppm, 0.0, 50_000.0),
             ("calibration.window_s", c.window_s, 0.0, 3_600.0),
             ("calibration.min_fit_s", c.min_fit_s, 0.0, 3_600.0),
+            ("calibration.scale_memory_s", c.scale_memory_s, 0.0, 36_000.0),
+            ("calibration.attribution_window_s", c.attribution_window_s, 0.0, 3_600.0),
             ("calibration.lms_step", c.lms_step, 0.0, 2.0),
         ] {
             if !(value.is_finite() && value > lo && value <= hi) {

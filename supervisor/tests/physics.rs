@@ -151,6 +151,7 @@ fn two_small_faults_are_calibrated_out_on_the_right_sensors() {
             apogee_error(&with),
             apogee_error(&without)
         );
+        assert!(apogee_error(&with) <= 2.0 * nominal + 2.0, "pair {j},{k}: {} km vs fault-free {nominal} km", apogee_error(&with));
         let corrected: Vec<u32> = with.sensors.iter().filter(|s| s.c0_est_mps2.abs() > 0.1 * icd::MG_MPS2).map(|s| s.id).collect();
         assert_eq!(corrected, [j, k], "pair {j},{k}: {:?}", with.sensors);
     }
@@ -158,28 +159,25 @@ fn two_small_faults_are_calibrated_out_on_the_right_sensors() {
 
 /// The target for scale-factor and combined faults: with calibration the apogee
 /// error is at most a tenth of the error without, and no worse than twice the fault-free
-/// flight's error + 2 km — met for 1000 ppm on GTO and for the polar case (table 3);
-/// 10 000 ppm on GTO meets the tenth (the second bound is not met yet: see the calibrator's
-/// design note).
+/// flight's error + 2 km: 1000 ppm and 10 000 ppm on GTO (table 2), and the polar case
+/// (table 3).
 #[test]
 fn scale_and_combined_faults_are_calibrated_out() {
     let gto_nominal = apogee_error(&fly(&format!("name = \"t\"\nprofile = \"gto\"\n{PROPOSED}")));
     let polar_nominal = apogee_error(&fly(&format!("name = \"t\"\nprofile = \"polar\"\n{PROPOSED}")));
     let cases = [
-        ("gto", "[[fault]]\nsensor = 2\nkind = \"scale\"\nstart_s = 100.0\nmagnitude = 1000.0\n", Some(gto_nominal)),
+        ("gto", "[[fault]]\nsensor = 2\nkind = \"scale\"\nstart_s = 100.0\nmagnitude = 1000.0\n", gto_nominal),
         (
             "polar",
             "[[fault]]\nsensor = 4\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 2.0\n[[fault]]\nsensor = 4\nkind = \"scale\"\nstart_s = 100.0\nmagnitude = 1000.0\n",
-            Some(polar_nominal),
+            polar_nominal,
         ),
-        ("gto", "[[fault]]\nsensor = 2\nkind = \"scale\"\nstart_s = 100.0\nmagnitude = 10000.0\n", None),
+        ("gto", "[[fault]]\nsensor = 2\nkind = \"scale\"\nstart_s = 100.0\nmagnitude = 10000.0\n", gto_nominal),
     ];
     for (profile, faults, nominal) in cases {
         let without = apogee_error(&fly(&format!("name = \"t\"\nprofile = \"{profile}\"\n{CLASSICAL}{faults}")));
         let with = apogee_error(&fly(&format!("name = \"t\"\nprofile = \"{profile}\"\n{PROPOSED}{faults}")));
         assert!(with * 10.0 <= without, "{profile} {faults}: {with} vs {without}");
-        if let Some(n) = nominal {
-            assert!(with <= 2.0 * n + 2.0, "{profile} {faults}: {with} km vs fault-free {n} km");
-        }
+        assert!(with <= 2.0 * nominal + 2.0, "{profile} {faults}: {with} km vs fault-free {nominal} km");
     }
 }
