@@ -6,11 +6,13 @@
 //! * [`inproc`] — the same stages as threads over crossbeam channels.
 //! * [`record`] — the flight recorder both feed; [`report`] — report.json and its tables.
 //! * [`compare`] — without and with in-flight calibration, beside the paper's tables.
+//! * [`plot`] — estimated against true coefficients over time (PNG).
 
 pub mod compare;
 pub mod graph;
 pub mod inproc;
 pub mod plan;
+pub mod plot;
 pub mod record;
 pub mod report;
 

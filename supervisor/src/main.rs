@@ -117,6 +117,17 @@ fn compare(s: &Scenario, dir: Option<&std::path::Path>, c: &Common, out: &std::p
     Ok(Comparison { without, with })
 }
 
+/// Coefficient plots of a calibrated flight: a line per file written, or why none was.
+fn plots(with: &Report, out: &std::path::Path, stem: &str) -> Vec<String> {
+    match supervisor::plot::coefficient_plots(with, out, stem) {
+        Ok(files) => files.iter().map(|f| format!("plot: {}", f.display())).collect(),
+        Err(e) => {
+            tracing::warn!("{e}");
+            vec![format!("no plot: {e}")]
+        }
+    }
+}
+
 fn write_json(path: &std::path::Path, value: &serde_json::Value) -> Result<(), ExitCode> {
     let write = || -> std::io::Result<()> {
         std::fs::create_dir_all(path.parent().unwrap_or(std::path::Path::new(".")))?;
@@ -177,6 +188,9 @@ fn main() -> ExitCode {
                 return code;
             }
             println!("  compare: {}", out.join("compare.json").display());
+            for line in plots(&cmp.with, &out, &format!("coeff-{}", s.name)) {
+                println!("  {line}");
+            }
             ExitCode::SUCCESS
         }
         Command::Paper { common } => {
@@ -198,6 +212,16 @@ fn main() -> ExitCode {
                 println!("{} — {} ({})", case.id, case.what, case.scenario);
                 print!("{table}");
                 md += &format!("## {} — {}\n\nScenario `{}`.\n\n```\n{table}```\n\n", case.id, case.what, case.scenario);
+                for line in plots(&cmp.with, &out, &format!("coeff-{}", case.id)) {
+                    println!("  {line}");
+                    md += &match line.strip_prefix("plot: ") {
+                        Some(p) => {
+                            let file = std::path::Path::new(p).file_name().map_or(p.into(), |f| f.to_string_lossy());
+                            format!("![estimated vs true coefficients]({file})\n\n")
+                        }
+                        None => format!("{line}\n\n"),
+                    };
+                }
                 if let Err(code) = write_json(&out.join(format!("compare-{}.json", case.id)), &cmp.json()) {
                     return code;
                 }

@@ -23,6 +23,7 @@ pub struct FlightRecorder {
     events: Vec<EventFrame>,
     /// The calibrator's corrections as they were decided (the last is in force at the end).
     coeff_updates: Vec<CoeffUpdate>,
+    coeff_truth: Vec<CoefficientTruth>,
     latency_ns: hdrhistogram::Histogram<u64>,
     digest: u64,
     started: std::time::Instant,
@@ -66,6 +67,7 @@ impl FlightRecorder {
             nav_count: 0,
             events: Vec::new(),
             coeff_updates: Vec::new(),
+            coeff_truth: Vec::new(),
             latency_ns: hdrhistogram::Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("histogram bounds"),
             digest: FNV_OFFSET,
             started: std::time::Instant::now(),
@@ -86,6 +88,12 @@ impl FlightRecorder {
             self.truth_at_injection = Some(*t);
         }
         self.last_truth = Some(*t);
+        let t_s = t.t_ns as f64 * 1e-9;
+        let changed = self.coeff_truth.last().is_none_or(|p| p.c0_mps2 != t.c0_err_mps2 || p.c1 != t.c1_err);
+        let due = self.coeff_truth.last().is_none_or(|p| t_s - p.t_s >= 0.25);
+        if changed && due {
+            self.coeff_truth.push(CoefficientTruth { t_s, c0_mps2: t.c0_err_mps2, c1: t.c1_err });
+        }
     }
 
     pub fn on_nav(&mut self, n: &NavFrame) {
@@ -245,6 +253,13 @@ impl FlightRecorder {
                     frames_out: c.frames_out,
                 })
                 .collect(),
+            coefficient_truth: {
+                let mut points = self.coeff_truth.clone();
+                if let Some(t) = self.last_truth.filter(|t| points.last().is_some_and(|p| p.c0_mps2 != t.c0_err_mps2 || p.c1 != t.c1_err)) {
+                    points.push(CoefficientTruth { t_s: t.t_ns as f64 * 1e-9, c0_mps2: t.c0_err_mps2, c1: t.c1_err });
+                }
+                points
+            },
             coefficient_updates: self
                 .coeff_updates
                 .iter()

@@ -84,6 +84,16 @@ pub struct CoefficientUpdate {
     pub c2_per_mps2: [f64; 6],
 }
 
+/// The true coefficient errors (truth minus ground calibration, all six sensors) from a
+/// time on (hexad addition): a point wherever they changed, at most every quarter second
+/// while they change continuously (a drift) — what the estimates are plotted against.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct CoefficientTruth {
+    pub t_s: f64,
+    pub c0_mps2: [f64; 6],
+    pub c1: [f64; 6],
+}
+
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ProcessReport {
     pub name: String,
@@ -118,6 +128,8 @@ pub struct Report {
     pub latency_us: Percentiles,
     /// hexad additions: the calibrator's corrections in order.
     pub coefficient_updates: Vec<CoefficientUpdate>,
+    /// hexad additions: the true coefficient errors they estimate.
+    pub coefficient_truth: Vec<CoefficientTruth>,
     /// hexad additions: how the flight was flown and what it cost.
     pub transport: String,
     pub wall_s: f64,

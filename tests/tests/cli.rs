@@ -115,6 +115,12 @@ fn compare_flies_both_schemes_and_keeps_the_contract() {
     let first = &json["with"]["coefficient_updates"][0];
     let c0 = first["c0_mps2"][0].as_f64().unwrap() / icd::MG_MPS2;
     assert!((c0 - 3.0).abs() < 0.06 && first["decided_t_s"].as_f64().unwrap() < 110.0, "{first}");
+    // … and plotted against the truth: one PNG for the one faulty sensor.
+    let png = std::fs::read(out_dir.join("coeff-short-sensor1.png")).unwrap_or_else(|e| panic!("no plot ({e}): {stdout}"));
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert!(!out_dir.join("coeff-short-sensor2.png").exists());
+    let truth = json["with"]["coefficient_truth"].as_array().unwrap();
+    assert_eq!(truth.len(), 2, "fault-free start, then the step at 100 s: {truth:?}");
     let check = std::process::Command::new("python3").arg(check_report_tool()).arg(out_dir.join("compare.json")).output().unwrap();
     assert!(check.status.success(), "check-report: {}", String::from_utf8_lossy(&check.stdout));
 }
