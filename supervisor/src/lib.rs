@@ -7,6 +7,7 @@
 //! * [`record`] — the flight recorder both feed; [`report`] — report.json and its tables.
 //! * [`compare`] — without and with in-flight calibration, beside the paper's tables.
 //! * [`plot`] — estimated against true coefficients over time (PNG).
+//! * [`restart`] — the restart policy (pure state machine).
 
 pub mod compare;
 pub mod graph;
@@ -15,6 +16,7 @@ pub mod plan;
 pub mod plot;
 pub mod record;
 pub mod report;
+pub mod restart;
 
 use plan::FlightPlan;
 use report::Report;
