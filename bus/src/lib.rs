@@ -20,8 +20,8 @@ pub mod ports;
 pub mod signals;
 pub mod stage_loop;
 
-pub use ports::{Bus, BusError, Connect, Inbox, Outbox, Waker};
-pub use stage_loop::{Counters, StageContext, Tick, Work, pump};
+pub use ports::{Bus, BusError, Connect, Inbox, Outbox, ReplayOutbox, SeqInbox, Waker};
+pub use stage_loop::{Counters, StageContext, Tick, Work, answer_replays, pump};
 
 /// Sets up `tracing` for a binary: RUST_LOG decides, `info` by default, to stderr.
 pub fn init_tracing() {

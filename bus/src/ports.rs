@@ -1,6 +1,7 @@
 //! Ports of the graph over iceoryx2.
 
 use crate::signals;
+use icd::frames::Sequenced;
 use icd::services::{self, ServiceSpec};
 use icd::stage::Stage;
 use iceoryx2::port::BackpressureAction;
@@ -111,12 +112,17 @@ impl Bus {
             .backpressure_strategy(strategy)
             // A full consumer makes us wait (adaptive: yield, then sleep) — unless we are
             // asked to terminate, which must never hang on a consumer that is gone.
-            .set_backpressure_handler(move |_| {
+            .set_backpressure_handler(move |info| {
                 if signals::terminated() {
                     BackpressureAction::DiscardDataAndFail
-                } else if strategy == BackpressureStrategy::DiscardData {
+                } else if strategy == BackpressureStrategy::DiscardData || signals::consumer_lost() {
                     BackpressureAction::DiscardData
                 } else {
+                    // Still alive while waiting: the supervisor must not take a stage held
+                    // up by a slow consumer for a hung one.
+                    if info.retries % 64 == 0 {
+                        crate::stage_loop::beat_while_blocked();
+                    }
                     BackpressureAction::Retry
                 }
             })
@@ -127,7 +133,7 @@ impl Bus {
             .iter()
             .map(|s| self.wake_event(*s)?.notifier_builder().create().map_err(ctx(format!("notifier for {s}"))))
             .collect::<Result<Vec<_>, _>>()?;
-        Ok(Outbox { publisher, wake, max_frames: max_frames.max(1), topic: spec.topic })
+        Ok(Outbox { publisher, wake, max_frames: max_frames.max(1), topic: spec.topic, waits: !spec.safe_overflow })
     }
 
     pub fn inbox<T: ZeroCopySend + Debug + Copy + 'static>(&self, spec: &ServiceSpec) -> Result<Inbox<T>, BusError> {
@@ -179,6 +185,8 @@ pub struct Outbox<T: ZeroCopySend + Debug + Copy + 'static> {
     wake: Vec<Notifier<Svc>>,
     max_frames: usize,
     topic: &'static str,
+    /// A frame stream (it waits on full consumers), not a status stream.
+    waits: bool,
 }
 
 impl<T: ZeroCopySend + Debug + Copy + 'static> Outbox<T> {
@@ -191,6 +199,10 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Outbox<T> {
         for chunk in frames.chunks(self.max_frames) {
             let sample = self.publisher.loan_slice_uninit(chunk.len()).map_err(ctx(format!("loan on {}", self.topic)))?;
             sample.write_from_slice(chunk).send().map_err(ctx(format!("send on {}", self.topic)))?;
+        }
+        if self.waits {
+            // Whatever a lost consumer held this send up for has been given up on.
+            signals::clear_consumer_lost();
         }
         self.notify()
     }
@@ -279,5 +291,96 @@ impl Waker {
             Err(_) if signals::terminated() => Ok(()),
             Err(e) => Err(BusError(format!("waiting for a wake-up: {e:?}"))),
         }
+    }
+}
+
+/// Frames a producer keeps after sending them, to replay to a restarted consumer: more
+/// than a consumer can hold (its buffer: 16 slices of 64) plus how far its last heartbeat
+/// can lag behind it in fast pace (50 ms at ~500 000 frames/s).
+pub const REPLAY_FRAMES: usize = 1 << 16;
+
+/// An [`Outbox`] of a frame stream that keeps its last [`REPLAY_FRAMES`] frames.
+pub struct ReplayOutbox<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> {
+    outbox: Outbox<T>,
+    ring: std::cell::RefCell<std::collections::VecDeque<T>>,
+}
+
+impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> ReplayOutbox<T> {
+    pub fn new(outbox: Outbox<T>) -> Self {
+        ReplayOutbox { outbox, ring: std::cell::RefCell::new(std::collections::VecDeque::with_capacity(REPLAY_FRAMES)) }
+    }
+
+    pub fn send(&self, frames: &[T]) -> Result<(), BusError> {
+        {
+            let mut ring = self.ring.borrow_mut();
+            for f in frames {
+                if ring.len() == REPLAY_FRAMES {
+                    ring.pop_front();
+                }
+                ring.push_back(*f);
+            }
+        }
+        self.outbox.send(frames)
+    }
+
+    /// Sends again every kept frame from `seq` on; returns how many, or the oldest seq
+    /// still kept when `seq` is older (the replay is then incomplete).
+    pub fn replay_from(&self, seq: u64) -> Result<Result<usize, u64>, BusError> {
+        let frames: Vec<T> = self.ring.borrow().iter().filter(|f| f.seq() >= seq).copied().collect();
+        let oldest = self.ring.borrow().front().map_or(seq, |f| f.seq());
+        self.outbox.send(&frames)?;
+        Ok(if oldest > seq { Err(oldest) } else { Ok(frames.len()) })
+    }
+}
+
+impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> Connect for ReplayOutbox<T> {
+    fn connect(&self) -> Result<(), BusError> {
+        self.outbox.connect()
+    }
+}
+
+/// An [`Inbox`] of a frame stream that hands on each seq once, in order: replays after a
+/// restart repeat frames, which are dropped here.
+pub struct SeqInbox<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> {
+    inbox: Inbox<T>,
+    next: std::cell::Cell<u64>,
+}
+
+impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> SeqInbox<T> {
+    /// Frames before `next` are taken as already had.
+    pub fn new(inbox: Inbox<T>, next: u64) -> Self {
+        SeqInbox { inbox, next: std::cell::Cell::new(next) }
+    }
+
+    /// The seq expected next.
+    pub fn next(&self) -> u64 {
+        self.next.get()
+    }
+
+    /// Like [`Inbox::drain_while`], skipping repeats (a skipped frame does not count).
+    pub fn drain_while(&self, mut f: impl FnMut(&T) -> bool) -> Result<usize, BusError> {
+        let mut n = 0;
+        self.inbox.drain_while(|frame| {
+            if frame.seq() < self.next.get() {
+                return true;
+            }
+            self.next.set(frame.seq() + 1);
+            n += 1;
+            f(frame)
+        })?;
+        Ok(n)
+    }
+
+    pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, BusError> {
+        self.drain_while(|frame| {
+            f(frame);
+            true
+        })
+    }
+}
+
+impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> Connect for SeqInbox<T> {
+    fn connect(&self) -> Result<(), BusError> {
+        self.inbox.connect()
     }
 }

@@ -2,10 +2,12 @@
 //! wait for Shutdown → release ports and exit. Heartbeats tell the supervisor where the
 //! stage is; SIGTERM/SIGINT end the loop cleanly at any point.
 
-use crate::ports::{Bus, BusError, Connect, Inbox, Outbox, Waker};
+use crate::ports::{Bus, BusError, Connect, Inbox, Outbox, ReplayOutbox, SeqInbox, Waker};
 use crate::signals;
 use icd::frames::{ControlFrame, ControlKind, EventFrame, Heartbeat, Sequenced, StageState, monotonic_ns};
-use icd::run::RunConfig;
+use icd::run::{Resume, RunConfig};
+use std::cell::{Cell, RefCell};
+use std::rc::Rc;
 use icd::services;
 use icd::stage::Stage;
 use std::process::ExitCode;
@@ -44,6 +46,7 @@ pub fn sleep_until(t_mono_ns: u64) {
 
 /// What a stage's work sees on each call.
 pub struct Tick<'a> {
+    pub stage: Stage,
     pub counters: &'a mut Counters,
     /// Control frames received since the last call.
     pub controls: &'a [ControlFrame],
@@ -69,11 +72,49 @@ impl Work {
 pub const WAKE_TIMEOUT: Duration = Duration::from_millis(5);
 const HEARTBEAT_PERIOD: Duration = Duration::from_millis(50);
 
+thread_local! {
+    /// What a send held up by a full consumer beats with (see [`beat_while_blocked`]).
+    static BLOCKED_BEAT: RefCell<Option<(Rc<Outbox<Heartbeat>>, Stage)>> = const { RefCell::new(None) };
+    static LAST_COUNTERS: Cell<Counters> = Cell::new(Counters::default());
+    static LAST_BEAT_NS: Cell<u64> = const { Cell::new(0) };
+}
+
+/// Called while a send waits on a full consumer: a Blocked heartbeat at the usual period,
+/// so the supervisor tells a stage held up by a slow or stopped consumer from a hung one.
+pub fn beat_while_blocked() {
+    let now = monotonic_ns();
+    if now.saturating_sub(LAST_BEAT_NS.get()) < HEARTBEAT_PERIOD.as_nanos() as u64 {
+        return;
+    }
+    LAST_BEAT_NS.set(now);
+    BLOCKED_BEAT.with_borrow(|b| {
+        if let Some((hb, stage)) = b {
+            let _ = hb.send(&[heartbeat(*stage, StageState::Blocked, &LAST_COUNTERS.get(), now)]);
+        }
+    });
+}
+
+fn heartbeat(stage: Stage, state: StageState, c: &Counters, t_mono_ns: u64) -> Heartbeat {
+    Heartbeat {
+        stage: stage as u32,
+        state: state as u32,
+        pid: std::process::id(),
+        _pad: 0,
+        frames_done: c.frames_done,
+        frames_in: c.frames_in,
+        frames_out: c.frames_out,
+        deadline_misses: c.deadline_misses,
+        t_mono_ns,
+    }
+}
+
 pub struct StageContext {
     pub stage: Stage,
     pub run: RunConfig,
+    /// Set when the stage is a restart: where to take up the flight, and what to restore.
+    pub resume: Option<Resume>,
     pub bus: Bus,
-    heartbeat: Outbox<Heartbeat>,
+    heartbeat: Rc<Outbox<Heartbeat>>,
     control: Inbox<ControlFrame>,
     waker: Waker,
     events: Outbox<EventFrame>,
@@ -99,19 +140,30 @@ impl StageContext {
         })
     }
 
-    /// Reads `run.json` (the only argument), sets up logging, signals and the stage's
-    /// common ports.
+    /// Reads `run.json` (the first argument) and, for a restart, the resume file (the
+    /// second); sets up logging, signals and the stage's common ports.
     pub fn from_args(stage: Stage) -> Result<StageContext, String> {
         crate::init_tracing();
         signals::install();
-        let path = std::env::args().nth(1).ok_or_else(|| format!("usage: {} RUN.json (started by the supervisor)", stage.executable()))?;
+        let usage = || format!("usage: {} RUN.json [RESUME.json] (started by the supervisor)", stage.executable());
+        let path = std::env::args().nth(1).ok_or_else(usage)?;
         let run = RunConfig::read(std::path::Path::new(&path))?;
+        let resume = std::env::args().nth(2).map(|p| Resume::read(std::path::Path::new(&p))).transpose()?;
+        if let Some(r) = &resume {
+            tracing::info!(%stage, from_seq = r.from_seq, "restarted: taking up the flight");
+        }
         let bus = Bus::open(&run.run_id, &run.run_dir, stage.name()).map_err(|e| e.to_string())?;
-        let heartbeat = bus.outbox::<Heartbeat>(&services::HEARTBEAT, 1).map_err(|e| e.to_string())?;
+        let heartbeat = Rc::new(bus.outbox::<Heartbeat>(&services::HEARTBEAT, 1).map_err(|e| e.to_string())?);
+        BLOCKED_BEAT.with_borrow_mut(|b| *b = Some((heartbeat.clone(), stage)));
         let control = bus.inbox::<ControlFrame>(&services::CONTROL).map_err(|e| e.to_string())?;
         let waker = bus.waker(stage).map_err(|e| e.to_string())?;
         let events = bus.outbox::<EventFrame>(&services::EVENTS, 64).map_err(|e| e.to_string())?;
-        Ok(StageContext { stage, run, bus, heartbeat, control, waker, events })
+        Ok(StageContext { stage, run, resume, bus, heartbeat, control, waker, events })
+    }
+
+    /// The first frame this stage works on: 0, or where a restart takes up the flight.
+    pub fn first_seq(&self) -> u64 {
+        self.resume.as_ref().map_or(0, |r| r.from_seq)
     }
 
     fn beat(&self, state: StageState, c: &Counters) -> Result<(), BusError> {
@@ -119,22 +171,19 @@ impl StageContext {
     }
 
     fn beat_stamped(&self, state: StageState, c: &Counters, t_mono_ns: u64) -> Result<(), BusError> {
-        self.heartbeat.send(&[Heartbeat {
-            stage: self.stage as u32,
-            state: state as u32,
-            pid: std::process::id(),
-            _pad: 0,
-            frames_done: c.frames_done,
-            frames_in: c.frames_in,
-            frames_out: c.frames_out,
-            deadline_misses: c.deadline_misses,
-            t_mono_ns,
-        }])
+        LAST_COUNTERS.set(*c);
+        LAST_BEAT_NS.set(t_mono_ns);
+        self.heartbeat.send(&[heartbeat(self.stage, state, c, t_mono_ns)])
     }
 
+    /// Commands for this stage since the last call.
     fn controls(&self) -> Result<Vec<ControlFrame>, BusError> {
         let mut v = Vec::new();
-        self.control.drain(|c| v.push(*c))?;
+        self.control.drain(|c| {
+            if c.is_for(self.stage) {
+                v.push(*c)
+            }
+        })?;
         Ok(v)
     }
 
@@ -153,7 +202,8 @@ impl StageContext {
     }
 
     fn run_inner(&self, ports: &[&dyn Connect], work: &mut impl FnMut(&mut Tick) -> Result<Work, BusError>) -> Result<(), BusError> {
-        let mut counters = Counters::default();
+        let first = self.first_seq();
+        let mut counters = Counters { frames_done: first, ..Counters::default() };
         // Ready until Go: every port of this stage exists.
         let mut pending = Vec::new();
         loop {
@@ -164,7 +214,7 @@ impl StageContext {
             // The stamp precedes the pass: a beat stamped after the supervisor saw the whole
             // graph Ready proves this stage attached to every peer.
             let stamp = monotonic_ns();
-            for p in ports.iter().copied().chain([&self.heartbeat as &dyn Connect, &self.control, &self.events]) {
+            for p in ports.iter().copied().chain([&*self.heartbeat as &dyn Connect, &self.control, &self.events]) {
                 p.connect()?;
             }
             self.beat_stamped(StageState::Ready, &counters, stamp)?;
@@ -196,7 +246,7 @@ impl StageContext {
             let next = if state == StageState::Done {
                 Work::Idle
             } else {
-                work(&mut Tick { counters: &mut counters, controls: &controls, events: &self.events })?
+                work(&mut Tick { stage: self.stage, counters: &mut counters, controls: &controls, events: &self.events })?
             };
             match next {
                 Work::Busy => {}
@@ -224,21 +274,42 @@ impl StageContext {
     }
 }
 
-/// The body of a one-input, one-output stage: drains `inbox` (about `max` frames at a
-/// time), steps each frame, sends what came out and the events raised. Returns what
-/// the stage loop should do next.
+/// Answers the supervisor's Replay commands for `outbox`: a consumer was restarted and
+/// takes up the flight at the command's seq. A replay that cannot reach back that far is
+/// a `frame_gap` event (the frames are lost), never silent.
+pub fn answer_replays<O>(tick: &Tick, outbox: &ReplayOutbox<O>) -> Result<(), BusError>
+where
+    O: iceoryx2::prelude::ZeroCopySend + std::fmt::Debug + Copy + Sequenced + 'static,
+{
+    for c in tick.controls.iter().filter(|c| c.kind() == ControlKind::Replay) {
+        match outbox.replay_from(c.seq)? {
+            Ok(n) => tracing::info!(stage = %tick.stage, from = c.seq, frames = n, "replayed to a restarted consumer"),
+            Err(oldest) => {
+                tracing::error!(stage = %tick.stage, from = c.seq, oldest, "replay incomplete: the frames before {oldest} are lost");
+                let e = EventFrame::new(icd::frames::EventKind::FrameGap, tick.stage, c.seq, 0).with_values((oldest - c.seq) as f64, 0.0);
+                tick.events.send(&[e])?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The body of a one-input, one-output stage: answers replays, drains `inbox` (about
+/// `max` frames at a time), steps each frame, sends what came out and the events raised.
+/// Returns what the stage loop should do next.
 pub fn pump<I, O>(
     tick: &mut Tick,
-    inbox: &Inbox<I>,
-    outbox: &Outbox<O>,
+    inbox: &SeqInbox<I>,
+    outbox: &ReplayOutbox<O>,
     max: usize,
     total: u64,
     mut step: impl FnMut(&I, &mut Vec<EventFrame>) -> Option<O>,
 ) -> Result<Work, BusError>
 where
-    I: iceoryx2::prelude::ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    I: iceoryx2::prelude::ZeroCopySend + std::fmt::Debug + Copy + Sequenced + 'static,
     O: iceoryx2::prelude::ZeroCopySend + std::fmt::Debug + Copy + Sequenced + 'static,
 {
+    answer_replays(tick, outbox)?;
     let c = &mut *tick.counters;
     let mut out = Vec::with_capacity(max);
     let mut raised = Vec::new();

@@ -104,6 +104,7 @@ pub struct Calibrator {
     comp: VecDeque<CompFrame>,
     est: VecDeque<EstFrame>,
     paired: u64,
+    next_seq: u64,
     tracks: Vec<SensorTrack>,
     totals: Corrections,
     version: u32,
@@ -143,6 +144,7 @@ impl Calibrator {
             comp: VecDeque::new(),
             est: VecDeque::new(),
             paired: 0,
+            next_seq: 0,
             tracks,
             totals: Corrections::default(),
             version: 0,
@@ -162,6 +164,25 @@ impl Calibrator {
     /// Frames seen on both inputs and worked on.
     pub fn frames_done(&self) -> u64 {
         self.paired
+    }
+
+    /// The seq after the last frame worked on (where a restart would take up the flight).
+    pub fn next_seq(&self) -> u64 {
+        self.next_seq
+    }
+
+    /// A restarted calibrator: the corrections, versions and condemned sensors of every
+    /// update decided before the restart are its own again; its fits and evidence start
+    /// afresh from `from_seq`.
+    pub fn resumed(mut self, from_seq: u64, updates: &[CoeffUpdate]) -> Calibrator {
+        for u in updates.iter().filter(|u| u.sensors != 0 || u.condemn != 0) {
+            self.totals = Corrections { dc0_mps2: u.dc0_mps2, dc1: u.dc1, dc2_per_mps2: u.dc2_per_mps2 };
+            self.version = u.version;
+            self.condemned = u.condemn;
+            self.history.push((u.version, self.totals));
+        }
+        self.next_seq = from_seq;
+        self
     }
 
     pub fn corrections(&self) -> &Corrections {
@@ -192,6 +213,7 @@ impl Calibrator {
             }
             let (c, e) = (self.comp.pop_front().expect("front"), self.est.pop_front().expect("front"));
             self.paired += 1;
+            self.next_seq = c.seq + 1;
             last_seq = Some(c.seq);
             if self.cfg.enabled {
                 if let Some(u) = self.step(&c, &e) {

@@ -116,6 +116,20 @@ impl Compensator {
         Compensator { loop_latency: Some(latency), ..Compensator::new(ground) }
     }
 
+    /// A restarted compensator: takes up the flight at `from_seq` with every update the
+    /// calibrator decided so far (each applies from its own effective frame, as before the
+    /// restart) and the calibrator's latest watermark.
+    pub fn resumed(mut self, from_seq: u64, updates: &[CoeffUpdate], watermark_seq: u64) -> Compensator {
+        self.seq = SeqGuard::starting_at(from_seq);
+        for u in updates {
+            if let Err(e) = self.offer(u) {
+                tracing::warn!(version = u.version, "an update recorded before the restart is refused again: {e:?}");
+            }
+        }
+        self.watermark = self.watermark.max(watermark_seq);
+        self
+    }
+
     /// Whether frame `seq` may be compensated now.
     pub fn ready_for(&self, seq: u64) -> bool {
         self.loop_latency.is_none_or(|l| seq < self.watermark + l)

@@ -1,7 +1,8 @@
 //! hexad-compensator: raw (+ coeff) in, comp out. All logic is in the library; this loop
 //! holds the raw frames that wait for the calibrator's watermark (closed loop only).
 
-use bus::{StageContext, Work};
+use bus::{ReplayOutbox, SeqInbox, StageContext, Work, answer_replays};
+use icd::frames::ControlKind;
 use compensator::Compensator;
 use icd::frames::{CoeffUpdate, CompFrame, RawFrame};
 use icd::services::{COEFF, COMP, RAW};
@@ -16,20 +17,30 @@ fn main() -> ExitCode {
     };
     let batch = ctx.run.batch_frames as usize;
     let total = ctx.run.frames_total();
-    let (raw_in, coeff_in, comp_out) = match ctx
-        .ports(|bus| Ok((bus.inbox::<RawFrame>(&RAW)?, bus.inbox::<CoeffUpdate>(&COEFF)?, bus.outbox::<CompFrame>(&COMP, batch)?)))
-    {
+    let first = ctx.first_seq();
+    let (raw_in, coeff_in, comp_out) = match ctx.ports(|bus| {
+        Ok((SeqInbox::new(bus.inbox::<RawFrame>(&RAW)?, first), bus.inbox::<CoeffUpdate>(&COEFF)?, ReplayOutbox::new(bus.outbox::<CompFrame>(&COMP, batch)?)))
+    }) {
         Ok(p) => p,
         Err(code) => return code,
     };
     let scheme = ctx.run.scenario.scheme;
-    let mut comp = if scheme.in_flight_calibration {
+    let calibration_off = ctx.resume.as_ref().is_some_and(|r| r.calibration_off);
+    let mut comp = if scheme.in_flight_calibration && !calibration_off {
         Compensator::in_loop(&ctx.run.ground, ctx.run.scenario.calibration.update_latency_frames as u64)
     } else {
         Compensator::new(&ctx.run.ground)
     };
+    if let Some(r) = &ctx.resume {
+        comp = comp.resumed(first, &r.coeff_updates, r.watermark_seq);
+    }
     let mut waiting: VecDeque<RawFrame> = VecDeque::new();
     ctx.run(&[&raw_in, &coeff_in, &comp_out], |tick| {
+        answer_replays(tick, &comp_out)?;
+        if tick.controls.iter().any(|c| c.kind() == ControlKind::CalibrationOff) {
+            tracing::warn!("degraded mode: the calibrator is gone; compensating with the coefficients in hand");
+            comp.release_loop();
+        }
         let c = &mut *tick.counters;
         let mut events = Vec::new();
         coeff_in.drain(|u| comp.offer_logged(u, &mut events))?;

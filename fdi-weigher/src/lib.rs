@@ -102,6 +102,12 @@ impl Weigher {
         }
     }
 
+    /// A restarted weigher takes up the flight at `from_seq` (its windows fill again).
+    pub fn resumed(mut self, from_seq: u64) -> Weigher {
+        self.seq = SeqGuard::starting_at(from_seq);
+        self
+    }
+
     pub fn isolated(&self) -> SensorMask {
         self.isolated
     }

@@ -1,6 +1,6 @@
 //! hexad-fdi-weigher: comp in, est out. All logic is in the library.
 
-use bus::{StageContext, pump};
+use bus::{ReplayOutbox, SeqInbox, StageContext, pump};
 use fdi_weigher::{Weigher, WeigherConfig};
 use icd::frames::{CompFrame, EstFrame};
 use icd::services::{COMP, EST};
@@ -14,10 +14,18 @@ fn main() -> ExitCode {
     };
     let batch = ctx.run.batch_frames as usize;
     let total = ctx.run.frames_total();
-    let (comp_in, est_out) = match ctx.ports(|bus| Ok((bus.inbox::<CompFrame>(&COMP)?, bus.outbox::<EstFrame>(&EST, batch)?))) {
-        Ok(p) => p,
-        Err(code) => return code,
-    };
-    let mut weigher = Weigher::new(WeigherConfig::from_scenario(&ctx.run.scenario));
+    let first = ctx.first_seq();
+    let (comp_in, est_out) =
+        match ctx.ports(|bus| Ok((SeqInbox::new(bus.inbox::<CompFrame>(&COMP)?, first), ReplayOutbox::new(bus.outbox::<EstFrame>(&EST, batch)?)))) {
+            Ok(p) => p,
+            Err(code) => return code,
+        };
+    let mut scenario = ctx.run.scenario.clone();
+    if ctx.resume.as_ref().is_some_and(|r| r.plain_lse) {
+        // Degraded mode: the plain LSE of the classical scheme.
+        tracing::warn!("degraded mode: weighing off, plain LSE");
+        scenario.scheme.weighted_lse = false;
+    }
+    let mut weigher = Weigher::new(WeigherConfig::from_scenario(&scenario)).resumed(first);
     ctx.run(&[&comp_in, &est_out], |tick| pump(tick, &comp_in, &est_out, batch, total, |c, ev| weigher.step(c, ev)))
 }

@@ -151,7 +151,7 @@ pub struct EstFrame {
 
 /// The navigator's output.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[type_name("hexad.NavFrame.v1")]
 pub struct NavFrame {
     pub seq: u64,
@@ -181,7 +181,7 @@ pub struct NavFrame {
 /// `watermark_seq + latency`; the compensator compensates frame s only once it holds a
 /// watermark w with s < w + latency.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[type_name("hexad.CoeffUpdate.v2")]
 pub struct CoeffUpdate {
     /// Every frame before this one has been worked on by the calibrator.
@@ -213,6 +213,8 @@ pub enum StageState {
     /// The last frame of the flight is done.
     Done = 3,
     Failed = 4,
+    /// Running, but held in a send by a full consumer (alive: it still beats).
+    Blocked = 5,
 }
 
 impl StageState {
@@ -221,6 +223,7 @@ impl StageState {
             1 => StageState::Ready,
             2 => StageState::Running,
             3 => StageState::Done,
+            5 => StageState::Blocked,
             4 => StageState::Failed,
             _ => StageState::Starting,
         }
@@ -256,6 +259,11 @@ pub enum ControlKind {
     Go = 1,
     /// The flight is over and every consumer has finished: release the ports and exit.
     Shutdown = 2,
+    /// A consumer was restarted: send every stream frame from `seq` on again (repeats are
+    /// dropped by the consumers that had them).
+    Replay = 3,
+    /// Degraded mode: the calibrator is gone; compensate without waiting for it.
+    CalibrationOff = 4,
 }
 
 impl ControlKind {
@@ -263,6 +271,8 @@ impl ControlKind {
         match code {
             1 => ControlKind::Go,
             2 => ControlKind::Shutdown,
+            3 => ControlKind::Replay,
+            4 => ControlKind::CalibrationOff,
             _ => ControlKind::None,
         }
     }
@@ -274,10 +284,27 @@ impl ControlKind {
 pub struct ControlFrame {
     /// [`ControlKind`] code.
     pub kind: u32,
-    pub _pad: u32,
+    /// The stage it is for ([`crate::stage::Stage`] code), 0 for every stage.
+    pub target: u32,
     /// Frame from which the command takes effect, where it matters.
     pub seq: u64,
     pub arg: i64,
+}
+
+impl ControlFrame {
+    /// A command for one stage (`None`: for every stage).
+    pub fn command(kind: ControlKind, target: Option<crate::stage::Stage>, seq: u64) -> ControlFrame {
+        ControlFrame { kind: kind as u32, target: target.map_or(0, |s| s as u32), seq, arg: 0 }
+    }
+
+    pub fn kind(&self) -> ControlKind {
+        ControlKind::from_code(self.kind)
+    }
+
+    /// Whether `stage` is to act on it.
+    pub fn is_for(&self, stage: crate::stage::Stage) -> bool {
+        self.target == 0 || self.target == stage as u32
+    }
 }
 
 /// Event kinds of the report (DESIGN §7), as the stages raise them.

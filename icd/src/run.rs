@@ -71,3 +71,36 @@ impl RunConfig {
         self.scenario.frame_count()
     }
 }
+
+/// What a restarted stage is handed beside `run.json` (a second argument): where to take
+/// up the flight and the state it cannot rebuild from its inputs alone.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Resume {
+    /// The first frame the stage had not finished (its upstream replays from there).
+    pub from_seq: u64,
+    /// Navigator: its last published output, the state it restores.
+    pub nav: Option<crate::frames::NavFrame>,
+    /// Compensator and calibrator: every coefficient update decided so far, in order.
+    pub coeff_updates: Vec<crate::frames::CoeffUpdate>,
+    /// Compensator: the calibrator's latest watermark.
+    pub watermark_seq: u64,
+    /// Compensator: the calibrator is gone (degraded mode), do not wait for it.
+    pub calibration_off: bool,
+    /// Weigher: restarted on the plain (classical) LSE (degraded mode).
+    pub plain_lse: bool,
+}
+
+impl Resume {
+    pub fn file_name(stage: crate::stage::Stage, restart: u32) -> String {
+        format!("resume-{}-{restart}.json", stage.name())
+    }
+
+    pub fn write(&self, path: &Path) -> std::io::Result<()> {
+        std::fs::write(path, serde_json::to_string(self).map_err(std::io::Error::other)?)
+    }
+
+    pub fn read(path: &Path) -> Result<Resume, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+    }
+}

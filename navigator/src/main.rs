@@ -1,6 +1,6 @@
 //! hexad-navigator: est in, nav out. All logic is in the library.
 
-use bus::{StageContext, pump};
+use bus::{ReplayOutbox, SeqInbox, StageContext, pump};
 use icd::frames::{EstFrame, NavFrame};
 use icd::services::{EST, NAV};
 use icd::stage::Stage;
@@ -14,10 +14,16 @@ fn main() -> ExitCode {
     };
     let batch = ctx.run.batch_frames as usize;
     let total = ctx.run.frames_total();
-    let (est_in, nav_out) = match ctx.ports(|bus| Ok((bus.inbox::<EstFrame>(&EST)?, bus.outbox::<NavFrame>(&NAV, batch)?))) {
-        Ok(p) => p,
-        Err(code) => return code,
+    let first = ctx.first_seq();
+    let (est_in, nav_out) =
+        match ctx.ports(|bus| Ok((SeqInbox::new(bus.inbox::<EstFrame>(&EST)?, first), ReplayOutbox::new(bus.outbox::<NavFrame>(&NAV, batch)?)))) {
+            Ok(p) => p,
+            Err(code) => return code,
+        };
+    // A restart takes up the state of its last published output.
+    let mut nav = match ctx.resume.as_ref().and_then(|r| r.nav) {
+        Some(last) => Navigator::restore(&last),
+        None => Navigator::new(&ctx.run.alignment),
     };
-    let mut nav = Navigator::new(&ctx.run.alignment);
     ctx.run(&[&est_in, &nav_out], |tick| pump(tick, &est_in, &nav_out, batch, total, |e, ev| nav.step(e, ev)))
 }

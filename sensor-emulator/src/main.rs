@@ -2,7 +2,7 @@
 //! (fast pace) or on the wall clock at the sensor rate (realtime pace). All physics is in
 //! the library; this loop only paces, stamps and sends.
 
-use bus::{StageContext, Work};
+use bus::{ReplayOutbox, StageContext, Work, answer_replays};
 use icd::frames::{EventFrame, EventKind, RawFrame, TruthFrame, monotonic_ns};
 use icd::run::Pace;
 use icd::services::{RAW, TRUTH};
@@ -17,17 +17,27 @@ fn main() -> ExitCode {
     };
     let batch = ctx.run.batch_frames as usize;
     let pace = ctx.run.pace;
-    let (raw_out, truth_out) = match ctx.ports(|bus| Ok((bus.outbox::<RawFrame>(&RAW, batch)?, bus.outbox::<TruthFrame>(&TRUTH, batch)?))) {
+    let (raw_out, truth_out) = match ctx
+        .ports(|bus| Ok((ReplayOutbox::new(bus.outbox::<RawFrame>(&RAW, batch)?), ReplayOutbox::new(bus.outbox::<TruthFrame>(&TRUTH, batch)?))))
+    {
         Ok(p) => p,
         Err(code) => return code,
     };
     let mut emu = Emulator::new(&ctx.run.scenario, &ctx.run.ground);
+    // A restart flies the same deterministic flight again, unsent, up to where it stopped.
+    for _ in 0..ctx.first_seq() {
+        if emu.step().is_none() {
+            break;
+        }
+    }
     let dt_ns = ctx.run.scenario.dt_ns();
     let mut raws = Vec::with_capacity(batch);
     let mut truths = Vec::with_capacity(batch);
     let mut start_ns = None;
     let mut late_episode = false;
     ctx.run(&[&raw_out, &truth_out], |tick| {
+        answer_replays(tick, &raw_out)?;
+        answer_replays(tick, &truth_out)?;
         let c = &mut *tick.counters;
         let now = monotonic_ns();
         let t0 = *start_ns.get_or_insert(now);
