@@ -11,6 +11,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use std::fmt::Debug;
 use std::time::Duration;
@@ -69,6 +70,26 @@ impl Bus {
         &self.node
     }
 
+    /// Removes what the run's dead nodes (processes killed without releasing their ports)
+    /// left in the services, so that publishers stop waiting on their connections and a
+    /// restarted stage can take their place (each stream admits one publisher). Returns the
+    /// names of the nodes removed.
+    pub fn remove_dead_nodes(&self) -> Result<Vec<String>, BusError> {
+        let mut removed = Vec::new();
+        Node::<Svc>::list(self.node.config(), |state| {
+            if let NodeState::Dead(view) = state {
+                let name = view.details().as_ref().map_or_else(|| "?".to_string(), |d| d.name().as_str().to_string());
+                match view.try_remove_stale_resources() {
+                    Ok(()) => removed.push(name),
+                    Err(e) => tracing::warn!(node = %name, "cannot remove the stale resources of a dead node: {e:?}"),
+                }
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(ctx("listing the nodes of the run"))?;
+        Ok(removed)
+    }
+
     fn pubsub<T: ZeroCopySend + Debug + Copy + 'static>(
         &self,
         spec: &ServiceSpec,
@@ -112,7 +133,7 @@ impl Bus {
             .backpressure_strategy(strategy)
             // A full consumer makes us wait (adaptive: yield, then sleep) — unless we are
             // asked to terminate, which must never hang on a consumer that is gone.
-            .set_backpressure_handler(move |info| {
+            .set_backpressure_handler(move |_| {
                 if signals::terminated() {
                     BackpressureAction::DiscardDataAndFail
                 } else if strategy == BackpressureStrategy::DiscardData || signals::consumer_lost() {
@@ -120,9 +141,7 @@ impl Bus {
                 } else {
                     // Still alive while waiting: the supervisor must not take a stage held
                     // up by a slow consumer for a hung one.
-                    if info.retries % 64 == 0 {
-                        crate::stage_loop::beat_while_blocked();
-                    }
+                    crate::stage_loop::beat_while_blocked();
                     BackpressureAction::Retry
                 }
             })
@@ -196,13 +215,14 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Outbox<T> {
         if frames.is_empty() {
             return Ok(());
         }
+        if self.waits {
+            // Only a send already waiting when the supervisor signals gives up on a full
+            // consumer: by the time a new one starts, the dead consumer's connection is gone.
+            signals::clear_consumer_lost();
+        }
         for chunk in frames.chunks(self.max_frames) {
             let sample = self.publisher.loan_slice_uninit(chunk.len()).map_err(ctx(format!("loan on {}", self.topic)))?;
             sample.write_from_slice(chunk).send().map_err(ctx(format!("send on {}", self.topic)))?;
-        }
-        if self.waits {
-            // Whatever a lost consumer held this send up for has been given up on.
-            signals::clear_consumer_lost();
         }
         self.notify()
     }
@@ -287,7 +307,9 @@ impl Waker {
             if timeout < Duration::from_micros(1) { self.listener.try_wait(|_| {}) } else { self.listener.timed_wait(|_| {}, timeout) };
         match result {
             Ok(_) => Ok(()),
-            // A signal interrupting the wait is how termination arrives; the loop checks it.
+            // A signal interrupting the wait is how termination (and a lost consumer)
+            // arrives; the loop checks the flags.
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(()),
             Err(_) if signals::terminated() => Ok(()),
             Err(e) => Err(BusError(format!("waiting for a wake-up: {e:?}"))),
         }
@@ -344,12 +366,19 @@ impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> Connect for ReplayOut
 pub struct SeqInbox<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> {
     inbox: Inbox<T>,
     next: std::cell::Cell<u64>,
+    /// Frames never seen: seqs jumped over.
+    missing: std::cell::Cell<u64>,
 }
 
 impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> SeqInbox<T> {
     /// Frames before `next` are taken as already had.
     pub fn new(inbox: Inbox<T>, next: u64) -> Self {
-        SeqInbox { inbox, next: std::cell::Cell::new(next) }
+        SeqInbox { inbox, next: std::cell::Cell::new(next), missing: std::cell::Cell::new(0) }
+    }
+
+    /// Frames jumped over so far (a gap is never silent: the stage raises it too).
+    pub fn missing(&self) -> u64 {
+        self.missing.get()
     }
 
     /// The seq expected next.
@@ -363,6 +392,10 @@ impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> SeqInbox<T> {
         self.inbox.drain_while(|frame| {
             if frame.seq() < self.next.get() {
                 return true;
+            }
+            if frame.seq() > self.next.get() {
+                tracing::warn!(topic = self.inbox.topic, expected = self.next.get(), got = frame.seq(), "frames missing");
+                self.missing.set(self.missing.get() + frame.seq() - self.next.get());
             }
             self.next.set(frame.seq() + 1);
             n += 1;

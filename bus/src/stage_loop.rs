@@ -77,6 +77,7 @@ thread_local! {
     static BLOCKED_BEAT: RefCell<Option<(Rc<Outbox<Heartbeat>>, Stage)>> = const { RefCell::new(None) };
     static LAST_COUNTERS: Cell<Counters> = Cell::new(Counters::default());
     static LAST_BEAT_NS: Cell<u64> = const { Cell::new(0) };
+    static ATTACHED: Cell<u32> = const { Cell::new(0) };
 }
 
 /// Called while a send waits on a full consumer: a Blocked heartbeat at the usual period,
@@ -99,7 +100,7 @@ fn heartbeat(stage: Stage, state: StageState, c: &Counters, t_mono_ns: u64) -> H
         stage: stage as u32,
         state: state as u32,
         pid: std::process::id(),
-        _pad: 0,
+        attached: ATTACHED.get(),
         frames_done: c.frames_done,
         frames_in: c.frames_in,
         frames_out: c.frames_out,
@@ -230,6 +231,7 @@ impl StageContext {
         }
         tracing::debug!(stage = %self.stage, "go");
         let mut state = StageState::Running;
+        let mut held = false;
         let mut last_beat = Instant::now();
         self.beat(state, &counters)?;
         loop {
@@ -242,8 +244,25 @@ impl StageContext {
             if controls.iter().any(|c| ControlKind::from_code(c.kind) == ControlKind::Shutdown) {
                 break;
             }
+            if let Some(generation) = controls.iter().filter(|c| c.kind() == ControlKind::Attach).map(|c| c.seq as u32).max() {
+                for p in ports.iter().copied().chain([&*self.heartbeat as &dyn Connect, &self.control, &self.events]) {
+                    p.connect()?;
+                }
+                ATTACHED.set(generation);
+                self.beat(state, &counters)?;
+                last_beat = Instant::now();
+            }
+            if controls.iter().any(|c| c.kind() == ControlKind::Hold) {
+                tracing::info!(stage = %self.stage, "holding: a consumer is being restarted");
+                held = true;
+            }
+            let replay = controls.iter().any(|c| c.kind() == ControlKind::Replay);
+            if replay {
+                held = false;
+            }
             let before = state;
-            let next = if state == StageState::Done {
+            // A stage that is done still answers a replay.
+            let next = if held || (state == StageState::Done && !replay) {
                 Work::Idle
             } else {
                 work(&mut Tick { stage: self.stage, counters: &mut counters, controls: &controls, events: &self.events })?

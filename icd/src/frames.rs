@@ -240,7 +240,8 @@ pub struct Heartbeat {
     /// [`StageState`] code.
     pub state: u32,
     pub pid: u32,
-    pub _pad: u32,
+    /// The generation of the last Attach command the stage carried out.
+    pub attached: u32,
     /// Frames finished (the next frame the stage will work on is this number).
     pub frames_done: u64,
     pub frames_in: u64,
@@ -264,6 +265,12 @@ pub enum ControlKind {
     Replay = 3,
     /// Degraded mode: the calibrator is gone; compensate without waiting for it.
     CalibrationOff = 4,
+    /// A peer was restarted: attach every port to its new connections now, then beat with
+    /// the command's `seq` as the attach generation.
+    Attach = 5,
+    /// A consumer died: stop producing until the Replay that follows its restart (which
+    /// releases the hold), so nothing is sent into a connection it has not attached to.
+    Hold = 6,
 }
 
 impl ControlKind {
@@ -273,6 +280,8 @@ impl ControlKind {
             2 => ControlKind::Shutdown,
             3 => ControlKind::Replay,
             4 => ControlKind::CalibrationOff,
+            5 => ControlKind::Attach,
+            6 => ControlKind::Hold,
             _ => ControlKind::None,
         }
     }

@@ -55,6 +55,31 @@ pub const EVENTS: ServiceSpec = ServiceSpec {
     consumers: &[Stage::Supervisor],
 };
 
+/// Every frame stream with the stage that publishes it: the graph's topology.
+pub const STREAMS: [(Stage, &ServiceSpec); 6] = [
+    (Stage::SensorEmulator, &RAW),
+    (Stage::SensorEmulator, &TRUTH),
+    (Stage::Compensator, &COMP),
+    (Stage::FdiWeigher, &EST),
+    (Stage::Navigator, &NAV),
+    (Stage::Calibrator, &COEFF),
+];
+
+/// The stages whose frame streams `stage` consumes (its inputs' publishers).
+pub fn producers_for(stage: Stage) -> Vec<Stage> {
+    let mut out: Vec<Stage> = STREAMS.iter().filter(|(_, s)| s.consumers.contains(&stage)).map(|(p, _)| *p).collect();
+    out.dedup();
+    out
+}
+
+/// The stages (the supervisor included) that consume `producer`'s frame streams.
+pub fn consumers_of(producer: Stage) -> Vec<Stage> {
+    let mut out: Vec<Stage> = STREAMS.iter().filter(|(p, _)| *p == producer).flat_map(|(_, s)| s.consumers.iter().copied()).collect();
+    out.sort();
+    out.dedup();
+    out
+}
+
 /// Full service name of a topic in a run.
 pub fn service_name(run_id: &str, topic: &str) -> String {
     format!("hexad/{run_id}/{topic}")
@@ -82,5 +107,21 @@ mod tests {
             assert_eq!(s.max_publishers, if s.topic == "events" { 8 } else { 1 });
             assert!(s.consumers.len() <= s.max_subscribers);
         }
+    }
+}
+
+#[cfg(test)]
+mod topology_tests {
+    use super::*;
+
+    #[test]
+    fn the_topology_is_the_graph_of_the_design() {
+        assert_eq!(producers_for(Stage::SensorEmulator), []);
+        assert_eq!(producers_for(Stage::Compensator), [Stage::SensorEmulator, Stage::Calibrator]);
+        assert_eq!(producers_for(Stage::FdiWeigher), [Stage::Compensator]);
+        assert_eq!(producers_for(Stage::Calibrator), [Stage::Compensator, Stage::FdiWeigher]);
+        assert_eq!(producers_for(Stage::Navigator), [Stage::FdiWeigher]);
+        assert_eq!(consumers_of(Stage::Compensator), [Stage::FdiWeigher, Stage::Calibrator]);
+        assert_eq!(consumers_of(Stage::SensorEmulator), [Stage::Compensator, Stage::Supervisor]);
     }
 }

@@ -39,12 +39,15 @@ impl Navigator {
         Navigator::at(Vector3::from(a.r_eci_m), Vector3::from(a.v_eci_mps), quat(&a.q_body_to_eci), SeqGuard::default())
     }
 
-    /// Resumes from the last nav frame published (after a restart).
+    /// Resumes from the last nav frame published (after a restart). The attitude is taken
+    /// as it was published, not normalized again: renormalizing moves its last bits, and
+    /// the restarted navigator would no longer fly bit-identically.
     pub fn restore(last: &NavFrame) -> Navigator {
+        let q = &last.q_body_to_eci;
         Navigator::at(
             Vector3::from(last.r_eci_m),
             Vector3::from(last.v_eci_mps),
-            quat(&last.q_body_to_eci),
+            UnitQuaternion::new_unchecked(Quaternion::new(q[0], q[1], q[2], q[3])),
             SeqGuard::starting_at(last.seq + 1),
         )
     }

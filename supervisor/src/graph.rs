@@ -9,10 +9,12 @@
 //! prefixed shared-memory files are removed on every way out, Ctrl-C included.
 
 use crate::plan::{FlightPlan, runs_root};
-use crate::record::{FlightRecorder, ProcessCounters};
-use crate::report::Report;
+use crate::record::FlightRecorder;
+use crate::health::Health;
+use crate::report::{Event, Report};
+use crate::restart::{Decision, Degraded, RestartPolicy, RestartTracker};
 use bus::ports::iox_prefix;
-use bus::{Bus, BusError, Connect, signals};
+use bus::{Bus, BusError, Connect, Inbox, Outbox, SeqInbox, signals};
 use icd::frames::{CoeffUpdate, ControlFrame, ControlKind, EventFrame, Heartbeat, NavFrame, StageState, TruthFrame};
 use icd::services::{COEFF, CONTROL, EVENTS, HEARTBEAT, NAV, TRUTH};
 use icd::stage::Stage;
@@ -35,6 +37,9 @@ pub struct GraphOptions {
     pub stall_timeout: Duration,
     /// Grace between SIGTERM and SIGKILL.
     pub stop_grace: Duration,
+    /// No heartbeat for this long: the stage is hung (heartbeats come every 50 ms).
+    pub hang_timeout: Duration,
+    pub restart: RestartPolicy,
 }
 
 impl GraphOptions {
@@ -46,6 +51,8 @@ impl GraphOptions {
             start_timeout: Duration::from_secs(20),
             stall_timeout: Duration::from_secs(10),
             stop_grace: Duration::from_secs(2),
+            hang_timeout: Duration::from_millis(500),
+            restart: RestartPolicy::default(),
         }
     }
 }
@@ -58,6 +65,9 @@ pub enum FlightError {
     StageDied { stage: Stage, status: String, log_tail: String },
     Stalled(String),
     Interrupted(i32),
+    /// A stage failed more often than the restart policy allows and has no degraded mode
+    /// left: the flight was stopped in order.
+    Escalated { stage: Stage, cause: String, reason: String, log_tail: String },
 }
 
 impl std::fmt::Display for FlightError {
@@ -74,6 +84,13 @@ impl std::fmt::Display for FlightError {
             }
             FlightError::Stalled(m) => write!(f, "the flight stalled: {m}"),
             FlightError::Interrupted(sig) => write!(f, "interrupted by signal {sig}"),
+            FlightError::Escalated { stage, cause, reason, log_tail } => {
+                write!(f, "stage {stage} {cause}, and {reason}: restart policy exceeded, flight stopped")?;
+                if !log_tail.is_empty() {
+                    write!(f, "; its last words:\n{log_tail}")?;
+                }
+                Ok(())
+            }
         }
     }
 }
@@ -155,6 +172,41 @@ pub fn clean_stale_runs() -> Vec<String> {
     cleaned
 }
 
+/// Spawns one stage process: its own process group, killed by the kernel if the
+/// supervisor dies, stderr to its log (`<stage>.log`, then `<stage>.<n>.log` after the
+/// n-th restart).
+fn spawn_one(stage: Stage, args: &[&Path], opts: &GraphOptions, restart: u32) -> Result<StageProcess, FlightError> {
+    let parent = std::process::id() as i32;
+    let exe = opts.bin_dir.join(stage.executable());
+    let mut cmd = Command::new(&exe);
+    cmd.args(args).stdin(Stdio::null()).stdout(Stdio::null()).process_group(0);
+    let log = match &opts.log_dir {
+        Some(dir) => {
+            let name = if restart == 0 { format!("{}.log", stage.name()) } else { format!("{}.{restart}.log", stage.name()) };
+            let path = dir.join(name);
+            let file = std::fs::File::create(&path).map_err(|e| FlightError::Launch(format!("{}: {e}", path.display())))?;
+            cmd.stderr(file);
+            Some(path)
+        }
+        None => None,
+    };
+    // SAFETY: only async-signal-safe calls between fork and exec.
+    unsafe {
+        cmd.pre_exec(move || {
+            // Children never outlive the supervisor, even if it is SIGKILLed.
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            if libc::getppid() != parent {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
+    }
+    let child =
+        cmd.spawn().map_err(|e| FlightError::Launch(format!("{}: {e} (build the workspace first: cargo build --release)", exe.display())))?;
+    tracing::debug!(%stage, pid = child.id(), restart, "spawned");
+    Ok(StageProcess { stage, child, log, exit: None })
+}
+
 struct StageProcess {
     stage: Stage,
     child: Child,
@@ -166,47 +218,53 @@ struct StageProcess {
 struct Children {
     procs: Vec<StageProcess>,
     grace: Duration,
+    /// Exits seen but not yet handled.
+    pending: Vec<(Stage, ExitStatus, Option<PathBuf>)>,
 }
 
 impl Children {
     fn spawn(run_json: &Path, opts: &GraphOptions) -> Result<Children, FlightError> {
-        let mut children = Children { procs: Vec::new(), grace: opts.stop_grace };
-        let parent = std::process::id() as i32;
+        let mut children = Children { procs: Vec::new(), grace: opts.stop_grace, pending: Vec::new() };
         for stage in Stage::GRAPH {
-            let exe = opts.bin_dir.join(stage.executable());
-            let mut cmd = Command::new(&exe);
-            cmd.arg(run_json).stdin(Stdio::null()).stdout(Stdio::null()).process_group(0);
-            let log = match &opts.log_dir {
-                Some(dir) => {
-                    let path = dir.join(format!("{}.log", stage.name()));
-                    let file = std::fs::File::create(&path).map_err(|e| FlightError::Launch(format!("{}: {e}", path.display())))?;
-                    cmd.stderr(file);
-                    Some(path)
-                }
-                None => None,
-            };
-            // SAFETY: only async-signal-safe calls between fork and exec.
-            unsafe {
-                cmd.pre_exec(move || {
-                    // Children never outlive the supervisor, even if it is SIGKILLed.
-                    libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-                    if libc::getppid() != parent {
-                        libc::_exit(1);
-                    }
-                    Ok(())
-                });
-            }
-            let child = cmd
-                .spawn()
-                .map_err(|e| FlightError::Launch(format!("{}: {e} (build the workspace first: cargo build --release)", exe.display())))?;
-            tracing::debug!(%stage, pid = child.id(), "spawned");
-            children.procs.push(StageProcess { stage, child, log, exit: None });
+            let p = spawn_one(stage, &[run_json], opts, 0)?;
+            children.procs.push(p);
         }
         Ok(children)
     }
 
+    /// Starts a stage again in place of its dead process.
+    fn respawn(&mut self, stage: Stage, args: &[&Path], opts: &GraphOptions, restart: u32) -> Result<u32, FlightError> {
+        let p = spawn_one(stage, args, opts, restart)?;
+        let pid = p.child.id();
+        match self.procs.iter_mut().find(|p| p.stage == stage) {
+            Some(slot) => *slot = p,
+            None => self.procs.push(p),
+        }
+        Ok(pid)
+    }
+
+    fn pid(&self, stage: Stage) -> Option<i32> {
+        self.procs.iter().find(|p| p.stage == stage && p.exit.is_none()).map(|p| p.child.id() as i32)
+    }
+
+    /// Sends a signal to a live stage.
+    fn signal(&self, stage: Stage, sig: i32) {
+        if let Some(pid) = self.pid(stage) {
+            // SAFETY: signalling our own child by pid.
+            unsafe { libc::kill(pid, sig) };
+        }
+    }
+
+    /// Hands an exit back, to be handled later.
+    fn unpoll(&mut self, exit: (Stage, ExitStatus, Option<PathBuf>)) {
+        self.pending.push(exit);
+    }
+
     /// A child that has exited since the last call.
     fn poll_exit(&mut self) -> Option<(Stage, ExitStatus, Option<PathBuf>)> {
+        if !self.pending.is_empty() {
+            return Some(self.pending.remove(0));
+        }
         for p in &mut self.procs {
             if p.exit.is_none() {
                 if let Ok(Some(status)) = p.child.try_wait() {
@@ -269,36 +327,6 @@ fn log_tail(path: &Option<PathBuf>) -> String {
     let text = std::fs::read_to_string(p).unwrap_or_default();
     let lines: Vec<_> = text.lines().rev().take(8).collect();
     lines.into_iter().rev().collect::<Vec<_>>().join("\n")
-}
-
-/// The latest heartbeat of each stage.
-#[derive(Default)]
-struct Health {
-    last: BTreeMap<Stage, Heartbeat>,
-}
-
-impl Health {
-    fn on(&mut self, hb: &Heartbeat) {
-        if let Some(stage) = Stage::from_code(hb.stage) {
-            self.last.insert(stage, *hb);
-        }
-    }
-
-    fn all_at_least(&self, state: StageState) -> bool {
-        Stage::GRAPH.iter().all(|s| {
-            self.last.get(s).is_some_and(|h| StageState::from_code(h.state) as u32 >= state as u32 && h.state != StageState::Failed as u32)
-        })
-    }
-
-    fn counters(&self) -> Vec<(Stage, ProcessCounters)> {
-        Stage::GRAPH
-            .iter()
-            .map(|s| {
-                let h = self.last.get(s).copied().unwrap_or_default();
-                (*s, ProcessCounters { restarts: 0, frames_in: h.frames_in, frames_out: h.frames_out, deadline_misses: h.deadline_misses })
-            })
-            .collect()
-    }
 }
 
 struct Progress(Option<indicatif::ProgressBar>);
@@ -365,102 +393,396 @@ pub fn fly(plan: &FlightPlan, opts: &GraphOptions) -> Result<Report, FlightError
     result
 }
 
+/// What went wrong with a stage, as the supervisor saw it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Failure {
+    /// Its process exited (or was killed) on its own.
+    Exited,
+    /// It was silent past the hang timeout and was killed for it.
+    Hung { silent: Duration },
+}
+
+/// A flight through the graph, from spawn to report.
+struct Flight<'a> {
+    plan: &'a FlightPlan,
+    opts: &'a GraphOptions,
+    bus: &'a Bus,
+    run_json: &'a Path,
+    truth_in: SeqInbox<TruthFrame>,
+    nav_in: SeqInbox<NavFrame>,
+    hb_in: Inbox<Heartbeat>,
+    ev_in: Inbox<EventFrame>,
+    coeff_in: Inbox<CoeffUpdate>,
+    control: Outbox<ControlFrame>,
+    waker: bus::Waker,
+    recorder: FlightRecorder,
+    health: Health,
+    children: Children,
+    tracker: RestartTracker,
+    /// The stages in the graph (the calibrator leaves it in degraded mode).
+    live: Vec<Stage>,
+    /// The calibrator's latest watermark (a restarted compensator needs it).
+    watermark: u64,
+    /// Stages killed for silence, with how long they had been silent.
+    hung: BTreeMap<Stage, Duration>,
+    /// Generation of the last Attach command.
+    attach_generation: u32,
+    /// Process faults of the scenario not yet injected, earliest first.
+    process_faults: Vec<icd::scenario::ProcessFault>,
+    started: Instant,
+}
+
 fn supervise(plan: &FlightPlan, opts: &GraphOptions, bus: &Bus, run_json: &Path) -> Result<Report, FlightError> {
     let run = &plan.run;
-    let total = run.frames_total();
-    let truth_in = bus.inbox::<TruthFrame>(&TRUTH)?;
-    let nav_in = bus.inbox::<NavFrame>(&NAV)?;
-    let hb_in = bus.inbox::<Heartbeat>(&HEARTBEAT)?;
-    let ev_in = bus.inbox::<EventFrame>(&EVENTS)?;
-    let coeff_in = bus.inbox::<CoeffUpdate>(&COEFF)?;
-    let control = bus.outbox::<ControlFrame>(&CONTROL, 4)?;
-    let waker = bus.waker(Stage::Supervisor)?;
-    let mut recorder = FlightRecorder::new(run, plan.injection_s);
-    let mut health = Health::default();
-    let mut children = Children::spawn(run_json, opts)?;
-
-    let died = |stage: Stage, status: ExitStatus, log: &Option<PathBuf>| FlightError::StageDied {
-        stage,
-        status: status.to_string(),
-        log_tail: log_tail(log),
+    let mut process_faults = run.scenario.process_faults.clone();
+    process_faults.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+    let mut f = Flight {
+        plan,
+        opts,
+        bus,
+        run_json,
+        truth_in: SeqInbox::new(bus.inbox::<TruthFrame>(&TRUTH)?, 0),
+        nav_in: SeqInbox::new(bus.inbox::<NavFrame>(&NAV)?, 0),
+        hb_in: bus.inbox::<Heartbeat>(&HEARTBEAT)?,
+        ev_in: bus.inbox::<EventFrame>(&EVENTS)?,
+        coeff_in: bus.inbox::<CoeffUpdate>(&COEFF)?,
+        control: bus.outbox::<ControlFrame>(&CONTROL, 4)?,
+        waker: bus.waker(Stage::Supervisor)?,
+        recorder: FlightRecorder::new(run, plan.injection_s),
+        health: Health::default(),
+        children: Children::spawn(run_json, opts)?,
+        tracker: RestartTracker::new(opts.restart),
+        live: Stage::GRAPH.to_vec(),
+        watermark: 0,
+        hung: BTreeMap::new(),
+        attach_generation: 0,
+        process_faults,
+        started: Instant::now(),
     };
-
-    // Phase 1: every stage Ready — all ports of the graph exist. Phase 2: every stage has
-    // attached its ports in a pass begun after that (and so have we) — then Go.
-    let started = Instant::now();
-    let mut all_ready_at: Option<u64> = None;
-    loop {
-        if let Some(t) = all_ready_at {
-            if Stage::GRAPH.iter().all(|s| health.last.get(s).is_some_and(|h| h.t_mono_ns > t)) {
-                break;
-            }
-        } else if health.all_at_least(StageState::Ready) {
-            all_ready_at = Some(icd::frames::monotonic_ns());
-            for p in [&truth_in as &dyn Connect, &nav_in, &hb_in, &ev_in, &coeff_in, &control] {
-                p.connect()?;
-            }
-        }
-        if signals::terminated() {
-            return Err(FlightError::Interrupted(signals::signal()));
-        }
-        if let Some((stage, status, log)) = children.poll_exit() {
-            return Err(died(stage, status, &log));
-        }
-        if started.elapsed() > opts.start_timeout {
-            let missing: Vec<_> = Stage::GRAPH.iter().filter(|s| !health.last.contains_key(s)).map(|s| s.name()).collect();
-            return Err(FlightError::Launch(format!("stages not ready after {:?}: {}", opts.start_timeout, missing.join(", "))));
-        }
-        waker.wait(Duration::from_millis(5))?;
-        hb_in.drain(|h| health.on(h))?;
-    }
-    control.send(&[ControlFrame { kind: ControlKind::Go as u32, ..Default::default() }])?;
+    f.wait_attached(&Stage::GRAPH, true)?;
+    f.control.send(&[ControlFrame::command(ControlKind::Go, None, 0)])?;
     tracing::debug!(run = %run.run_id, scenario = %run.scenario.name, "go");
+    f.fly()?;
+    f.finish()
+}
 
-    let progress = Progress::new(opts.progress, plan);
-    let mut last_progress = (0u64, Instant::now());
-    loop {
-        if signals::terminated() {
-            return Err(FlightError::Interrupted(signals::signal()));
-        }
-        waker.wait(Duration::from_millis(5))?;
-        truth_in.drain(|t| recorder.on_truth(t))?;
-        nav_in.drain(|n| recorder.on_nav(n))?;
-        ev_in.drain(|e| recorder.on_event(e))?;
-        coeff_in.drain(|u| recorder.on_coeff(u))?;
-        hb_in.drain(|h| health.on(h))?;
-        if let Some((stage, status, log)) = children.poll_exit() {
-            return Err(died(stage, status, &log));
-        }
-        if let Some(h) = health.last.values().find(|h| h.state == StageState::Failed as u32) {
-            let stage = Stage::from_code(h.stage).unwrap_or(Stage::Supervisor);
-            return Err(FlightError::Transport(format!("stage {stage} reported a failure")));
-        }
-        let n = recorder.navigated();
-        progress.set(n);
-        if n != last_progress.0 {
-            last_progress = (n, Instant::now());
-        } else if last_progress.1.elapsed() > opts.stall_timeout {
-            let where_: Vec<_> =
-                health.last.iter().map(|(s, h)| format!("{s}: {} done, {} in, {} out", h.frames_done, h.frames_in, h.frames_out)).collect();
-            return Err(FlightError::Stalled(format!(
-                "{n} of {total} frames navigated, none for {:?} ({})",
-                opts.stall_timeout,
-                where_.join("; ")
-            )));
-        }
-        if n >= total && recorder.truths() >= total && health.all_at_least(StageState::Done) {
-            break;
+impl Flight<'_> {
+    /// Takes in everything that arrived.
+    fn drain(&mut self) -> Result<(), FlightError> {
+        let now = Instant::now();
+        let (rec, health, watermark) = (&mut self.recorder, &mut self.health, &mut self.watermark);
+        self.truth_in.drain(|t| rec.on_truth(t))?;
+        self.nav_in.drain(|n| rec.on_nav(n))?;
+        self.ev_in.drain(|e| rec.on_event(e))?;
+        self.coeff_in.drain(|u| {
+            *watermark = (*watermark).max(u.watermark_seq);
+            rec.on_coeff(u)
+        })?;
+        self.hb_in.drain(|h| health.on(h, now))?;
+        Ok(())
+    }
+
+    /// The two-phase barrier for `stages` (all of the graph at the start, one restarted
+    /// stage later): every one Ready — its ports exist — then every one has attached its
+    /// ports in a pass begun after that. At the start we attach our own ports too.
+    fn wait_attached(&mut self, stages: &[Stage], at_start: bool) -> Result<(), FlightError> {
+        let began = Instant::now();
+        let mut all_ready_at: Option<u64> = None;
+        loop {
+            if let Some(t) = all_ready_at {
+                if stages.iter().all(|s| self.health.heartbeat(*s).is_some_and(|h| h.t_mono_ns > t)) {
+                    return Ok(());
+                }
+            } else if self.health.all_at_least(stages, StageState::Ready) {
+                all_ready_at = Some(icd::frames::monotonic_ns());
+                if at_start {
+                    for p in [&self.truth_in as &dyn Connect, &self.nav_in, &self.hb_in, &self.ev_in, &self.coeff_in, &self.control] {
+                        p.connect()?;
+                    }
+                }
+            }
+            if signals::terminated() {
+                return Err(FlightError::Interrupted(signals::signal()));
+            }
+            if let Some((stage, status, log)) = self.children.poll_exit() {
+                if at_start || stages.contains(&stage) {
+                    return Err(died(stage, status, &log));
+                }
+                // Another stage died meanwhile: handled once this one is up.
+                self.children.unpoll((stage, status, log));
+            }
+            if began.elapsed() > self.opts.start_timeout {
+                let missing: Vec<_> = stages.iter().filter(|s| self.health.heartbeat(**s).is_none()).map(|s| s.name()).collect();
+                return Err(FlightError::Launch(format!("stages not ready after {:?}: {}", self.opts.start_timeout, missing.join(", "))));
+            }
+            self.waker.wait(Duration::from_millis(5))?;
+            self.drain()?;
         }
     }
-    drop(progress);
-    control.send(&[ControlFrame { kind: ControlKind::Shutdown as u32, ..Default::default() }])?;
-    children.stop(Duration::from_secs(5));
-    ev_in.drain(|e| recorder.on_event(e))?;
-    coeff_in.drain(|u| recorder.on_coeff(u))?;
-    for p in &children.procs {
-        if let Some(status) = p.exit.filter(|s| !s.success()) {
-            tracing::warn!(stage = %p.stage, %status, "stage exited with an error after the flight");
+
+    /// Flight time of a frame (end of its interval), for events.
+    fn t_ns(&self, seq: u64) -> u64 {
+        seq * self.plan.run.scenario.dt_ns()
+    }
+
+    fn fly(&mut self) -> Result<(), FlightError> {
+        let total = self.plan.run.frames_total();
+        let progress = Progress::new(self.opts.progress, self.plan);
+        let mut last_progress = (0u64, Instant::now());
+        loop {
+            if signals::terminated() {
+                return Err(FlightError::Interrupted(signals::signal()));
+            }
+            self.waker.wait(Duration::from_millis(5))?;
+            self.drain()?;
+            self.inject_process_faults();
+            self.watch_for_hangs();
+            if let Some((stage, status, log)) = self.children.poll_exit() {
+                let failure = self.hung.remove(&stage).map_or(Failure::Exited, |silent| Failure::Hung { silent });
+                self.recover(stage, failure, status, &log)?;
+                last_progress.1 = Instant::now();
+            }
+            if let Some(stage) = self.health.failed(&self.live) {
+                return Err(FlightError::Transport(format!("stage {stage} reported a failure")));
+            }
+            for (stage, misses, seq) in self.health.new_deadline_misses() {
+                tracing::warn!(%stage, misses, "deadline misses: the stage is slow");
+                let _ = seq;
+            }
+            let n = self.recorder.navigated();
+            progress.set(n);
+            if n != last_progress.0 {
+                last_progress = (n, Instant::now());
+            } else if last_progress.1.elapsed() > self.opts.stall_timeout {
+                let where_: Vec<_> = Stage::GRAPH
+                    .iter()
+                    .filter_map(|s| self.health.heartbeat(*s).map(|h| format!("{s}: {} done, {} in, {} out", h.frames_done, h.frames_in, h.frames_out)))
+                    .collect();
+                return Err(FlightError::Stalled(format!(
+                    "{n} of {total} frames navigated, none for {:?} ({})",
+                    self.opts.stall_timeout,
+                    where_.join("; ")
+                )));
+            }
+            if n >= total && self.recorder.truths() >= total && self.health.all_at_least(&self.live, StageState::Done) {
+                return Ok(());
+            }
         }
     }
-    Ok(recorder.report(&health.counters(), "process graph (iceoryx2)", plan.notes.clone()))
+
+    /// The scenario's process faults whose time has come (flight time of the frames
+    /// navigated so far): kill → SIGKILL, hang → SIGSTOP, slow → not yet injected (noted).
+    fn inject_process_faults(&mut self) {
+        let now_s = self.recorder.navigated() as f64 / self.plan.run.scenario.rate_hz as f64;
+        while self.process_faults.first().is_some_and(|p| p.at_s <= now_s) {
+            let pf = self.process_faults.remove(0);
+            let Some(stage) = Stage::GRAPH.into_iter().find(|s| s.name() == pf.process) else { continue };
+            let sig = match pf.action {
+                icd::scenario::ProcessAction::Kill => libc::SIGKILL,
+                icd::scenario::ProcessAction::Hang => libc::SIGSTOP,
+                icd::scenario::ProcessAction::Slow => {
+                    tracing::warn!(%stage, "process fault 'slow' is not injected yet");
+                    continue;
+                }
+            };
+            tracing::info!(%stage, action = ?pf.action, at_s = pf.at_s, "injecting a process fault");
+            self.children.signal(stage, sig);
+        }
+    }
+
+    /// A stage silent past the hang timeout is killed (SIGKILL works on a stopped process
+    /// too); its exit is then handled as a failure, with the silence as the cause.
+    fn watch_for_hangs(&mut self) {
+        for (stage, silent) in self.health.silent(&self.live, Instant::now(), self.opts.hang_timeout) {
+            if self.hung.contains_key(&stage) {
+                continue;
+            }
+            tracing::warn!(%stage, ?silent, "no heartbeat: hung; killing it");
+            self.hung.insert(stage, silent);
+            self.children.signal(stage, libc::SIGKILL);
+        }
+    }
+
+    /// A stage failed: restart it (or degrade, or stop) by the restart policy.
+    fn recover(&mut self, stage: Stage, failure: Failure, status: ExitStatus, log: &Option<PathBuf>) -> Result<(), FlightError> {
+        let noticed = Instant::now();
+        let t_s = self.started.elapsed().as_secs_f64();
+        let last_heard = self.health.heartbeat(stage).map(|h| h.t_mono_ns);
+        let silent_ms = last_heard.map_or(0.0, |t| icd::frames::monotonic_ns().saturating_sub(t) as f64 / 1e6);
+        let cause = match failure {
+            Failure::Exited => format!("exited ({status})"),
+            Failure::Hung { silent } => format!("hung: no heartbeat for {} ms, killed", silent.as_millis()),
+        };
+        tracing::warn!(%stage, %cause, "stage failed");
+        let decision = self.tracker.on_failure(stage, t_s);
+        let (mode, backoff_s) = match &decision {
+            Decision::Stop { reason } => {
+                return Err(FlightError::Escalated { stage, cause, reason: reason.clone(), log_tail: log_tail(log) });
+            }
+            Decision::Restart { after_s, .. } => (None, *after_s),
+            Decision::Degrade(m) => (Some(*m), 0.0),
+        };
+        self.drain()?;
+        let removed = self.bus.remove_dead_nodes()?;
+        tracing::debug!(?removed, "dead nodes removed");
+        let producers: Vec<Stage> = icd::services::producers_for(stage).into_iter().filter(|p| self.live.contains(p)).collect();
+        for &p in &producers {
+            // Producers hold until the replay; one waiting on the dead stage's full buffer
+            // gives up on it first.
+            self.control.send(&[ControlFrame::command(ControlKind::Hold, Some(p), 0)])?;
+            self.children.signal(p, libc::SIGUSR1);
+        }
+        let last_done = self.health.heartbeat(stage).map_or(0, |h| h.frames_done);
+        if mode == Some(Degraded::CalibrationOff) {
+            self.live.retain(|s| *s != Stage::Calibrator);
+            self.control.send(&[ControlFrame::command(ControlKind::CalibrationOff, Some(Stage::Compensator), 0)])?;
+            self.recorder.on_supervision(Event {
+                t_s: self.t_ns(self.recorder.navigated()) as f64 * 1e-9,
+                kind: "restart".into(),
+                sensor: None,
+                process: Some(stage.name().into()),
+                detail: format!("{cause}; restart intensity exceeded: degraded mode, calibration off (the compensator keeps its coefficients)"),
+                seq: self.recorder.navigated(),
+            });
+            return Ok(());
+        }
+        let from_seq = match stage {
+            // The navigator restores the state of its last output the supervisor has.
+            Stage::Navigator => self.recorder.last_nav().map_or(0, |n| n.seq + 1),
+            // Else its last heartbeat's count: it lags the stage by at most a heartbeat
+            // period; the frames in between are done again and their repeats dropped.
+            _ => last_done,
+        };
+        let resume = icd::run::Resume {
+            from_seq,
+            nav: if stage == Stage::Navigator { self.recorder.last_nav() } else { None },
+            coeff_updates: self.recorder.decided_updates().to_vec(),
+            watermark_seq: self.watermark,
+            calibration_off: !self.live.contains(&Stage::Calibrator),
+            plain_lse: self.tracker.degraded(Stage::FdiWeigher) == Some(Degraded::PlainLse),
+        };
+        let restart_no = self.tracker.restarts(stage).max(1);
+        let resume_path = self.plan.run.run_dir.join(icd::run::Resume::file_name(stage, restart_no));
+        resume.write(&resume_path).map_err(|e| FlightError::Launch(format!("{}: {e}", resume_path.display())))?;
+        let backoff_until = noticed + Duration::from_secs_f64(backoff_s);
+        while Instant::now() < backoff_until {
+            self.waker.wait(Duration::from_millis(2))?;
+            self.drain()?;
+        }
+        let pid = self.children.respawn(stage, &[self.run_json, &resume_path], self.opts, restart_no)?;
+        self.health.expect(stage, pid);
+        self.reattach(stage)?;
+        let mut replayed = Vec::new();
+        for &p in &producers {
+            // The replay also ends the hold. The calibrator keeps no ring: its updates came
+            // in the resume file, and its watermarks go on by themselves.
+            let seq = self.replay_point(p, from_seq);
+            self.control.send(&[ControlFrame::command(ControlKind::Replay, Some(p), seq)])?;
+            if p != Stage::Calibrator {
+                replayed.push(format!("{p} from frame {seq}"));
+            }
+        }
+        self.control.send(&[ControlFrame::command(ControlKind::Go, Some(stage), 0)])?;
+        let took = noticed.elapsed();
+        let detail = format!(
+            "{cause}; last heartbeat {silent_ms:.0} ms before it was noticed; restarted in {:.0} ms (back-off {:.0} ms){}, resumed at frame {from_seq}; replayed: {}",
+            took.as_secs_f64() * 1e3,
+            backoff_s * 1e3,
+            if mode == Some(Degraded::PlainLse) { " in degraded mode (plain LSE)" } else { "" },
+            if replayed.is_empty() { "nothing".to_string() } else { replayed.join(", ") }
+        );
+        tracing::info!(%stage, "{detail}");
+        self.recorder.on_supervision(Event {
+            t_s: self.t_ns(from_seq) as f64 * 1e-9,
+            kind: "restart".into(),
+            sensor: None,
+            process: Some(stage.name().into()),
+            detail,
+            seq: from_seq,
+        });
+        Ok(())
+    }
+
+    /// Connects a restarted stage with its peers before any frame flows between them:
+    /// once it is Ready (its ports exist), its producers and consumers attach to the new
+    /// connections (Attach, confirmed by the generation in their heartbeats), then the stage
+    /// makes an attach pass of its own begun after that. (A frame sent into a connection its
+    /// receiver has not attached to is lost once the buffer is full.)
+    fn reattach(&mut self, stage: Stage) -> Result<(), FlightError> {
+        let began = Instant::now();
+        let peers: Vec<Stage> = icd::services::producers_for(stage)
+            .into_iter()
+            .chain(icd::services::consumers_of(stage))
+            .filter(|s| *s != stage && *s != Stage::Supervisor && self.live.contains(s))
+            .collect();
+        self.attach_generation += 1;
+        let generation = self.attach_generation;
+        let mut phase = 0;
+        let mut since = 0u64;
+        loop {
+            match phase {
+                0 if self.health.all_at_least(&[stage], StageState::Ready) => {
+                    self.control.send(&[ControlFrame::command(ControlKind::Attach, None, generation as u64)])?;
+                    for p in [&self.truth_in as &dyn Connect, &self.nav_in, &self.coeff_in, &self.ev_in, &self.hb_in] {
+                        p.connect()?;
+                    }
+                    phase = 1;
+                }
+                1 if peers.iter().all(|p| self.health.heartbeat(*p).is_some_and(|h| h.attached >= generation)) => {
+                    since = icd::frames::monotonic_ns();
+                    phase = 2;
+                }
+                2 if self.health.heartbeat(stage).is_some_and(|h| h.t_mono_ns > since) => return Ok(()),
+                _ => {}
+            }
+            if signals::terminated() {
+                return Err(FlightError::Interrupted(signals::signal()));
+            }
+            if let Some((s, status, log)) = self.children.poll_exit() {
+                if s == stage {
+                    return Err(died(s, status, &log));
+                }
+                self.children.unpoll((s, status, log));
+            }
+            if began.elapsed() > self.opts.start_timeout {
+                return Err(FlightError::Launch(format!("restarted {stage} not attached to its peers after {:?} (phase {phase})", self.opts.start_timeout)));
+            }
+            self.waker.wait(Duration::from_millis(2))?;
+            self.drain()?;
+        }
+    }
+
+    /// Where producer `p` must replay from: the restarted stage's resume point, or earlier
+    /// if another consumer of `p` may have had frames given up on while `p` waited.
+    fn replay_point(&self, p: Stage, from_seq: u64) -> u64 {
+        let mut seq = from_seq;
+        for c in icd::services::consumers_of(p) {
+            let done = match c {
+                Stage::Supervisor if p == Stage::SensorEmulator => self.truth_in.next(),
+                Stage::Supervisor => self.nav_in.next(),
+                c => self.health.heartbeat(c).map_or(from_seq, |h| h.frames_done),
+            };
+            seq = seq.min(done);
+        }
+        seq
+    }
+
+    fn finish(mut self) -> Result<Report, FlightError> {
+        self.control.send(&[ControlFrame::command(ControlKind::Shutdown, None, 0)])?;
+        self.children.stop(Duration::from_secs(5));
+        self.ev_in.drain(|e| self.recorder.on_event(e))?;
+        self.coeff_in.drain(|u| self.recorder.on_coeff(u))?;
+        for p in &self.children.procs {
+            if let Some(status) = p.exit.filter(|s| !s.success()) {
+                tracing::warn!(stage = %p.stage, %status, "stage exited with an error after the flight");
+            }
+        }
+        let tracker = &self.tracker;
+        let counters = self.health.counters(|s| tracker.restarts(s));
+        Ok(self.recorder.report(&counters, "process graph (iceoryx2)", self.plan.notes.clone()))
+    }
+}
+
+fn died(stage: Stage, status: ExitStatus, log: &Option<PathBuf>) -> FlightError {
+    FlightError::StageDied { stage, status: status.to_string(), log_tail: log_tail(log) }
 }

@@ -4,6 +4,7 @@
 //! * [`plan`] — scenario + options → the run configuration every stage starts from.
 //! * [`graph`] — one OS process per stage over iceoryx2: spawn, start, watch, stop, clean.
 //! * [`inproc`] — the same stages as threads over crossbeam channels.
+//! * [`health`] — heartbeats: states, silence, deadline misses.
 //! * [`record`] — the flight recorder both feed; [`report`] — report.json and its tables.
 //! * [`compare`] — without and with in-flight calibration, beside the paper's tables.
 //! * [`plot`] — estimated against true coefficients over time (PNG).
@@ -11,6 +12,7 @@
 
 pub mod compare;
 pub mod graph;
+pub mod health;
 pub mod inproc;
 pub mod plan;
 pub mod plot;
@@ -33,5 +35,9 @@ pub enum Transport {
 /// Flies a plan in process and reports.
 pub fn fly_inproc(plan: &FlightPlan) -> Report {
     let (recorder, counts) = inproc::fly(&plan.run);
-    recorder.report(&counts, "in-process (crossbeam)", plan.notes.clone())
+    let mut notes = plan.notes.clone();
+    if !plan.run.scenario.process_faults.is_empty() {
+        notes.push("process faults are injected only into the process graph, not the in-process pipeline".to_string());
+    }
+    recorder.report(&counts, "in-process (crossbeam)", notes)
 }

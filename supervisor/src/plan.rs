@@ -49,11 +49,9 @@ impl FlightPlan {
             }
         };
         let mut notes = Vec::new();
-        if !scenario.process_faults.is_empty() {
-            notes.push(format!(
-                "{} process fault(s) in the scenario are not injected by `run` in this build",
-                scenario.process_faults.len()
-            ));
+        let slow = scenario.process_faults.iter().filter(|p| p.action == icd::scenario::ProcessAction::Slow).count();
+        if slow > 0 {
+            notes.push(format!("{slow} process fault(s) of action \"slow\" are not injected in this build (kill and hang are)"));
         }
         for n in &notes {
             tracing::warn!("{n}");

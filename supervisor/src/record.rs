@@ -24,6 +24,8 @@ pub struct FlightRecorder {
     /// The calibrator's corrections as they were decided (the last is in force at the end).
     coeff_updates: Vec<CoeffUpdate>,
     coeff_truth: Vec<CoefficientTruth>,
+    /// What the supervisor itself observed (restarts, hangs), ready for the report.
+    supervision: Vec<Event>,
     latency_ns: hdrhistogram::Histogram<u64>,
     digest: u64,
     started: std::time::Instant,
@@ -68,6 +70,7 @@ impl FlightRecorder {
             events: Vec::new(),
             coeff_updates: Vec::new(),
             coeff_truth: Vec::new(),
+            supervision: Vec::new(),
             latency_ns: hdrhistogram::Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("histogram bounds"),
             digest: FNV_OFFSET,
             started: std::time::Instant::now(),
@@ -120,6 +123,21 @@ impl FlightRecorder {
 
     pub fn on_event(&mut self, e: &EventFrame) {
         self.events.push(*e);
+    }
+
+    /// An event the supervisor raised itself.
+    pub fn on_supervision(&mut self, e: Event) {
+        self.supervision.push(e);
+    }
+
+    /// The last navigation output received.
+    pub fn last_nav(&self) -> Option<NavFrame> {
+        self.last_nav
+    }
+
+    /// Every coefficient update decided so far (those carrying a correction), in order.
+    pub fn decided_updates(&self) -> &[CoeffUpdate] {
+        &self.coeff_updates
     }
 
     pub fn nav_digest(&self) -> String {
@@ -229,7 +247,7 @@ impl FlightRecorder {
                 c2_est_per_mps2: est.dc2_per_mps2[i],
             })
             .collect();
-        let mut events: Vec<Event> = self.events.iter().map(Self::event).collect();
+        let mut events: Vec<Event> = self.events.iter().map(Self::event).chain(self.supervision.iter().cloned()).collect();
         events.sort_by(|a, b| a.seq.cmp(&b.seq).then(a.kind.cmp(&b.kind)));
         Report {
             schema: SCHEMA.to_string(),

@@ -29,6 +29,17 @@ fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
     false
 }
 
+fn wait_for<T>(timeout: Duration, mut f: impl FnMut() -> Option<T>) -> Option<T> {
+    let start = Instant::now();
+    while start.elapsed() < timeout {
+        if let Some(x) = f() {
+            return Some(x);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    None
+}
+
 /// Starts a long realtime flight and waits until its five stage processes run.
 fn start_long_flight(tmp: &TempDir) -> (std::process::Child, String, std::path::PathBuf) {
     let file = tmp.path().join("long.toml");
@@ -86,24 +97,32 @@ fn a_killed_supervisor_takes_its_stages_along_and_the_next_run_cleans_up() {
     assert!(supervisor::graph::leftover_shm_files(&run_id).is_empty(), "stale shared memory not cleaned");
 }
 
-/// Until restarts exist, a stage that dies ends the flight: exit 1 naming the stage, and
-/// nothing left behind.
+/// A stage that dies again and again is restarted until the restart policy's intensity
+/// (3 within 60 s) is exceeded; the navigator has no degraded mode, so the fourth death
+/// stops the flight in order: exit 1 naming the stage and the policy, nothing left behind.
 #[test]
-fn a_dead_stage_ends_the_flight_cleanly() {
+fn a_stage_that_keeps_dying_stops_the_flight_by_the_restart_policy() {
     let tmp = TempDir::new("stagedeath");
     let (mut child, run_id, run_dir) = start_long_flight(&tmp);
-    std::thread::sleep(Duration::from_millis(300));
-    let victim = processes_mentioning(&run_id)
-        .into_iter()
-        .find(|pid| std::fs::read_to_string(format!("/proc/{pid}/comm")).is_ok_and(|c| c.trim() == "hexad-navigator"))
-        .expect("navigator process");
-    // SAFETY: killing a process this test's supervisor started.
-    unsafe { libc::kill(victim, libc::SIGKILL) };
-    let status = wait_exit(&mut child, Duration::from_secs(15)).expect("supervisor gives up on a dead stage");
+    let navigator = || {
+        processes_mentioning(&run_id)
+            .into_iter()
+            .find(|pid| std::fs::read_to_string(format!("/proc/{pid}/comm")).is_ok_and(|c| c.trim() == "hexad-navigator"))
+    };
+    let mut killed = Vec::new();
+    for _ in 0..4 {
+        let victim = wait_for(Duration::from_secs(10), || navigator().filter(|p| !killed.contains(p))).expect("a (restarted) navigator");
+        // Let the restart settle (attached and running) before the next blow.
+        std::thread::sleep(Duration::from_millis(300));
+        // SAFETY: killing a process this test's supervisor started.
+        unsafe { libc::kill(victim, libc::SIGKILL) };
+        killed.push(victim);
+    }
+    let status = wait_exit(&mut child, Duration::from_secs(15)).expect("the supervisor stops the flight");
     let mut err = String::new();
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
     assert_eq!(status.code(), Some(1), "{err}");
-    assert!(err.contains("navigator died"), "{err}");
+    assert!(err.contains("navigator") && err.contains("restart policy exceeded"), "{err}");
     assert!(wait_until(Duration::from_secs(5), || processes_mentioning(&run_id).is_empty()));
     assert!(!run_dir.exists());
     assert!(supervisor::graph::leftover_shm_files(&run_id).is_empty());
