@@ -222,7 +222,16 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Outbox<T> {
         }
         for chunk in frames.chunks(self.max_frames) {
             let sample = self.publisher.loan_slice_uninit(chunk.len()).map_err(ctx(format!("loan on {}", self.topic)))?;
-            sample.write_from_slice(chunk).send().map_err(ctx(format!("send on {}", self.topic)))?;
+            match sample.write_from_slice(chunk).send() {
+                Ok(_) => {}
+                // The supervisor's signal cut short the wait on a full consumer (the wait
+                // fails on EINTR): the slice went to a subset of the consumers, and the ones
+                // it missed are given it again by the replay that follows the restart.
+                Err(iceoryx2::port::SendError::InternalError) if signals::consumer_lost() => {
+                    tracing::warn!(topic = self.topic, "a wait on a lost consumer was cut short; the restart replays what it missed");
+                }
+                Err(e) => return Err(BusError(format!("send on {}: {e:?}", self.topic))),
+            }
         }
         self.notify()
     }

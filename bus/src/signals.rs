@@ -22,11 +22,19 @@ extern "C" fn on_signal(sig: libc::c_int) {
 
 /// Installs the handlers (idempotent).
 pub fn install() {
-    for (sig, handler) in [(libc::SIGTERM, on_signal as *const () as usize), (libc::SIGINT, on_signal as *const () as usize), (libc::SIGUSR1, on_consumer_lost as *const () as usize)] {
+    // SIGUSR1 restarts interrupted calls: it must not fail a send or a wait half-way (the
+    // waiting send polls its flag between retries anyway).
+    let handlers = [
+        (libc::SIGTERM, on_signal as *const () as usize, 0),
+        (libc::SIGINT, on_signal as *const () as usize, 0),
+        (libc::SIGUSR1, on_consumer_lost as *const () as usize, libc::SA_RESTART),
+    ];
+    for (sig, handler, flags) in handlers {
         // SAFETY: the handlers only store into atomics, which is async-signal-safe.
         unsafe {
             let mut action: libc::sigaction = std::mem::zeroed();
             action.sa_sigaction = handler;
+            action.sa_flags = flags;
             libc::sigemptyset(&mut action.sa_mask);
             libc::sigaction(sig, &action, std::ptr::null_mut());
         }

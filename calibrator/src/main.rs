@@ -1,6 +1,7 @@
 //! hexad-calibrator: comp and est in, coeff out. All logic is in the library.
 
 use bus::{SeqInbox, StageContext, Work};
+use icd::frames::ControlKind;
 use calibrator::{Calibrator, CalibratorConfig};
 use icd::frames::{CoeffUpdate, CompFrame, EstFrame};
 use icd::services::{COEFF, COMP, EST};
@@ -23,13 +24,21 @@ fn main() -> ExitCode {
     let decided = ctx.resume.as_ref().map(|r| r.coeff_updates.clone()).unwrap_or_default();
     let mut cal = Calibrator::new(CalibratorConfig::from_scenario(&ctx.run.scenario)).resumed(first, &decided);
     let mut updates = Vec::new();
-    // A restarted compensator gets the updates from the supervisor's record, not from here.
+    // Every update issued: asked to replay (the compensator was restarted), the calibrator
+    // sends them all again with its latest watermark — one may have gone out while there
+    // was no compensator to take it. Repeats are recognized as such.
+    let mut issued = decided;
     ctx.run(&[&comp_in, &est_in, &coeff_out], |tick| {
+        if tick.controls.iter().any(|c| c.kind() == ControlKind::Replay) {
+            let watermark = CoeffUpdate { watermark_seq: cal.next_seq(), ..Default::default() };
+            coeff_out.send(&issued.iter().copied().chain([watermark]).collect::<Vec<_>>())?;
+        }
         let c = &mut *tick.counters;
         let n = comp_in.drain(|f| cal.push_comp(f))? + est_in.drain(|f| cal.push_est(f))?;
         c.frames_in += n as u64;
         cal.drain(&mut updates);
         coeff_out.send(&updates)?;
+        issued.extend(updates.iter().filter(|u| u.sensors != 0 || u.condemn != 0));
         c.frames_out += updates.iter().filter(|u| u.sensors != 0 || u.condemn != 0).count() as u64;
         updates.clear();
         c.frames_done = cal.next_seq();

@@ -86,6 +86,8 @@ pub struct Compensator {
     /// Accepted updates not yet in effect, in effective-seq order.
     pending: VecDeque<CoeffUpdate>,
     newest_version: u32,
+    /// Every update accepted, so that a repeat is known for one.
+    accepted: Vec<CoeffUpdate>,
     seq: SeqGuard,
     /// The calibrator has worked on every frame before this one.
     watermark: u64,
@@ -102,6 +104,7 @@ impl Compensator {
             current: CoeffSet::from_ground(ground),
             pending: VecDeque::new(),
             newest_version: 0,
+            accepted: Vec::new(),
             seq: SeqGuard::default(),
             watermark: 0,
             loop_latency: None,
@@ -120,12 +123,14 @@ impl Compensator {
     /// calibrator decided so far (each applies from its own effective frame, as before the
     /// restart) and the calibrator's latest watermark.
     pub fn resumed(mut self, from_seq: u64, updates: &[CoeffUpdate], watermark_seq: u64) -> Compensator {
-        self.seq = SeqGuard::starting_at(from_seq);
+        // Offered before the frame guard moves: an update whose frame has passed is in
+        // effect from the first frame compensated, not too late.
         for u in updates {
             if let Err(e) = self.offer(u) {
                 tracing::warn!(version = u.version, "an update recorded before the restart is refused again: {e:?}");
             }
         }
+        self.seq = SeqGuard::starting_at(from_seq);
         self.watermark = self.watermark.max(watermark_seq);
         self
     }
@@ -166,6 +171,10 @@ impl Compensator {
         if !all.clone().all(|x| x.is_finite()) {
             return Err(Rejection::NotFinite);
         }
+        if self.accepted.contains(u) {
+            // A repeat (the calibrator sends its updates again to a restarted compensator).
+            return Ok(());
+        }
         if u.version <= self.newest_version {
             return Err(Rejection::Stale { have: self.newest_version });
         }
@@ -179,6 +188,7 @@ impl Compensator {
             }
         }
         self.newest_version = u.version;
+        self.accepted.push(*u);
         let at = self.pending.partition_point(|p| p.effective_seq <= u.effective_seq);
         self.pending.insert(at, *u);
         Ok(())

@@ -28,7 +28,7 @@ pub mod lse;
 pub mod proposed;
 pub mod weight_rule;
 
-use icd::frames::{ALL_ACCELS, CompFrame, EstFrame, EventFrame, EventKind, FdiMode, SensorMask, SeqGuard};
+use icd::frames::{ALL_ACCELS, CompFrame, EstFrame, EventFrame, EventKind, FdiMode, OperatorCommand, SensorMask, SeqGuard};
 use icd::geometry::hexad_h;
 use icd::scenario::{Scenario, Scheme};
 use icd::stage::Stage;
@@ -83,6 +83,10 @@ pub struct Weigher {
     weigh: Weigh,
     condemned: SensorMask,
     projector: Option<(SensorMask, SMatrix<f64, ACCELS, ACCELS>)>,
+    /// Operator commands not yet in effect, by the frame they take effect at.
+    commands: Vec<(u64, OperatorCommand)>,
+    /// Sensors an operator took out.
+    commanded_out: SensorMask,
 }
 
 impl Weigher {
@@ -99,6 +103,42 @@ impl Weigher {
             weigh: Weigh::new(cfg.weighing),
             condemned: 0,
             projector: None,
+            commands: Vec::new(),
+            commanded_out: 0,
+        }
+    }
+
+    /// Queues an operator command to take effect at frame `seq` (and stay in effect): the
+    /// same frame whatever the transport, so the flight stays deterministic.
+    pub fn command(&mut self, seq: u64, cmd: OperatorCommand) {
+        let at = self.commands.partition_point(|(s, _)| *s <= seq);
+        self.commands.insert(at, (seq, cmd));
+    }
+
+    /// Applies the commands due at frame `c`, raising an event for each.
+    fn apply_commands(&mut self, c: &CompFrame, events: &mut Vec<EventFrame>) {
+        while self.commands.first().is_some_and(|(s, _)| *s <= c.seq) {
+            let (_, cmd) = self.commands.remove(0);
+            tracing::info!(seq = c.seq, ?cmd, "operator command");
+            let event = |kind| EventFrame::new(kind, Stage::FdiWeigher, c.seq, c.t_ns);
+            match cmd {
+                OperatorCommand::Isolate(k) => {
+                    self.commanded_out |= 1 << k;
+                    events.push(event(EventKind::Isolated).with_sensor(k).with_values(0.0, IsolationCause::Commanded as u32 as f64));
+                }
+                OperatorCommand::Reinstate(k) => {
+                    self.commanded_out &= !(1 << k);
+                    self.isolated &= !(1 << k);
+                    self.persistence[k] = 0;
+                    // value2 −1 marks a commanded reinstatement (a weighed one carries its weight).
+                    events.push(event(EventKind::Reinstated).with_sensor(k).with_values(0.0, -1.0));
+                }
+                OperatorCommand::Weighted(w) => {
+                    self.cfg.scheme.weighted_lse = w;
+                    self.isolated = 0;
+                    events.push(event(EventKind::Reconfigured).with_values(w as u32 as f64, 0.0));
+                }
+            }
         }
     }
 
@@ -142,6 +182,7 @@ impl Weigher {
             );
         }
         self.condemned |= c.condemned & ALL_ACCELS;
+        self.apply_commands(c, events);
         if self.cfg.scheme.weighted_lse { Some(self.step_proposed(c, events)) } else { Some(self.step_classical(c, events)) }
     }
 
@@ -181,8 +222,8 @@ impl Weigher {
 
     fn step_classical(&mut self, c: &CompFrame, events: &mut Vec<EventFrame>) -> EstFrame {
         loop {
-            let used = c.valid & !self.isolated & !self.condemned & ALL_ACCELS;
-            let mut est = self.frame(c, used, self.isolated | self.condemned);
+            let used = c.valid & !self.isolated & !self.condemned & !self.commanded_out & ALL_ACCELS;
+            let mut est = self.frame(c, used, self.isolated | self.condemned | self.commanded_out);
             let Some(sol) = lse::solve(&self.h, &c.accel_mps2, used, &[1.0; ACCELS]) else {
                 est.mode = FdiMode::NoSolution as u8;
                 est.used = 0;
@@ -213,8 +254,8 @@ impl Weigher {
     }
 
     fn step_proposed(&mut self, c: &CompFrame, events: &mut Vec<EventFrame>) -> EstFrame {
-        let usable = c.valid & !self.condemned & ALL_ACCELS;
-        let mut est = self.frame(c, usable, self.condemned);
+        let usable = c.valid & !self.condemned & !self.commanded_out & ALL_ACCELS;
+        let mut est = self.frame(c, usable, self.condemned | self.commanded_out);
         let (Some(unweighted), Some(projector)) =
             (lse::solve(&self.h, &c.accel_mps2, usable, &[1.0; ACCELS]), self.residual_projector(usable))
         else {
@@ -240,7 +281,7 @@ impl Weigher {
         let used = usable & !w.out;
         self.isolated = w.out & usable;
         est.used = used;
-        est.isolated = self.isolated | self.condemned;
+        est.isolated = self.isolated | self.condemned | self.commanded_out;
         est.weights = w.weights;
         est.fault_estimate_mps2 = w.fault_estimate_mps2;
         est.suspects = w.suspects;

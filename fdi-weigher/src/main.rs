@@ -2,7 +2,7 @@
 
 use bus::{ReplayOutbox, SeqInbox, StageContext, pump};
 use fdi_weigher::{Weigher, WeigherConfig};
-use icd::frames::{CompFrame, EstFrame};
+use icd::frames::{CompFrame, ControlKind, EstFrame, OperatorCommand};
 use icd::services::{COMP, EST};
 use icd::stage::Stage;
 use std::process::ExitCode;
@@ -27,5 +27,13 @@ fn main() -> ExitCode {
         scenario.scheme.weighted_lse = false;
     }
     let mut weigher = Weigher::new(WeigherConfig::from_scenario(&scenario)).resumed(first);
-    ctx.run(&[&comp_in, &est_out], |tick| pump(tick, &comp_in, &est_out, batch, total, |c, ev| weigher.step(c, ev)))
+    ctx.run(&[&comp_in, &est_out], |tick| {
+        for c in tick.controls.iter().filter(|c| c.kind() == ControlKind::Operator) {
+            match OperatorCommand::from_code(c.arg) {
+                Some(cmd) => weigher.command(c.seq, cmd),
+                None => tracing::error!(code = c.arg, "unknown operator command ignored"),
+            }
+        }
+        pump(tick, &comp_in, &est_out, batch, total, |c, ev| weigher.step(c, ev))
+    })
 }

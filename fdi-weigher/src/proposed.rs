@@ -55,6 +55,8 @@ pub enum IsolationCause {
     WeightRule = 2,
     /// The calibrator found it beyond correction.
     Condemned = 3,
+    /// An operator command.
+    Commanded = 4,
 }
 
 /// What the weighing decided for a frame.
@@ -161,6 +163,13 @@ impl Weigh {
             weights[i] = if usable & (1 << i) == 0 || suspended { 0.0 } else { self.table_weight[i] };
             if weights[i] == 0.0 {
                 out |= 1 << i;
+            }
+            if usable & (1 << i) == 0 {
+                // Out of the sensor set for another reason (invalid, condemned, commanded),
+                // which has its own event: the weight rule did not decide this — nor does it
+                // decide the return, unless its own weight changed meanwhile.
+                self.last_weight[i] = self.table_weight[i];
+                continue;
             }
             self.note_change(i, weights[i], suspended, seq, t_ns, events);
         }

@@ -271,6 +271,9 @@ pub enum ControlKind {
     /// A consumer died: stop producing until the Replay that follows its restart (which
     /// releases the hold), so nothing is sent into a connection it has not attached to.
     Hold = 6,
+    /// Operator command for the weigher: `seq` the frame it takes effect at, `arg` the
+    /// [`OperatorCommand`] code.
+    Operator = 7,
 }
 
 impl ControlKind {
@@ -282,6 +285,7 @@ impl ControlKind {
             4 => ControlKind::CalibrationOff,
             5 => ControlKind::Attach,
             6 => ControlKind::Hold,
+            7 => ControlKind::Operator,
             _ => ControlKind::None,
         }
     }
@@ -316,6 +320,58 @@ impl ControlFrame {
     }
 }
 
+/// What an operator can tell the weigher during a flight.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OperatorCommand {
+    /// Take accelerometer `k` (0-based) out of the solution.
+    Isolate(usize),
+    /// Put it back (also undoing a classical isolation).
+    Reinstate(usize),
+    /// The proposed scheme (weighted LSE) if true, the classical one if false.
+    Weighted(bool),
+}
+
+impl OperatorCommand {
+    /// `arg` of an Operator control frame: 1x isolate, 2x reinstate, 30/31 scheme.
+    pub fn code(self) -> i64 {
+        match self {
+            OperatorCommand::Isolate(k) => 10 + k as i64,
+            OperatorCommand::Reinstate(k) => 20 + k as i64,
+            OperatorCommand::Weighted(w) => 30 + w as i64,
+        }
+    }
+
+    pub fn from_code(code: i64) -> Option<OperatorCommand> {
+        match code {
+            10..=15 => Some(OperatorCommand::Isolate((code - 10) as usize)),
+            20..=25 => Some(OperatorCommand::Reinstate((code - 20) as usize)),
+            30 | 31 => Some(OperatorCommand::Weighted(code == 31)),
+            _ => None,
+        }
+    }
+
+    /// The scenario's commands, each with the frame it takes effect at, in order.
+    pub fn from_scenario(s: &crate::scenario::Scenario) -> Vec<(u64, OperatorCommand)> {
+        use crate::scenario::{CommandAction, SchemeName};
+        let mut out: Vec<(u64, OperatorCommand)> = s
+            .commands
+            .iter()
+            .filter_map(|c| {
+                let seq = (c.at_s * s.rate_hz as f64).round() as u64;
+                let k = c.sensor.map(|k| k as usize - 1);
+                let cmd = match c.action {
+                    CommandAction::Isolate => OperatorCommand::Isolate(k?),
+                    CommandAction::Reinstate => OperatorCommand::Reinstate(k?),
+                    CommandAction::Scheme => OperatorCommand::Weighted(c.scheme? == SchemeName::Proposed),
+                };
+                Some((seq, cmd))
+            })
+            .collect();
+        out.sort_by_key(|(seq, _)| *seq);
+        out
+    }
+}
+
 /// Event kinds of the report (DESIGN §7), as the stages raise them.
 #[repr(u32)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -330,10 +386,12 @@ pub enum EventKind {
     DeadlineMiss = 8,
     FrameGap = 9,
     BadFrame = 10,
+    /// The weigher switched scheme on an operator command (hexad addition).
+    Reconfigured = 11,
 }
 
 impl EventKind {
-    pub const ALL: [EventKind; 10] = [
+    pub const ALL: [EventKind; 11] = [
         EventKind::Detected,
         EventKind::Isolated,
         EventKind::Reinstated,
@@ -344,6 +402,7 @@ impl EventKind {
         EventKind::DeadlineMiss,
         EventKind::FrameGap,
         EventKind::BadFrame,
+        EventKind::Reconfigured,
     ];
 
     /// The name used in `report.json`.
@@ -359,6 +418,7 @@ impl EventKind {
             EventKind::DeadlineMiss => "deadline_miss",
             EventKind::FrameGap => "frame_gap",
             EventKind::BadFrame => "bad_frame",
+            EventKind::Reconfigured => "reconfigured",
         }
     }
 
@@ -450,9 +510,19 @@ mod tests {
                 "restart",
                 "deadline_miss",
                 "frame_gap",
-                "bad_frame"
+                "bad_frame",
+                // hexad addition: an operator's scheme switch.
+                "reconfigured"
             ]
         );
+    }
+
+    #[test]
+    fn operator_commands_round_trip_through_a_control_frame() {
+        for cmd in (0..6).flat_map(|k| [OperatorCommand::Isolate(k), OperatorCommand::Reinstate(k)]).chain([false, true].map(OperatorCommand::Weighted)) {
+            assert_eq!(OperatorCommand::from_code(cmd.code()), Some(cmd));
+        }
+        assert_eq!(OperatorCommand::from_code(16), None);
     }
 
     #[test]

@@ -324,6 +324,41 @@ pub struct ProcessFault {
     pub action: ProcessAction,
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CommandAction {
+    /// Take a sensor out of the solution.
+    Isolate,
+    /// Put it back.
+    Reinstate,
+    /// Switch the weigher's scheme.
+    Scheme,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SchemeName {
+    /// Equal-weight LSE, classical isolation.
+    Classical,
+    /// Table-4 weights, weighted LSE.
+    Proposed,
+}
+
+/// `[[command]]` (hexad addition): an operator command the supervisor sends the weigher
+/// over the control service, taking effect at the frame of `at_s`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Command {
+    pub at_s: f64,
+    pub action: CommandAction,
+    /// Accelerometer 1..6, for isolate and reinstate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<u32>,
+    /// For scheme.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scheme: Option<SchemeName>,
+}
+
 /// A scenario: what to fly and what goes wrong on the way.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -352,6 +387,8 @@ pub struct Scenario {
     pub faults: Vec<SensorFault>,
     #[serde(default, rename = "process_fault")]
     pub process_faults: Vec<ProcessFault>,
+    #[serde(default, rename = "command", skip_serializing_if = "Vec::is_empty")]
+    pub commands: Vec<Command>,
 }
 
 fn default_rate_hz() -> u32 {
@@ -532,6 +569,30 @@ impl Scenario {
                 bad(&at("at_s"), format!("{}: want a time in [0, {duration}) s", pf.at_s));
             }
         }
+        for (i, c) in self.commands.iter().enumerate() {
+            let at = |k: &str| format!("command[{}].{k}", i + 1);
+            if !(c.at_s.is_finite() && c.at_s >= 0.0 && c.at_s < duration) {
+                bad(&at("at_s"), format!("{}: want a time in [0, {duration}) s", c.at_s));
+            }
+            match c.action {
+                CommandAction::Isolate | CommandAction::Reinstate => {
+                    if !c.sensor.is_some_and(|k| (1..=6).contains(&k)) {
+                        bad(&at("sensor"), format!("{:?}: want an accelerometer 1..6 for {:?}", c.sensor, c.action));
+                    }
+                    if c.scheme.is_some() {
+                        bad(&at("scheme"), format!("only for action = \"scheme\", not {:?}", c.action));
+                    }
+                }
+                CommandAction::Scheme => {
+                    if c.scheme.is_none() {
+                        bad(&at("scheme"), "missing: want \"classical\" or \"proposed\"".to_string());
+                    }
+                    if c.sensor.is_some() {
+                        bad(&at("sensor"), "only for isolate and reinstate".to_string());
+                    }
+                }
+            }
+        }
         errs
     }
 
@@ -582,6 +643,9 @@ impl Scenario {
         }
         for p in &self.process_faults {
             out += &format!("  process fault: {:?} {} at {} s\n", p.action, p.process, p.at_s);
+        }
+        for c in &self.commands {
+            out += &format!("  command: {:?} {} at {} s\n", c.action, c.sensor.map_or_else(|| format!("{:?}", c.scheme.unwrap_or(SchemeName::Proposed)), |k| format!("sensor {k}")), c.at_s);
         }
         out
     }

@@ -461,12 +461,27 @@ fn supervise(plan: &FlightPlan, opts: &GraphOptions, bus: &Bus, run_json: &Path)
     };
     f.wait_attached(&Stage::GRAPH, true)?;
     f.control.send(&[ControlFrame::command(ControlKind::Go, None, 0)])?;
+    f.send_operator_commands()?;
     tracing::debug!(run = %run.run_id, scenario = %run.scenario.name, "go");
     f.fly()?;
     f.finish()
 }
 
 impl Flight<'_> {
+    /// The scenario's operator commands, to the weigher over the control service, each
+    /// naming the frame it takes effect at (sent at once: in fast pace the weigher may be
+    /// far ahead of the wall clock; it holds them until their frame).
+    fn send_operator_commands(&self) -> Result<(), FlightError> {
+        let frames: Vec<ControlFrame> = icd::frames::OperatorCommand::from_scenario(&self.plan.run.scenario)
+            .into_iter()
+            .map(|(seq, cmd)| ControlFrame { arg: cmd.code(), ..ControlFrame::command(ControlKind::Operator, Some(Stage::FdiWeigher), seq) })
+            .collect();
+        for chunk in frames.chunks(8) {
+            self.control.send(chunk)?;
+        }
+        Ok(())
+    }
+
     /// Takes in everything that arrived.
     fn drain(&mut self) -> Result<(), FlightError> {
         let now = Instant::now();
@@ -626,10 +641,16 @@ impl Flight<'_> {
         let removed = self.bus.remove_dead_nodes()?;
         tracing::debug!(?removed, "dead nodes removed");
         let producers: Vec<Stage> = icd::services::producers_for(stage).into_iter().filter(|p| self.live.contains(p)).collect();
+        // The frame producers hold until the replay (nothing must be sent into a connection
+        // the new stage has not attached to). Not the calibrator: its coefficient stream is
+        // deep (256 slices) and small, and held it would stop draining the weigher, which
+        // then could not attach either.
+        let held: Vec<Stage> = producers.iter().copied().filter(|p| *p != Stage::Calibrator).collect();
         for &p in &producers {
-            // Producers hold until the replay; one waiting on the dead stage's full buffer
-            // gives up on it first.
-            self.control.send(&[ControlFrame::command(ControlKind::Hold, Some(p), 0)])?;
+            if held.contains(&p) {
+                self.control.send(&[ControlFrame::command(ControlKind::Hold, Some(p), 0)])?;
+            }
+            // One waiting on the dead stage's full buffer gives up on it.
             self.children.signal(p, libc::SIGUSR1);
         }
         let last_done = self.health.heartbeat(stage).map_or(0, |h| h.frames_done);
@@ -674,15 +695,18 @@ impl Flight<'_> {
         self.reattach(stage)?;
         let mut replayed = Vec::new();
         for &p in &producers {
-            // The replay also ends the hold. The calibrator keeps no ring: its updates came
-            // in the resume file, and its watermarks go on by themselves.
+            // The replay also ends the hold. The calibrator keeps no ring (its updates came
+            // in the resume file): it answers with its latest watermark, which may have gone
+            // out before the new compensator was there to take it.
             let seq = self.replay_point(p, from_seq);
             self.control.send(&[ControlFrame::command(ControlKind::Replay, Some(p), seq)])?;
-            if p != Stage::Calibrator {
-                replayed.push(format!("{p} from frame {seq}"));
-            }
+            replayed.push(if p == Stage::Calibrator { "calibrator its watermark".to_string() } else { format!("{p} from frame {seq}") });
         }
         self.control.send(&[ControlFrame::command(ControlKind::Go, Some(stage), 0)])?;
+        if stage == Stage::FdiWeigher {
+            // All of them again: those already due take effect at its first frame.
+            self.send_operator_commands()?;
+        }
         let took = noticed.elapsed();
         let detail = format!(
             "{cause}; last heartbeat {silent_ms:.0} ms before it was noticed; restarted in {:.0} ms (back-off {:.0} ms){}, resumed at frame {from_seq}; replayed: {}",
@@ -745,7 +769,19 @@ impl Flight<'_> {
                 self.children.unpoll((s, status, log));
             }
             if began.elapsed() > self.opts.start_timeout {
-                return Err(FlightError::Launch(format!("restarted {stage} not attached to its peers after {:?} (phase {phase})", self.opts.start_timeout)));
+                let states: Vec<String> = peers
+                    .iter()
+                    .chain([&stage])
+                    .map(|p| match self.health.heartbeat(*p) {
+                        Some(h) => format!("{p}: {:?}, attached {}", StageState::from_code(h.state), h.attached),
+                        None => format!("{p}: not heard"),
+                    })
+                    .collect();
+                return Err(FlightError::Launch(format!(
+                    "restarted {stage} not attached to its peers after {:?} (phase {phase}, generation {generation}; {})",
+                    self.opts.start_timeout,
+                    states.join("; ")
+                )));
             }
             self.waker.wait(Duration::from_millis(2))?;
             self.drain()?;

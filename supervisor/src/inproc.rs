@@ -120,6 +120,9 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
     });
 
     let mut w = Weigher::new(WeigherConfig::from_scenario(&run.scenario));
+    for (seq, cmd) in icd::frames::OperatorCommand::from_scenario(&run.scenario) {
+        w.command(seq, cmd);
+    }
     let ev = ev_tx.clone();
     let weigher =
         thread::spawn(move || relay(Stage::FdiWeigher, comp_fdi_rx, &[est_nav_tx, est_cal_tx], ev, |f, events| w.step(f, events)));

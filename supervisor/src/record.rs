@@ -168,9 +168,14 @@ impl FlightRecorder {
                 0 => format!("estimated error {:.3} mg past the classical threshold", e.value / MG_MPS2),
                 1 => "suspended: blamed by the parity test in consecutive frames".to_string(),
                 2 => format!("2-s estimated error {:.0} µg past the last weight band", e.value / icd::UG_MPS2),
-                _ => "condemned by the calibrator: beyond correction".to_string(),
+                3 => "condemned by the calibrator: beyond correction".to_string(),
+                _ => "by operator command".to_string(),
             },
+            Some(EventKind::Reinstated) if e.value2 == -1.0 => "by operator command".to_string(),
             Some(EventKind::Reinstated) => format!("back in the solution at weight {:.2}", e.value2),
+            Some(EventKind::Reconfigured) => {
+                format!("scheme switched by operator command: {}", if e.value == 1.0 { "proposed (weighted LSE)" } else { "classical (plain LSE)" })
+            }
             Some(EventKind::WeightChange) => {
                 format!("weight {:.2} for a 2-s estimated error of {:.0} µg", e.value2, e.value / icd::UG_MPS2)
             }
