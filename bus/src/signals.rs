@@ -63,3 +63,9 @@ pub fn signal() -> i32 {
 pub fn request_termination() {
     TERMINATE.store(true, Ordering::SeqCst);
 }
+
+/// Takes back a termination request (a drill that stopped one flight goes on to the next).
+pub fn clear_termination() {
+    TERMINATE.store(false, Ordering::SeqCst);
+    SIGNAL.store(0, Ordering::SeqCst);
+}

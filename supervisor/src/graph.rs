@@ -11,7 +11,7 @@
 use crate::plan::{FlightPlan, runs_root};
 use crate::record::FlightRecorder;
 use crate::health::Health;
-use crate::report::{Event, Report};
+use crate::report::{Event, Report, RestartReport};
 use crate::restart::{Decision, Degraded, RestartPolicy, RestartTracker};
 use bus::ports::iox_prefix;
 use bus::{Bus, BusError, Connect, Inbox, Outbox, SeqInbox, signals};
@@ -402,6 +402,26 @@ enum Failure {
     Hung { silent: Duration },
 }
 
+/// How long a `slow` process fault lasts (wall time).
+pub const SLOW_FOR: Duration = Duration::from_secs(1);
+
+/// Slows a process to a fifth of its speed for `how_long`: stopped 4 ms of every 5 (the
+/// stop is shorter than the hang timeout, so it is slow, not hung). A thread of its own, so
+/// the supervisor's loop goes on; it always leaves the process running.
+fn slow_down(pid: i32, how_long: Duration) {
+    std::thread::spawn(move || {
+        let end = Instant::now() + how_long;
+        while Instant::now() < end {
+            // SAFETY: signalling our own child by pid.
+            unsafe { libc::kill(pid, libc::SIGSTOP) };
+            std::thread::sleep(Duration::from_millis(4));
+            // SAFETY: as above.
+            unsafe { libc::kill(pid, libc::SIGCONT) };
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    });
+}
+
 /// A flight through the graph, from spawn to report.
 struct Flight<'a> {
     plan: &'a FlightPlan,
@@ -427,6 +447,8 @@ struct Flight<'a> {
     hung: BTreeMap<Stage, Duration>,
     /// Generation of the last Attach command.
     attach_generation: u32,
+    /// When the supervisor injected a process fault into each stage (for the evidence).
+    injected: BTreeMap<Stage, Instant>,
     /// Process faults of the scenario not yet injected, earliest first.
     process_faults: Vec<icd::scenario::ProcessFault>,
     started: Instant,
@@ -456,6 +478,7 @@ fn supervise(plan: &FlightPlan, opts: &GraphOptions, bus: &Bus, run_json: &Path)
         watermark: 0,
         hung: BTreeMap::new(),
         attach_generation: 0,
+        injected: BTreeMap::new(),
         process_faults,
         started: Instant::now(),
     };
@@ -596,11 +619,15 @@ impl Flight<'_> {
                 icd::scenario::ProcessAction::Kill => libc::SIGKILL,
                 icd::scenario::ProcessAction::Hang => libc::SIGSTOP,
                 icd::scenario::ProcessAction::Slow => {
-                    tracing::warn!(%stage, "process fault 'slow' is not injected yet");
+                    if let Some(pid) = self.children.pid(stage) {
+                        tracing::info!(%stage, at_s = pf.at_s, "injecting a process fault: slowed to a fifth for {SLOW_FOR:?}");
+                        slow_down(pid, SLOW_FOR);
+                    }
                     continue;
                 }
             };
             tracing::info!(%stage, action = ?pf.action, at_s = pf.at_s, "injecting a process fault");
+            self.injected.insert(stage, Instant::now());
             self.children.signal(stage, sig);
         }
     }
@@ -629,6 +656,7 @@ impl Flight<'_> {
             Failure::Hung { silent } => format!("hung: no heartbeat for {} ms, killed", silent.as_millis()),
         };
         tracing::warn!(%stage, %cause, "stage failed");
+        let detection_ms = self.injected.remove(&stage).map(|t| noticed.saturating_duration_since(t).as_secs_f64() * 1e3);
         let decision = self.tracker.on_failure(stage, t_s);
         let (mode, backoff_s) = match &decision {
             Decision::Stop { reason } => {
@@ -664,6 +692,14 @@ impl Flight<'_> {
                 process: Some(stage.name().into()),
                 detail: format!("{cause}; restart intensity exceeded: degraded mode, calibration off (the compensator keeps its coefficients)"),
                 seq: self.recorder.navigated(),
+            });
+            self.recorder.on_restart(RestartReport {
+                process: stage.name().into(),
+                cause,
+                detection_ms,
+                restart_ms: 0.0,
+                resumed_seq: self.recorder.navigated(),
+                mode: "degraded: calibration off".into(),
             });
             return Ok(());
         }
@@ -716,6 +752,14 @@ impl Flight<'_> {
             if replayed.is_empty() { "nothing".to_string() } else { replayed.join(", ") }
         );
         tracing::info!(%stage, "{detail}");
+        self.recorder.on_restart(RestartReport {
+            process: stage.name().into(),
+            cause: cause.clone(),
+            detection_ms,
+            restart_ms: took.as_secs_f64() * 1e3,
+            resumed_seq: from_seq,
+            mode: if mode == Some(Degraded::PlainLse) { "degraded: plain LSE".into() } else { "normal".into() },
+        });
         self.recorder.on_supervision(Event {
             t_s: self.t_ns(from_seq) as f64 * 1e-9,
             kind: "restart".into(),

@@ -6,11 +6,13 @@
 //! * [`inproc`] — the same stages as threads over crossbeam channels.
 //! * [`health`] — heartbeats: states, silence, deadline misses.
 //! * [`record`] — the flight recorder both feed; [`report`] — report.json and its tables.
+//! * [`drill`] — fault-injection drills and their verdicts.
 //! * [`compare`] — without and with in-flight calibration, beside the paper's tables.
 //! * [`plot`] — estimated against true coefficients over time (PNG).
 //! * [`restart`] — the restart policy (pure state machine).
 
 pub mod compare;
+pub mod drill;
 pub mod graph;
 pub mod health;
 pub mod inproc;

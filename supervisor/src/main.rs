@@ -57,6 +57,19 @@ enum Command {
         #[command(flatten)]
         common: Common,
     },
+    /// Fault-injection drills: the built-in catalogue (all, or the ones named), or your own
+    /// drill scenarios (TOML files with [[process_fault]]); a verdict with evidence per
+    /// drill, a summary table, drills.json. Exit 0 only if every drill passed.
+    Drill {
+        /// Drill names (see --list) or scenario files; none: the whole catalogue.
+        drills: Vec<String>,
+        /// List the built-in drills and exit.
+        #[arg(long)]
+        list: bool,
+        /// Where drills.json goes (default: a new folder under runs/).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Validate a scenario file and say what it would fly.
     Check { scenario: String },
 }
@@ -126,6 +139,84 @@ fn plots(with: &Report, out: &std::path::Path, stem: &str) -> Vec<String> {
             vec![format!("no plot: {e}")]
         }
     }
+}
+
+fn drill_command(names: &[String], list: bool, out: Option<PathBuf>) -> ExitCode {
+    use supervisor::drill::{self, Drill, DrillKind};
+    let catalogue = drill::catalogue();
+    if list {
+        for d in &catalogue {
+            println!("{}", d.name);
+        }
+        return ExitCode::SUCCESS;
+    }
+    // Named drills, then scenario files as drills of their own.
+    let mut chosen: Vec<Drill> = Vec::new();
+    let mut custom: Vec<(String, Scenario)> = Vec::new();
+    for n in names {
+        if let Some(d) = catalogue.iter().find(|d| &d.name == n) {
+            chosen.push(d.clone());
+        } else if n.ends_with(".toml") || std::path::Path::new(n).exists() {
+            match Scenario::load(n) {
+                Ok((s, _)) => custom.push((n.clone(), s)),
+                Err(e) => return bad_input(&e),
+            }
+        } else {
+            eprintln!("error: {n}: not a drill (supervisor drill --list names them) nor a scenario file");
+            return ExitCode::from(2);
+        }
+    }
+    if names.is_empty() {
+        chosen = catalogue;
+    }
+    let out = out.unwrap_or_else(|| default_out("drills"));
+    bus::signals::install();
+    let opts = {
+        let mut o = GraphOptions::new(graph::default_bin_dir());
+        o.log_dir = Some(out.join("logs"));
+        o
+    };
+    let needs_base = chosen.iter().any(|d| matches!(d.kind, DrillKind::Process { .. }));
+    let undisturbed = if needs_base {
+        let plan = match Scenario::parse(&drill::undisturbed_scenario(), "drill").and_then(|s| FlightPlan::new(s, None, Pace::Fast)) {
+            Ok(p) => p,
+            Err(e) => return bad_input(&e),
+        };
+        match graph::fly(&plan, &opts) {
+            Ok(r) => r.injection.as_ref().map_or(f64::NAN, |i| i.error.apogee_km),
+            Err(e) => {
+                eprintln!("error: the undisturbed flight failed: {e}");
+                return ExitCode::from(1);
+            }
+        }
+    } else {
+        f64::NAN
+    };
+    let mut verdicts = Vec::new();
+    for d in &chosen {
+        if bus::signals::terminated() {
+            break;
+        }
+        let v = drill::run(d, &opts, undisturbed);
+        println!("{} {:<34} {}", if v.passed { "PASS" } else { "FAIL" }, v.name, v.summary);
+        verdicts.push(v);
+    }
+    for (file, s) in custom {
+        let v = drill::run_scenario(&file, s, &opts);
+        println!("{} {:<34} {}", if v.passed { "PASS" } else { "FAIL" }, v.name, v.summary);
+        verdicts.push(v);
+    }
+    let passed = verdicts.iter().filter(|v| v.passed).count();
+    println!("\n{passed} of {} drills passed", verdicts.len());
+    for v in verdicts.iter().filter(|v| !v.passed) {
+        println!("  failed: {}", v.name);
+    }
+    let json = serde_json::Value::Array(verdicts.iter().map(|v| v.json()).collect());
+    if let Err(code) = write_json(&out.join("drills.json"), &json) {
+        return code;
+    }
+    println!("  drills: {}", out.join("drills.json").display());
+    if passed == verdicts.len() && !bus::signals::terminated() { ExitCode::SUCCESS } else { ExitCode::from(1) }
 }
 
 fn write_json(path: &std::path::Path, value: &serde_json::Value) -> Result<(), ExitCode> {
@@ -233,6 +324,7 @@ fn main() -> ExitCode {
             println!("  paper: {}", out.join("paper.md").display());
             ExitCode::SUCCESS
         }
+        Command::Drill { drills, list, out } => drill_command(&drills, list, out),
         Command::Check { scenario } => match load(&scenario, None) {
             Ok((s, dir)) => match FlightPlan::new(s, dir.as_deref(), Pace::Fast) {
                 Ok(plan) => {

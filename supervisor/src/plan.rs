@@ -48,14 +48,7 @@ impl FlightPlan {
                 GroundCalibration::load(&path)?
             }
         };
-        let mut notes = Vec::new();
-        let slow = scenario.process_faults.iter().filter(|p| p.action == icd::scenario::ProcessAction::Slow).count();
-        if slow > 0 {
-            notes.push(format!("{slow} process fault(s) of action \"slow\" are not injected in this build (kill and hang are)"));
-        }
-        for n in &notes {
-            tracing::warn!("{n}");
-        }
+        let notes = Vec::new();
         let emu = Emulator::new(&scenario, &ground);
         let run_id = new_run_id();
         let run = RunConfig {

@@ -26,6 +26,7 @@ pub struct FlightRecorder {
     coeff_truth: Vec<CoefficientTruth>,
     /// What the supervisor itself observed (restarts, hangs), ready for the report.
     supervision: Vec<Event>,
+    restarts: Vec<RestartReport>,
     latency_ns: hdrhistogram::Histogram<u64>,
     digest: u64,
     started: std::time::Instant,
@@ -71,6 +72,7 @@ impl FlightRecorder {
             coeff_updates: Vec::new(),
             coeff_truth: Vec::new(),
             supervision: Vec::new(),
+            restarts: Vec::new(),
             latency_ns: hdrhistogram::Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("histogram bounds"),
             digest: FNV_OFFSET,
             started: std::time::Instant::now(),
@@ -128,6 +130,10 @@ impl FlightRecorder {
     /// An event the supervisor raised itself.
     pub fn on_supervision(&mut self, e: Event) {
         self.supervision.push(e);
+    }
+
+    pub fn on_restart(&mut self, r: RestartReport) {
+        self.restarts.push(r);
     }
 
     /// The last navigation output received.
@@ -276,6 +282,7 @@ impl FlightRecorder {
                     frames_out: c.frames_out,
                 })
                 .collect(),
+            restarts: self.restarts.clone(),
             coefficient_truth: {
                 let mut points = self.coeff_truth.clone();
                 if let Some(t) = self.last_truth.filter(|t| points.last().is_some_and(|p| p.c0_mps2 != t.c0_err_mps2 || p.c1 != t.c1_err)) {

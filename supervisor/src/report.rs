@@ -94,6 +94,22 @@ pub struct CoefficientTruth {
     pub c1: [f64; 6],
 }
 
+/// A stage restart, with its evidence (hexad addition).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct RestartReport {
+    pub process: String,
+    /// "exited (…)" or "hung: …".
+    pub cause: String,
+    /// From the injected fault (when the supervisor injected it) to its detection.
+    pub detection_ms: Option<f64>,
+    /// From detection to the restarted stage running again.
+    pub restart_ms: f64,
+    /// The frame the stage took up the flight at.
+    pub resumed_seq: u64,
+    /// "degraded: …" when the policy chose a degraded mode instead.
+    pub mode: String,
+}
+
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ProcessReport {
     pub name: String,
@@ -130,6 +146,8 @@ pub struct Report {
     pub coefficient_updates: Vec<CoefficientUpdate>,
     /// hexad additions: the true coefficient errors they estimate.
     pub coefficient_truth: Vec<CoefficientTruth>,
+    /// hexad additions: every stage restart, with its evidence.
+    pub restarts: Vec<RestartReport>,
     /// hexad additions: how the flight was flown and what it cost.
     pub transport: String,
     pub wall_s: f64,

@@ -124,3 +124,30 @@ fn compare_flies_both_schemes_and_keeps_the_contract() {
     let check = std::process::Command::new("python3").arg(check_report_tool()).arg(out_dir.join("compare.json")).output().unwrap();
     assert!(check.status.success(), "check-report: {}", String::from_utf8_lossy(&check.stdout));
 }
+
+/// `supervisor drill`: named drills run with a verdict each, drills.json keeps the shared
+/// shape, and a user's drill scenario runs as a drill of its own.
+#[test]
+fn drill_runs_named_drills_and_user_scenarios() {
+    let tmp = TempDir::new("drill");
+    let out_dir = tmp.path().join("out");
+    let mine = tmp.path().join("mine.toml");
+    std::fs::write(&mine, "name = \"mine\"\nprofile = \"gto\"\nduration_s = 200.0\n[[process_fault]]\nprocess = \"calibrator\"\nat_s = 120.0\naction = \"kill\"\n").unwrap();
+    let out = supervisor_cmd(tmp.path())
+        .args(["drill", "kill-compensator-mid", "second-publisher", mine.to_str().unwrap(), "--out", out_dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("3 of 3 drills passed"), "{stdout}");
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("drills.json")).unwrap()).unwrap();
+    let names: Vec<_> = json.as_array().unwrap().iter().map(|d| d["name"].as_str().unwrap().to_string()).collect();
+    assert_eq!(names[..2], ["kill-compensator-mid", "second-publisher"]);
+    assert_eq!(json[0]["evidence"]["frames_lost"], 0);
+    assert!(json[0]["evidence"]["detection_ms"].as_f64().unwrap() < 100.0);
+    let check = std::process::Command::new("python3").arg(check_report_tool()).arg(out_dir.join("drills.json")).output().unwrap();
+    assert!(check.status.success(), "check-report: {}", String::from_utf8_lossy(&check.stdout));
+    let bad = supervisor_cmd(tmp.path()).args(["drill", "no-such-drill"]).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--list"));
+}

@@ -79,3 +79,21 @@ fn parallel_runs_do_not_collide() {
     assert_eq!(ra.nav_digest, rb.nav_digest);
     assert_eq!((ra.frames.navigated, rb.frames.navigated), (8000, 8000));
 }
+
+/// Operator commands over the control service take effect at the frame they name: the
+/// same events at the same frames, and bit-identical navigation, in both transports.
+#[test]
+fn operator_commands_take_effect_at_their_frame_in_both_transports() {
+    let text = "name = \"cmd\"\nprofile = \"gto\"\nduration_s = 300.0\n\
+        [[command]]\nat_s = 150.0\naction = \"isolate\"\nsensor = 2\n\
+        [[command]]\nat_s = 200.0\naction = \"reinstate\"\nsensor = 2\n\
+        [[command]]\nat_s = 250.0\naction = \"scheme\"\nscheme = \"classical\"\n";
+    let p = plan(text, Pace::Fast);
+    let graph = fly_graph(&p);
+    let inproc = supervisor::fly_inproc(&p);
+    assert_eq!(graph.nav_digest, inproc.nav_digest);
+    assert_eq!(graph.events, inproc.events);
+    let seen: Vec<_> = graph.events.iter().map(|e| (e.kind.as_str(), e.sensor, e.seq)).collect();
+    assert_eq!(seen, [("isolated", Some(2), 60_000), ("reinstated", Some(2), 80_000), ("reconfigured", None, 100_000)]);
+    assert!(graph.events.iter().all(|e| e.detail.contains("operator command")), "{:?}", graph.events);
+}

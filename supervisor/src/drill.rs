@@ -1,0 +1,331 @@
+//! `supervisor drill`: fault-injection drills, each a flight (or an action around one)
+//! with a verdict and its evidence. Process drills are scenario files with a
+//! `[[process_fault]]` (DESIGN §7), so users write their own the same way.
+//!
+//! The catalogue: SIGKILL, SIGSTOP and slow-down of each of the five stages early, mid and
+//! late in a GTO ascent with a 10 mg fault; two sensor faults at once; a fault beyond the
+//! isolation limit; a sensor that goes dead, then one that sticks; the supervisor itself
+//! killed; a second process publishing on a stage's service.
+
+use crate::graph::{self, GraphOptions};
+use crate::plan::{FlightPlan, runs_root};
+use crate::report::Report;
+use icd::run::Pace;
+use icd::scenario::Scenario;
+use icd::stage::Stage;
+use serde_json::{Value, json};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// The flight every process drill disturbs (the default scenario's, the paper's table 1).
+const BASE: &str = "profile = \"gto\"\n[[fault]]\nsensor = 3\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 10.0\n";
+
+/// Flight times of the early, mid and late process faults (s).
+const WHEN: [(&str, f64); 3] = [("early", 50.0), ("mid", 400.0), ("late", 1100.0)];
+
+/// Most a process drill may move the injection apogee from the undisturbed flight's (km).
+pub const MAX_APOGEE_SHIFT_KM: f64 = 1.0;
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum DrillKind {
+    /// A scenario with one process fault.
+    Process { stage: Stage, action: &'static str, at_s: f64 },
+    /// 250 µg and 400 µg on two adjacent sensors: the right two corrected.
+    TwoSensorFaults,
+    /// A 100 mg bias: beyond the calibrator's isolation limit (50 mg), so isolated.
+    BeyondIsolationLimit,
+    /// Sensor 5 dead from 200 s, sensor 2 stuck from 600 s: both out, the flight on four.
+    DeadThenStuck,
+    /// The supervisor SIGKILLed mid-flight: no stage outlives it, the next run is clean.
+    SupervisorKilled,
+    /// A second process tries to publish raw frames: refused.
+    SecondPublisher,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Drill {
+    pub name: String,
+    pub kind: DrillKind,
+}
+
+/// Every built-in drill, in the order they run.
+pub fn catalogue() -> Vec<Drill> {
+    let mut out = Vec::new();
+    for stage in [Stage::Compensator, Stage::FdiWeigher, Stage::Calibrator, Stage::Navigator, Stage::SensorEmulator] {
+        for action in ["kill", "hang", "slow"] {
+            for (when, at_s) in WHEN {
+                out.push(Drill { name: format!("{action}-{}-{when}", stage.name()), kind: DrillKind::Process { stage, action, at_s } });
+            }
+        }
+    }
+    for (name, kind) in [
+        ("two-sensor-faults", DrillKind::TwoSensorFaults),
+        ("beyond-isolation-limit", DrillKind::BeyondIsolationLimit),
+        ("dead-then-stuck", DrillKind::DeadThenStuck),
+        ("supervisor-killed", DrillKind::SupervisorKilled),
+        ("second-publisher", DrillKind::SecondPublisher),
+    ] {
+        out.push(Drill { name: name.into(), kind });
+    }
+    out
+}
+
+/// The base flight without a process fault: what process drills are measured against.
+pub fn undisturbed_scenario() -> String {
+    format!("name = \"undisturbed\"\n{BASE}")
+}
+
+/// A user's drill: a scenario file with process faults. It passes when every kill and hang
+/// was followed by a restart of that stage, nothing else restarted, and no frame was lost.
+pub fn run_scenario(file: &str, s: Scenario, opts: &GraphOptions) -> Verdict {
+    let expected: Vec<&str> = s.process_faults.iter().filter(|p| p.action != icd::scenario::ProcessAction::Slow).map(|p| p.process.as_str()).collect();
+    let outcome = FlightPlan::new(s.clone(), None, Pace::Fast)
+        .map_err(|e| e.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; "))
+        .and_then(|plan| graph::fly(&plan, opts).map_err(|e| e.to_string()));
+    match outcome {
+        Ok(r) => {
+            let mut got: Vec<&str> = r.restarts.iter().map(|x| x.process.as_str()).collect();
+            let mut want = expected.clone();
+            got.sort();
+            want.sort();
+            let lost = r.frames.emitted.saturating_sub(r.frames.navigated);
+            let passed = got == want && lost == 0 && r.frames.dropped == 0;
+            let evidence = json!({ "scenario": file, "restarts": r.restarts.iter().map(|x| json!({"process": x.process, "cause": x.cause,
+                "detection_ms": x.detection_ms, "restart_ms": x.restart_ms, "resumed_seq": x.resumed_seq})).collect::<Vec<_>>(),
+                "frames_lost": lost, "apogee_error_km": apogee_km(&r) });
+            Verdict { name: file.into(), passed, evidence, summary: format!("restarted {got:?} (expected {want:?}), {lost} frames lost, apogee {:+.2} km", apogee_km(&r)) }
+        }
+        Err(e) => Verdict { name: file.into(), passed: false, evidence: json!({ "error": e }), summary: format!("error: {e}") },
+    }
+}
+
+/// The scenario text of a process drill (what a user would write).
+pub fn process_scenario(name: &str, stage: Stage, action: &str, at_s: f64) -> String {
+    format!("name = \"{name}\"\n{BASE}[[process_fault]]\nprocess = \"{}\"\nat_s = {at_s}\naction = \"{action}\"\n", stage.name())
+}
+
+/// A drill's outcome.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Verdict {
+    pub name: String,
+    pub passed: bool,
+    pub evidence: Value,
+    /// One line for the summary table.
+    pub summary: String,
+}
+
+impl Verdict {
+    pub fn json(&self) -> Value {
+        json!({ "name": self.name, "passed": self.passed, "evidence": self.evidence })
+    }
+}
+
+fn fly(text: &str, opts: &GraphOptions) -> Result<Report, String> {
+    let s = Scenario::parse(text, "drill").map_err(|e| e.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; "))?;
+    let plan = FlightPlan::new(s, None, Pace::Fast).map_err(|e| e.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; "))?;
+    graph::fly(&plan, opts).map_err(|e| e.to_string())
+}
+
+fn apogee_km(r: &Report) -> f64 {
+    r.injection.as_ref().map_or(f64::NAN, |i| i.error.apogee_km)
+}
+
+/// Runs the drills; `undisturbed_apogee_km` is the error of the base flight without faults
+/// of processes (flown once by the caller).
+pub fn run(drill: &Drill, opts: &GraphOptions, undisturbed_apogee_km: f64) -> Verdict {
+    let outcome = match &drill.kind {
+        DrillKind::Process { stage, action, at_s } => process_drill(drill, *stage, action, *at_s, opts, undisturbed_apogee_km),
+        DrillKind::TwoSensorFaults => two_sensor_faults(opts),
+        DrillKind::BeyondIsolationLimit => beyond_isolation_limit(opts),
+        DrillKind::DeadThenStuck => dead_then_stuck(opts),
+        DrillKind::SupervisorKilled => supervisor_killed(),
+        DrillKind::SecondPublisher => second_publisher(opts),
+    };
+    match outcome {
+        Ok((passed, evidence, summary)) => Verdict { name: drill.name.clone(), passed, evidence, summary },
+        Err(e) => Verdict { name: drill.name.clone(), passed: false, evidence: json!({ "error": e }), summary: format!("error: {e}") },
+    }
+}
+
+type Outcome = Result<(bool, Value, String), String>;
+
+fn process_drill(drill: &Drill, stage: Stage, action: &str, at_s: f64, opts: &GraphOptions, undisturbed: f64) -> Outcome {
+    let r = fly(&process_scenario(&drill.name, stage, action, at_s), opts)?;
+    let restarts: Vec<_> = r.restarts.iter().filter(|x| x.process == stage.name()).collect();
+    let others = r.restarts.len() - restarts.len();
+    let apogee = apogee_km(&r);
+    let shift = (apogee - undisturbed).abs();
+    let lost = r.frames.emitted.saturating_sub(r.frames.navigated);
+    let expected_restarts = if action == "slow" { 0 } else { 1 };
+    let passed = restarts.len() == expected_restarts && others == 0 && r.frames.dropped == 0 && lost == 0 && shift < MAX_APOGEE_SHIFT_KM;
+    let first = restarts.first();
+    let evidence = json!({
+        "scenario": process_scenario(&drill.name, stage, action, at_s),
+        "restarts": restarts.len(),
+        "other_restarts": others,
+        "cause": first.map(|x| x.cause.clone()),
+        "detection_ms": first.and_then(|x| x.detection_ms),
+        "restart_ms": first.map(|x| x.restart_ms),
+        "resumed_seq": first.map(|x| x.resumed_seq),
+        "frames_lost": lost,
+        "frames_dropped": r.frames.dropped,
+        "apogee_error_km": apogee,
+        "undisturbed_apogee_error_km": undisturbed,
+        "wall_s": r.wall_s,
+    });
+    let summary = match first {
+        Some(x) => format!(
+            "detected in {} ms, restarted in {:.0} ms at frame {}, {lost} frames lost, apogee {apogee:+.2} km ({:+.3} vs undisturbed)",
+            x.detection_ms.map_or("?".into(), |d| format!("{d:.0}")),
+            x.restart_ms,
+            x.resumed_seq,
+            apogee - undisturbed
+        ),
+        None => format!("no restart, {lost} frames lost, apogee {apogee:+.2} km ({:+.3} vs undisturbed), {:.2} s wall", apogee - undisturbed, r.wall_s),
+    };
+    Ok((passed, evidence, summary))
+}
+
+fn corrected(r: &Report) -> Vec<u32> {
+    r.sensors.iter().filter(|s| s.c0_est_mps2.abs() > 0.1 * icd::MG_MPS2).map(|s| s.id).collect()
+}
+
+fn isolated(r: &Report) -> Vec<u32> {
+    r.sensors.iter().filter(|s| s.isolated).map(|s| s.id).collect()
+}
+
+fn two_sensor_faults(opts: &GraphOptions) -> Outcome {
+    let text = "name = \"two-sensor-faults\"\nprofile = \"gto\"\n[[fault]]\nsensor = 1\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 0.25\n\
+        [[fault]]\nsensor = 2\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 0.4\n";
+    let r = fly(text, opts)?;
+    let c = corrected(&r);
+    let apogee = apogee_km(&r);
+    let passed = c == [1, 2] && apogee.abs() < 10.0;
+    Ok((passed, json!({ "corrected": c, "apogee_error_km": apogee }), format!("corrected sensors {c:?}, apogee {apogee:+.2} km")))
+}
+
+fn beyond_isolation_limit(opts: &GraphOptions) -> Outcome {
+    let text = "name = \"beyond-isolation-limit\"\nprofile = \"gto\"\n[[fault]]\nsensor = 4\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 100.0\n";
+    let r = fly(text, opts)?;
+    let iso = isolated(&r);
+    let condemned = r.coefficient_updates.iter().any(|u| u.condemned.contains(&4));
+    let apogee = apogee_km(&r);
+    let passed = iso == [4] && condemned && c0_untouched(&r, 4) && apogee.abs() < 10.0;
+    Ok((
+        passed,
+        json!({ "isolated": iso, "condemned_by_calibrator": condemned, "apogee_error_km": apogee }),
+        format!("isolated {iso:?} (condemned: {condemned}), apogee {apogee:+.2} km"),
+    ))
+}
+
+/// A condemned sensor gets no correction.
+fn c0_untouched(r: &Report, id: u32) -> bool {
+    r.sensors.iter().find(|s| s.id == id).is_some_and(|s| s.c0_est_mps2 == 0.0)
+}
+
+fn dead_then_stuck(opts: &GraphOptions) -> Outcome {
+    let text = "name = \"dead-then-stuck\"\nprofile = \"gto\"\n[[fault]]\nsensor = 5\nkind = \"dead\"\nstart_s = 200.0\n\
+        [[fault]]\nsensor = 2\nkind = \"stuck\"\nstart_s = 600.0\n";
+    let r = fly(text, opts)?;
+    let iso = isolated(&r);
+    let apogee = apogee_km(&r);
+    let passed = iso == [2, 5] && r.frames.dropped == 0 && apogee.abs() < 20.0;
+    Ok((passed, json!({ "isolated": iso, "apogee_error_km": apogee }), format!("isolated {iso:?}, flew on four, apogee {apogee:+.2} km")))
+}
+
+/// Stage processes whose command line mentions `needle` (a run id).
+fn processes_mentioning(needle: &str) -> Vec<i32> {
+    let Ok(rd) = std::fs::read_dir("/proc") else { return Vec::new() };
+    rd.flatten()
+        .filter_map(|e| {
+            let pid = e.file_name().to_string_lossy().parse::<i32>().ok()?;
+            let cmdline = std::fs::read(e.path().join("cmdline")).ok()?;
+            String::from_utf8_lossy(&cmdline).contains(needle).then_some(pid)
+        })
+        .collect()
+}
+
+fn supervisor_killed() -> Outcome {
+    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    let dir = std::env::temp_dir().join(format!("hexad-drill-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    let scenario = dir.join("long.toml");
+    std::fs::write(&scenario, "name = \"long\"\nprofile = \"static\"\nduration_s = 60.0\n").map_err(|e| e.to_string())?;
+    let before: std::collections::BTreeSet<_> = std::fs::read_dir(runs_root()).map(|rd| rd.flatten().map(|e| e.file_name()).collect()).unwrap_or_default();
+    let mut child = std::process::Command::new(&exe)
+        .args(["run", scenario.to_str().unwrap_or_default(), "--pace", "realtime", "--quiet", "--out"])
+        .arg(dir.join("out"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .map_err(|e| e.to_string())?;
+    // Its run folder, and its five stages running.
+    let started = Instant::now();
+    let run_id = loop {
+        let found = std::fs::read_dir(runs_root())
+            .ok()
+            .and_then(|rd| rd.flatten().find(|e| !before.contains(&e.file_name()) && e.path().join("run.json").exists()))
+            .map(|e| e.file_name().to_string_lossy().to_string());
+        if let Some(id) = found.filter(|id| processes_mentioning(id).len() == 5) {
+            break id;
+        }
+        if started.elapsed() > Duration::from_secs(15) {
+            let _ = child.kill();
+            return Err("the flight to kill did not start".into());
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    std::thread::sleep(Duration::from_millis(300));
+    let killed_at = Instant::now();
+    child.kill().map_err(|e| e.to_string())?;
+    let _ = child.wait();
+    let mut orphans = processes_mentioning(&run_id);
+    while !orphans.is_empty() && killed_at.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(10));
+        orphans = processes_mentioning(&run_id);
+    }
+    let gone_ms = killed_at.elapsed().as_secs_f64() * 1e3;
+    let stale_before = !graph::leftover_shm_files(&run_id).is_empty();
+    // The next run removes what the killed one left (once its folder is 2 s old).
+    std::thread::sleep(Duration::from_millis(2100));
+    let cleaned = graph::clean_stale_runs();
+    let clean = !runs_root().join(&run_id).exists() && graph::leftover_shm_files(&run_id).is_empty();
+    let _ = std::fs::remove_dir_all(&dir);
+    let passed = orphans.is_empty() && clean;
+    Ok((
+        passed,
+        json!({ "run_id": run_id, "orphans": orphans, "stages_gone_after_ms": gone_ms, "stale_shm_left": stale_before,
+                "cleaned_by_next_run": cleaned.contains(&run_id), "clean_afterwards": clean }),
+        format!("no orphan {} ms after the kill; stale files removed by the next run: {clean}", gone_ms.round()),
+    ))
+}
+
+fn second_publisher(opts: &GraphOptions) -> Outcome {
+    let text = "name = \"second-publisher\"\nprofile = \"static\"\nduration_s = 20.0\n";
+    let s = Scenario::parse(text, "drill").map_err(|e| format!("{e:?}"))?;
+    let plan = FlightPlan::new(s, None, Pace::Realtime).map_err(|e| format!("{e:?}"))?;
+    let (run_id, run_dir) = (plan.run.run_id.clone(), plan.run.run_dir.clone());
+    let opts = opts.clone();
+    let flight = std::thread::spawn(move || graph::fly(&plan, &opts));
+    // Once the graph flies, an intruder opens the run and tries to publish raw frames.
+    let started = Instant::now();
+    while processes_mentioning(&run_id).len() < 5 || started.elapsed() < Duration::from_millis(500) {
+        if started.elapsed() > Duration::from_secs(15) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let attempt = bus::Bus::open(&run_id, &run_dir, "intruder").and_then(|b| b.outbox::<icd::frames::RawFrame>(&icd::services::RAW, 1).map(|_| ()));
+    let refused = attempt.is_err();
+    let reason = attempt.err().map(|e| e.0).unwrap_or_else(|| "accepted".into());
+    bus::signals::request_termination();
+    let result = flight.join().map_err(|_| "the flight thread panicked".to_string())?;
+    bus::signals::clear_termination();
+    let flew = matches!(result, Err(graph::FlightError::Interrupted(_)) | Ok(_));
+    let clean = graph::leftover_shm_files(&run_id).is_empty() && !Path::new(&runs_root().join(&run_id)).exists();
+    Ok((
+        refused && flew && clean,
+        json!({ "refused": refused, "reason": reason, "left_clean": clean }),
+        format!("second publisher on raw refused: {refused} ({})", reason.lines().next().unwrap_or_default()),
+    ))
+}
