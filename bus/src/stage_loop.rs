@@ -262,7 +262,11 @@ impl StageContext {
             }
             let before = state;
             // A stage that is done still answers a replay.
-            let next = if held || (state == StageState::Done && !replay) {
+            let next = if held {
+                // Commands for the work wait with it (the hold itself and attaches are done).
+                pending = controls.iter().copied().filter(|c| !matches!(c.kind(), ControlKind::Hold | ControlKind::Attach)).collect();
+                Work::Idle
+            } else if state == StageState::Done && !replay {
                 Work::Idle
             } else {
                 work(&mut Tick { stage: self.stage, counters: &mut counters, controls: &controls, events: &self.events })?

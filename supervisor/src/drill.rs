@@ -30,6 +30,9 @@ pub const MAX_APOGEE_SHIFT_KM: f64 = 1.0;
 pub enum DrillKind {
     /// A scenario with one process fault.
     Process { stage: Stage, action: &'static str, at_s: f64 },
+    /// A stage killed four times within the restart window: past the intensity, it goes on
+    /// in its degraded mode (the calibrator dropped, or the weigher on plain LSE).
+    KeepsDying { stage: Stage },
     /// 250 µg and 400 µg on two adjacent sensors: the right two corrected.
     TwoSensorFaults,
     /// A 100 mg bias: beyond the calibrator's isolation limit (50 mg), so isolated.
@@ -59,6 +62,8 @@ pub fn catalogue() -> Vec<Drill> {
         }
     }
     for (name, kind) in [
+        ("calibrator-keeps-dying", DrillKind::KeepsDying { stage: Stage::Calibrator }),
+        ("fdi-weigher-keeps-dying", DrillKind::KeepsDying { stage: Stage::FdiWeigher }),
         ("two-sensor-faults", DrillKind::TwoSensorFaults),
         ("beyond-isolation-limit", DrillKind::BeyondIsolationLimit),
         ("dead-then-stuck", DrillKind::DeadThenStuck),
@@ -135,6 +140,7 @@ fn apogee_km(r: &Report) -> f64 {
 pub fn run(drill: &Drill, opts: &GraphOptions, undisturbed_apogee_km: f64) -> Verdict {
     let outcome = match &drill.kind {
         DrillKind::Process { stage, action, at_s } => process_drill(drill, *stage, action, *at_s, opts, undisturbed_apogee_km),
+        DrillKind::KeepsDying { stage } => keeps_dying(&drill.name, *stage, opts, undisturbed_apogee_km),
         DrillKind::TwoSensorFaults => two_sensor_faults(opts),
         DrillKind::BeyondIsolationLimit => beyond_isolation_limit(opts),
         DrillKind::DeadThenStuck => dead_then_stuck(opts),
@@ -184,6 +190,29 @@ fn process_drill(drill: &Drill, stage: Stage, action: &str, at_s: f64, opts: &Gr
         None => format!("no restart, {lost} frames lost, apogee {apogee:+.2} km ({:+.3} vs undisturbed), {:.2} s wall", apogee - undisturbed, r.wall_s),
     };
     Ok((passed, evidence, summary))
+}
+
+/// Most a degraded flight may move the apogee from the undisturbed one's (km): the
+/// corrections made before stay, nothing new is learnt.
+pub const MAX_DEGRADED_SHIFT_KM: f64 = 5.0;
+
+fn keeps_dying(name: &str, stage: Stage, opts: &GraphOptions, undisturbed: f64) -> Outcome {
+    let mut text = format!("name = \"{name}\"\n{BASE}");
+    for at_s in [200.0, 300.0, 400.0, 500.0] {
+        text += &format!("[[process_fault]]\nprocess = \"{}\"\nat_s = {at_s}\naction = \"kill\"\n", stage.name());
+    }
+    let r = fly(&text, opts)?;
+    let modes: Vec<&str> = r.restarts.iter().map(|x| x.mode.as_str()).collect();
+    let degraded = modes.last().is_some_and(|m| m.starts_with("degraded"));
+    let lost = r.frames.emitted.saturating_sub(r.frames.navigated);
+    let apogee = apogee_km(&r);
+    let shift = (apogee - undisturbed).abs();
+    let passed = modes.len() == 4 && modes[..3].iter().all(|m| *m == "normal") && degraded && lost == 0 && shift < MAX_DEGRADED_SHIFT_KM;
+    Ok((
+        passed,
+        json!({ "scenario": text, "restarts": modes, "frames_lost": lost, "apogee_error_km": apogee, "undisturbed_apogee_error_km": undisturbed }),
+        format!("restarts {:?}, then {}; {lost} frames lost, apogee {apogee:+.2} km ({:+.2} vs undisturbed)", &modes[..modes.len().min(3)], modes.last().unwrap_or(&"none"), apogee - undisturbed),
+    ))
 }
 
 fn corrected(r: &Report) -> Vec<u32> {

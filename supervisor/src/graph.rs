@@ -583,10 +583,7 @@ impl Flight<'_> {
             if let Some(stage) = self.health.failed(&self.live) {
                 return Err(FlightError::Transport(format!("stage {stage} reported a failure")));
             }
-            for (stage, misses, seq) in self.health.new_deadline_misses() {
-                tracing::warn!(%stage, misses, "deadline misses: the stage is slow");
-                let _ = seq;
-            }
+            self.note_slowness();
             let n = self.recorder.navigated();
             progress.set(n);
             if n != last_progress.0 {
@@ -629,6 +626,26 @@ impl Flight<'_> {
             tracing::info!(%stage, action = ?pf.action, at_s = pf.at_s, "injecting a process fault");
             self.injected.insert(stage, Instant::now());
             self.children.signal(stage, sig);
+        }
+    }
+
+    /// New deadline misses in a stage's heartbeat: the graph runs late (in realtime pace a
+    /// slow stage anywhere shows as the emulator's lateness, through back-pressure). The
+    /// emulator raises its own deadline_miss events; after an injected process fault the
+    /// supervisor adds one per burst with how long after the fault it was noticed.
+    fn note_slowness(&mut self) {
+        for (stage, misses, seq) in self.health.new_deadline_misses() {
+            tracing::warn!(%stage, misses, "deadline misses: the graph runs late");
+            let Some((s, d)) = self.injected.iter().map(|(s, t)| (*s, t.elapsed())).min_by_key(|(_, d)| *d) else { continue };
+            let noticed = format!("; {:.0} ms after the fault injected into {s}", d.as_secs_f64() * 1e3);
+            self.recorder.on_supervision(Event {
+                t_s: self.t_ns(seq) as f64 * 1e-9,
+                kind: "deadline_miss".into(),
+                sensor: None,
+                process: Some(stage.name().into()),
+                detail: format!("{misses} frame(s) late by more than a sample period, seen in its heartbeat{noticed}"),
+                seq,
+            });
         }
     }
 
@@ -685,6 +702,10 @@ impl Flight<'_> {
         if mode == Some(Degraded::CalibrationOff) {
             self.live.retain(|s| *s != Stage::Calibrator);
             self.control.send(&[ControlFrame::command(ControlKind::CalibrationOff, Some(Stage::Compensator), 0)])?;
+            for &p in &held {
+                // Released with nothing to replay: there is no successor to feed.
+                self.control.send(&[ControlFrame::command(ControlKind::Replay, Some(p), u64::MAX)])?;
+            }
             self.recorder.on_supervision(Event {
                 t_s: self.t_ns(self.recorder.navigated()) as f64 * 1e-9,
                 kind: "restart".into(),

@@ -176,7 +176,7 @@ fn drill_command(names: &[String], list: bool, out: Option<PathBuf>) -> ExitCode
         o.log_dir = Some(out.join("logs"));
         o
     };
-    let needs_base = chosen.iter().any(|d| matches!(d.kind, DrillKind::Process { .. }));
+    let needs_base = chosen.iter().any(|d| matches!(d.kind, DrillKind::Process { .. } | DrillKind::KeepsDying { .. }));
     let undisturbed = if needs_base {
         let plan = match Scenario::parse(&drill::undisturbed_scenario(), "drill").and_then(|s| FlightPlan::new(s, None, Pace::Fast)) {
             Ok(p) => p,
