@@ -6,11 +6,11 @@ use crate::ports::{Bus, BusError, Connect, Inbox, Outbox, ReplayOutbox, SeqInbox
 use crate::signals;
 use icd::frames::{ControlFrame, ControlKind, EventFrame, Heartbeat, Sequenced, StageState, monotonic_ns};
 use icd::run::{Resume, RunConfig};
-use std::cell::{Cell, RefCell};
-use std::rc::Rc;
 use icd::services;
 use icd::stage::Stage;
+use std::cell::{Cell, RefCell};
 use std::process::ExitCode;
+use std::rc::Rc;
 use std::time::{Duration, Instant};
 
 /// Counters every stage reports in its heartbeat and the report's `processes`.

@@ -253,7 +253,13 @@ impl Calibrator {
 
     /// The frame's LSE residual as the ground calibration alone would have made it (the
     /// correction in force for the frame's own coefficient set added back), over `valid`.
-    fn ground_residual(c: &CompFrame, ip: &SMatrix<f64, ACCELS, ACCELS>, valid: SensorMask, inputs: &[f64; ACCELS], in_force: &Corrections) -> [f64; ACCELS] {
+    fn ground_residual(
+        c: &CompFrame,
+        ip: &SMatrix<f64, ACCELS, ACCELS>,
+        valid: SensorMask,
+        inputs: &[f64; ACCELS],
+        in_force: &Corrections,
+    ) -> [f64; ACCELS] {
         let m = nalgebra::SVector::<f64, ACCELS>::from_fn(|i, _| {
             let x = inputs[i];
             let ground = c.accel_mps2[i] + in_force.dc0_mps2[i] + in_force.dc1[i] * x + in_force.dc2_per_mps2[i] * x * x;
@@ -295,13 +301,19 @@ impl Calibrator {
         self.evidence.push(r);
         let with_baseline = self.baseline_set == valid && self.baseline.len() >= self.cfg.min_fit_frames;
         let reference = if with_baseline { self.baseline.mean() } else { [0.0; ACCELS] };
-        if seq % self.cfg.fit_every == 0 && self.evidence.len() >= self.cfg.min_fit_frames && self.evidence.len() < self.cfg.attribution_frames {
+        if seq % self.cfg.fit_every == 0
+            && self.evidence.len() >= self.cfg.min_fit_frames
+            && self.evidence.len() < self.cfg.attribution_frames
+        {
             let n = self.evidence.len() as f64;
             let white2 = self.cfg.sigma_white_mps2.powi(2);
             let (baseline_noise2, drift2) = if with_baseline {
                 // A Gauss–Markov bias moves by σ·√(2·Δt/τ) over Δt ≪ τ.
                 let since_frames = n + self.baseline.len() as f64 / 2.0;
-                (white2 / self.baseline.len() as f64, self.cfg.sigma_bias_mps2.powi(2) * (2.0 * since_frames / self.cfg.bias_correlation_frames).min(1.0))
+                (
+                    white2 / self.baseline.len() as f64,
+                    self.cfg.sigma_bias_mps2.powi(2) * (2.0 * since_frames / self.cfg.bias_correlation_frames).min(1.0),
+                )
             } else {
                 (0.0, self.cfg.sigma_bias_mps2.powi(2))
             };
@@ -328,7 +340,12 @@ impl Calibrator {
     /// three-dimensional parity space exactly, noise included), estimated jointly by least
     /// squares on the residual `r` — jointly, so that two faulty sensors do not leak into
     /// each other's estimate.
-    fn joint_estimates(ip: &SMatrix<f64, ACCELS, ACCELS>, valid: SensorMask, r: &[f64; ACCELS], tracked: SensorMask) -> Option<[f64; ACCELS]> {
+    fn joint_estimates(
+        ip: &SMatrix<f64, ACCELS, ACCELS>,
+        valid: SensorMask,
+        r: &[f64; ACCELS],
+        tracked: SensorMask,
+    ) -> Option<[f64; ACCELS]> {
         let cols: Vec<usize> = (0..ACCELS).filter(|i| tracked & valid & (1 << i) != 0).collect();
         if cols.is_empty() || cols.len() > 2 || valid.count_ones() < 5 {
             return None;
@@ -424,7 +441,16 @@ impl Calibrator {
             let m = track.last_input;
             let d = [theta[0] - self.totals.dc0_mps2[i], theta[1] - self.totals.dc1[i], theta[2] - self.totals.dc2_per_mps2[i]];
             let at_input = d[0] + d[1] * m + d[2] * m * m;
-            tracing::debug!(sensor = i + 1, seq = c.seq, input_mps2 = m, c0 = theta[0], c1 = theta[1], c2 = theta[2], change_ug = at_input / UG_MPS2, "fit");
+            tracing::debug!(
+                sensor = i + 1,
+                seq = c.seq,
+                input_mps2 = m,
+                c0 = theta[0],
+                c1 = theta[1],
+                c2 = theta[2],
+                change_ug = at_input / UG_MPS2,
+                "fit"
+            );
             // Judged at the sensor's current input: a new split between c0 and c1·m that
             // changes nothing there is not worth an update.
             if at_input.abs() < self.cfg.dead_band_mps2 {

@@ -1,8 +1,8 @@
 //! hexad-calibrator: comp and est in, coeff out. All logic is in the library.
 
 use bus::{SeqInbox, StageContext, Work};
-use icd::frames::ControlKind;
 use calibrator::{Calibrator, CalibratorConfig};
+use icd::frames::ControlKind;
 use icd::frames::{CoeffUpdate, CompFrame, EstFrame};
 use icd::services::{COEFF, COMP, EST};
 use icd::stage::Stage;
@@ -16,7 +16,11 @@ fn main() -> ExitCode {
     let total = ctx.run.frames_total();
     let first = ctx.first_seq();
     let (comp_in, est_in, coeff_out) = match ctx.ports(|bus| {
-        Ok((SeqInbox::new(bus.inbox::<CompFrame>(&COMP)?, first), SeqInbox::new(bus.inbox::<EstFrame>(&EST)?, first), bus.outbox::<CoeffUpdate>(&COEFF, 16)?))
+        Ok((
+            SeqInbox::new(bus.inbox::<CompFrame>(&COMP)?, first),
+            SeqInbox::new(bus.inbox::<EstFrame>(&EST)?, first),
+            bus.outbox::<CoeffUpdate>(&COEFF, 16)?,
+        ))
     }) {
         Ok(p) => p,
         Err(code) => return code,

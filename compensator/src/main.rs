@@ -2,8 +2,8 @@
 //! holds the raw frames that wait for the calibrator's watermark (closed loop only).
 
 use bus::{ReplayOutbox, SeqInbox, StageContext, Work, answer_replays};
-use icd::frames::ControlKind;
 use compensator::Compensator;
+use icd::frames::ControlKind;
 use icd::frames::{CoeffUpdate, CompFrame, RawFrame};
 use icd::services::{COEFF, COMP, RAW};
 use icd::stage::Stage;
@@ -19,7 +19,11 @@ fn main() -> ExitCode {
     let total = ctx.run.frames_total();
     let first = ctx.first_seq();
     let (raw_in, coeff_in, comp_out) = match ctx.ports(|bus| {
-        Ok((SeqInbox::new(bus.inbox::<RawFrame>(&RAW)?, first), bus.inbox::<CoeffUpdate>(&COEFF)?, ReplayOutbox::new(bus.outbox::<CompFrame>(&COMP, batch)?)))
+        Ok((
+            SeqInbox::new(bus.inbox::<RawFrame>(&RAW)?, first),
+            bus.inbox::<CoeffUpdate>(&COEFF)?,
+            ReplayOutbox::new(bus.outbox::<CompFrame>(&COMP, batch)?),
+        ))
     }) {
         Ok(p) => p,
         Err(code) => return code,

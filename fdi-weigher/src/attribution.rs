@@ -104,7 +104,13 @@ fn hypothesis(residual_projector: &SMatrix<f64, ACCELS, ACCELS>, suspects: Senso
 /// Every suspect set of `size` sensors within `usable`, with the χ² it leaves unexplained
 /// in the mean residual, best first: what a near-tie looks like, for diagnostics and for
 /// a caller that must know how clear its choice is.
-pub fn ranking(residual_projector: &SMatrix<f64, ACCELS, ACCELS>, usable: SensorMask, r_mean: &[f64; ACCELS], sigma_mean: f64, size: usize) -> Vec<(f64, SensorMask)> {
+pub fn ranking(
+    residual_projector: &SMatrix<f64, ACCELS, ACCELS>,
+    usable: SensorMask,
+    r_mean: &[f64; ACCELS],
+    sigma_mean: f64,
+    size: usize,
+) -> Vec<(f64, SensorMask)> {
     let r = DVector::from_row_slice(r_mean);
     let mut out: Vec<(f64, SensorMask)> = (1..(1u8 << ACCELS))
         .filter(|set| set.count_ones() as usize == size && set & !usable == 0)

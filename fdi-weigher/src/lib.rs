@@ -36,7 +36,6 @@ use icd::{ACCELS, MG_MPS2, UG_MPS2};
 use nalgebra::SMatrix;
 use proposed::{IsolationCause, Weigh, WeighingConfig};
 
-
 /// Settings of the weigher, derived from the scenario.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WeigherConfig {

@@ -15,11 +15,12 @@ fn main() -> ExitCode {
     let batch = ctx.run.batch_frames as usize;
     let total = ctx.run.frames_total();
     let first = ctx.first_seq();
-    let (comp_in, est_out) =
-        match ctx.ports(|bus| Ok((SeqInbox::new(bus.inbox::<CompFrame>(&COMP)?, first), ReplayOutbox::new(bus.outbox::<EstFrame>(&EST, batch)?)))) {
-            Ok(p) => p,
-            Err(code) => return code,
-        };
+    let (comp_in, est_out) = match ctx
+        .ports(|bus| Ok((SeqInbox::new(bus.inbox::<CompFrame>(&COMP)?, first), ReplayOutbox::new(bus.outbox::<EstFrame>(&EST, batch)?))))
+    {
+        Ok(p) => p,
+        Err(code) => return code,
+    };
     let mut scenario = ctx.run.scenario.clone();
     if ctx.resume.as_ref().is_some_and(|r| r.plain_lse) {
         // Degraded mode: the plain LSE of the classical scheme.

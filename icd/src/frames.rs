@@ -519,7 +519,10 @@ mod tests {
 
     #[test]
     fn operator_commands_round_trip_through_a_control_frame() {
-        for cmd in (0..6).flat_map(|k| [OperatorCommand::Isolate(k), OperatorCommand::Reinstate(k)]).chain([false, true].map(OperatorCommand::Weighted)) {
+        for cmd in (0..6)
+            .flat_map(|k| [OperatorCommand::Isolate(k), OperatorCommand::Reinstate(k)])
+            .chain([false, true].map(OperatorCommand::Weighted))
+        {
             assert_eq!(OperatorCommand::from_code(cmd.code()), Some(cmd));
         }
         assert_eq!(OperatorCommand::from_code(16), None);

@@ -645,7 +645,12 @@ impl Scenario {
             out += &format!("  process fault: {:?} {} at {} s\n", p.action, p.process, p.at_s);
         }
         for c in &self.commands {
-            out += &format!("  command: {:?} {} at {} s\n", c.action, c.sensor.map_or_else(|| format!("{:?}", c.scheme.unwrap_or(SchemeName::Proposed)), |k| format!("sensor {k}")), c.at_s);
+            out += &format!(
+                "  command: {:?} {} at {} s\n",
+                c.action,
+                c.sensor.map_or_else(|| format!("{:?}", c.scheme.unwrap_or(SchemeName::Proposed)), |k| format!("sensor {k}")),
+                c.at_s
+            );
         }
         out
     }

@@ -15,11 +15,12 @@ fn main() -> ExitCode {
     let batch = ctx.run.batch_frames as usize;
     let total = ctx.run.frames_total();
     let first = ctx.first_seq();
-    let (est_in, nav_out) =
-        match ctx.ports(|bus| Ok((SeqInbox::new(bus.inbox::<EstFrame>(&EST)?, first), ReplayOutbox::new(bus.outbox::<NavFrame>(&NAV, batch)?)))) {
-            Ok(p) => p,
-            Err(code) => return code,
-        };
+    let (est_in, nav_out) = match ctx
+        .ports(|bus| Ok((SeqInbox::new(bus.inbox::<EstFrame>(&EST)?, first), ReplayOutbox::new(bus.outbox::<NavFrame>(&NAV, batch)?))))
+    {
+        Ok(p) => p,
+        Err(code) => return code,
+    };
     // A restart takes up the state of its last published output.
     let mut nav = match ctx.resume.as_ref().and_then(|r| r.nav) {
         Some(last) => Navigator::restore(&last),

@@ -17,9 +17,9 @@ fn main() -> ExitCode {
     };
     let batch = ctx.run.batch_frames as usize;
     let pace = ctx.run.pace;
-    let (raw_out, truth_out) = match ctx
-        .ports(|bus| Ok((ReplayOutbox::new(bus.outbox::<RawFrame>(&RAW, batch)?), ReplayOutbox::new(bus.outbox::<TruthFrame>(&TRUTH, batch)?))))
-    {
+    let (raw_out, truth_out) = match ctx.ports(|bus| {
+        Ok((ReplayOutbox::new(bus.outbox::<RawFrame>(&RAW, batch)?), ReplayOutbox::new(bus.outbox::<TruthFrame>(&TRUTH, batch)?)))
+    }) {
         Ok(p) => p,
         Err(code) => return code,
     };

@@ -83,7 +83,8 @@ pub fn undisturbed_scenario() -> String {
 /// A user's drill: a scenario file with process faults. It passes when every kill and hang
 /// was followed by a restart of that stage, nothing else restarted, and no frame was lost.
 pub fn run_scenario(file: &str, s: Scenario, opts: &GraphOptions) -> Verdict {
-    let expected: Vec<&str> = s.process_faults.iter().filter(|p| p.action != icd::scenario::ProcessAction::Slow).map(|p| p.process.as_str()).collect();
+    let expected: Vec<&str> =
+        s.process_faults.iter().filter(|p| p.action != icd::scenario::ProcessAction::Slow).map(|p| p.process.as_str()).collect();
     let outcome = FlightPlan::new(s.clone(), None, Pace::Fast)
         .map_err(|e| e.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; "))
         .and_then(|plan| graph::fly(&plan, opts).map_err(|e| e.to_string()));
@@ -98,7 +99,12 @@ pub fn run_scenario(file: &str, s: Scenario, opts: &GraphOptions) -> Verdict {
             let evidence = json!({ "scenario": file, "restarts": r.restarts.iter().map(|x| json!({"process": x.process, "cause": x.cause,
                 "detection_ms": x.detection_ms, "restart_ms": x.restart_ms, "resumed_seq": x.resumed_seq})).collect::<Vec<_>>(),
                 "frames_lost": lost, "apogee_error_km": apogee_km(&r) });
-            Verdict { name: file.into(), passed, evidence, summary: format!("restarted {got:?} (expected {want:?}), {lost} frames lost, apogee {:+.2} km", apogee_km(&r)) }
+            Verdict {
+                name: file.into(),
+                passed,
+                evidence,
+                summary: format!("restarted {got:?} (expected {want:?}), {lost} frames lost, apogee {:+.2} km", apogee_km(&r)),
+            }
         }
         Err(e) => Verdict { name: file.into(), passed: false, evidence: json!({ "error": e }), summary: format!("error: {e}") },
     }
@@ -187,7 +193,11 @@ fn process_drill(drill: &Drill, stage: Stage, action: &str, at_s: f64, opts: &Gr
             x.resumed_seq,
             apogee - undisturbed
         ),
-        None => format!("no restart, {lost} frames lost, apogee {apogee:+.2} km ({:+.3} vs undisturbed), {:.2} s wall", apogee - undisturbed, r.wall_s),
+        None => format!(
+            "no restart, {lost} frames lost, apogee {apogee:+.2} km ({:+.3} vs undisturbed), {:.2} s wall",
+            apogee - undisturbed,
+            r.wall_s
+        ),
     };
     Ok((passed, evidence, summary))
 }
@@ -211,7 +221,12 @@ fn keeps_dying(name: &str, stage: Stage, opts: &GraphOptions, undisturbed: f64) 
     Ok((
         passed,
         json!({ "scenario": text, "restarts": modes, "frames_lost": lost, "apogee_error_km": apogee, "undisturbed_apogee_error_km": undisturbed }),
-        format!("restarts {:?}, then {}; {lost} frames lost, apogee {apogee:+.2} km ({:+.2} vs undisturbed)", &modes[..modes.len().min(3)], modes.last().unwrap_or(&"none"), apogee - undisturbed),
+        format!(
+            "restarts {:?}, then {}; {lost} frames lost, apogee {apogee:+.2} km ({:+.2} vs undisturbed)",
+            &modes[..modes.len().min(3)],
+            modes.last().unwrap_or(&"none"),
+            apogee - undisturbed
+        ),
     ))
 }
 
@@ -280,7 +295,8 @@ fn supervisor_killed() -> Outcome {
     std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
     let scenario = dir.join("long.toml");
     std::fs::write(&scenario, "name = \"long\"\nprofile = \"static\"\nduration_s = 60.0\n").map_err(|e| e.to_string())?;
-    let before: std::collections::BTreeSet<_> = std::fs::read_dir(runs_root()).map(|rd| rd.flatten().map(|e| e.file_name()).collect()).unwrap_or_default();
+    let before: std::collections::BTreeSet<_> =
+        std::fs::read_dir(runs_root()).map(|rd| rd.flatten().map(|e| e.file_name()).collect()).unwrap_or_default();
     let mut child = std::process::Command::new(&exe)
         .args(["run", scenario.to_str().unwrap_or_default(), "--pace", "realtime", "--quiet", "--out"])
         .arg(dir.join("out"))
@@ -344,7 +360,8 @@ fn second_publisher(opts: &GraphOptions) -> Outcome {
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-    let attempt = bus::Bus::open(&run_id, &run_dir, "intruder").and_then(|b| b.outbox::<icd::frames::RawFrame>(&icd::services::RAW, 1).map(|_| ()));
+    let attempt =
+        bus::Bus::open(&run_id, &run_dir, "intruder").and_then(|b| b.outbox::<icd::frames::RawFrame>(&icd::services::RAW, 1).map(|_| ()));
     let refused = attempt.is_err();
     let reason = attempt.err().map(|e| e.0).unwrap_or_else(|| "accepted".into());
     bus::signals::request_termination();

@@ -8,9 +8,9 @@
 //! then SIGKILL after a grace period, for any that linger. The run's folder and its
 //! prefixed shared-memory files are removed on every way out, Ctrl-C included.
 
+use crate::health::Health;
 use crate::plan::{FlightPlan, runs_root};
 use crate::record::FlightRecorder;
-use crate::health::Health;
 use crate::report::{Event, Report, RestartReport};
 use crate::restart::{Decision, Degraded, RestartPolicy, RestartTracker};
 use bus::ports::iox_prefix;
@@ -62,12 +62,21 @@ impl GraphOptions {
 pub enum FlightError {
     Launch(String),
     Transport(String),
-    StageDied { stage: Stage, status: String, log_tail: String },
+    StageDied {
+        stage: Stage,
+        status: String,
+        log_tail: String,
+    },
     Stalled(String),
     Interrupted(i32),
     /// A stage failed more often than the restart policy allows and has no degraded mode
     /// left: the flight was stopped in order.
-    Escalated { stage: Stage, cause: String, reason: String, log_tail: String },
+    Escalated {
+        stage: Stage,
+        cause: String,
+        reason: String,
+        log_tail: String,
+    },
 }
 
 impl std::fmt::Display for FlightError {
@@ -201,8 +210,9 @@ fn spawn_one(stage: Stage, args: &[&Path], opts: &GraphOptions, restart: u32) ->
             Ok(())
         });
     }
-    let child =
-        cmd.spawn().map_err(|e| FlightError::Launch(format!("{}: {e} (build the workspace first: cargo build --release)", exe.display())))?;
+    let child = cmd
+        .spawn()
+        .map_err(|e| FlightError::Launch(format!("{}: {e} (build the workspace first: cargo build --release)", exe.display())))?;
     tracing::debug!(%stage, pid = child.id(), restart, "spawned");
     Ok(StageProcess { stage, child, log, exit: None })
 }
@@ -497,7 +507,10 @@ impl Flight<'_> {
     fn send_operator_commands(&self) -> Result<(), FlightError> {
         let frames: Vec<ControlFrame> = icd::frames::OperatorCommand::from_scenario(&self.plan.run.scenario)
             .into_iter()
-            .map(|(seq, cmd)| ControlFrame { arg: cmd.code(), ..ControlFrame::command(ControlKind::Operator, Some(Stage::FdiWeigher), seq) })
+            .map(|(seq, cmd)| ControlFrame {
+                arg: cmd.code(),
+                ..ControlFrame::command(ControlKind::Operator, Some(Stage::FdiWeigher), seq)
+            })
             .collect();
         for chunk in frames.chunks(8) {
             self.control.send(chunk)?;
@@ -591,7 +604,9 @@ impl Flight<'_> {
             } else if last_progress.1.elapsed() > self.opts.stall_timeout {
                 let where_: Vec<_> = Stage::GRAPH
                     .iter()
-                    .filter_map(|s| self.health.heartbeat(*s).map(|h| format!("{s}: {} done, {} in, {} out", h.frames_done, h.frames_in, h.frames_out)))
+                    .filter_map(|s| {
+                        self.health.heartbeat(*s).map(|h| format!("{s}: {} done, {} in, {} out", h.frames_done, h.frames_in, h.frames_out))
+                    })
                     .collect();
                 return Err(FlightError::Stalled(format!(
                     "{n} of {total} frames navigated, none for {:?} ({})",
@@ -711,7 +726,9 @@ impl Flight<'_> {
                 kind: "restart".into(),
                 sensor: None,
                 process: Some(stage.name().into()),
-                detail: format!("{cause}; restart intensity exceeded: degraded mode, calibration off (the compensator keeps its coefficients)"),
+                detail: format!(
+                    "{cause}; restart intensity exceeded: degraded mode, calibration off (the compensator keeps its coefficients)"
+                ),
                 seq: self.recorder.navigated(),
             });
             self.recorder.on_restart(RestartReport {

@@ -102,8 +102,12 @@ impl Health {
             .map(|s| {
                 let h = self.heartbeat(*s).copied().unwrap_or_default();
                 let (i, o, m) = self.carried.get(s).copied().unwrap_or_default();
-                let counters =
-                    ProcessCounters { restarts: restarts(*s), frames_in: i + h.frames_in, frames_out: o + h.frames_out, deadline_misses: m + h.deadline_misses };
+                let counters = ProcessCounters {
+                    restarts: restarts(*s),
+                    frames_in: i + h.frames_in,
+                    frames_out: o + h.frames_out,
+                    deadline_misses: m + h.deadline_misses,
+                };
                 (*s, counters)
             })
             .collect()
@@ -129,7 +133,9 @@ mod tests {
         assert!(h.all_at_least(&[Stage::Compensator], StageState::Running));
         assert!(!h.all_at_least(&[Stage::Compensator], StageState::Done), "Blocked is not Done, whatever its code");
         h.expect(Stage::Navigator, 7);
-        assert!(h.silent(&Stage::GRAPH, t0 + Duration::from_secs(5), Duration::from_millis(500)).iter().all(|(s, _)| *s != Stage::Navigator));
+        assert!(
+            h.silent(&Stage::GRAPH, t0 + Duration::from_secs(5), Duration::from_millis(500)).iter().all(|(s, _)| *s != Stage::Navigator)
+        );
     }
 
     #[test]

@@ -27,13 +27,13 @@ fn font() -> Result<(), String> {
     FONT.get_or_init(|| {
         let candidates: Vec<PathBuf> =
             std::env::var_os("HEXAD_PLOT_FONT").map(PathBuf::from).into_iter().chain(FONT_PATHS.iter().map(PathBuf::from)).collect();
-        let (path, bytes) = candidates
-            .iter()
-            .find_map(|p| std::fs::read(p).ok().map(|b| (p.clone(), b)))
-            .ok_or_else(|| format!("no TrueType font found (set HEXAD_PLOT_FONT, or install fonts-dejavu-core; looked in {})", FONT_PATHS.join(", ")))?;
+        let (path, bytes) = candidates.iter().find_map(|p| std::fs::read(p).ok().map(|b| (p.clone(), b))).ok_or_else(|| {
+            format!("no TrueType font found (set HEXAD_PLOT_FONT, or install fonts-dejavu-core; looked in {})", FONT_PATHS.join(", "))
+        })?;
         // plotters keeps fonts for the life of the process.
         let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).map_err(|_| format!("{}: not a usable TrueType font", path.display()))
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+            .map_err(|_| format!("{}: not a usable TrueType font", path.display()))
     })
     .clone()
 }
@@ -70,7 +70,8 @@ fn polyline(steps: &Steps, t0: f64, t1: f64) -> Vec<(f64, f64)> {
 }
 
 fn range_of(lines: &[&[(f64, f64)]]) -> (f64, f64) {
-    let (lo, hi) = lines.iter().flat_map(|l| l.iter()).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (_, v)| (lo.min(*v), hi.max(*v)));
+    let (lo, hi) =
+        lines.iter().flat_map(|l| l.iter()).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (_, v)| (lo.min(*v), hi.max(*v)));
     let pad = ((hi - lo) * 0.1).max(hi.abs().max(lo.abs()) * 0.05).max(1e-3);
     (lo - pad, hi + pad)
 }

@@ -180,7 +180,10 @@ impl FlightRecorder {
             Some(EventKind::Reinstated) if e.value2 == -1.0 => "by operator command".to_string(),
             Some(EventKind::Reinstated) => format!("back in the solution at weight {:.2}", e.value2),
             Some(EventKind::Reconfigured) => {
-                format!("scheme switched by operator command: {}", if e.value == 1.0 { "proposed (weighted LSE)" } else { "classical (plain LSE)" })
+                format!(
+                    "scheme switched by operator command: {}",
+                    if e.value == 1.0 { "proposed (weighted LSE)" } else { "classical (plain LSE)" }
+                )
             }
             Some(EventKind::WeightChange) => {
                 format!("weight {:.2} for a 2-s estimated error of {:.0} µg", e.value2, e.value / icd::UG_MPS2)

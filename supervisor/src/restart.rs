@@ -179,7 +179,9 @@ mod tests {
         for (k, s) in order.iter().enumerate() {
             assert!(matches!(t.on_failure(*s, k as f64 * 0.1), Decision::Restart { .. }));
         }
-        assert!(matches!(t.on_failure(Stage::SensorEmulator, 1.0), Decision::Stop { ref reason } if reason.contains("restarts of the graph")));
+        assert!(
+            matches!(t.on_failure(Stage::SensorEmulator, 1.0), Decision::Stop { ref reason } if reason.contains("restarts of the graph"))
+        );
         // A stage with a degraded mode degrades instead.
         assert_eq!(t.on_failure(Stage::Calibrator, 1.1), Decision::Degrade(Degraded::CalibrationOff));
     }
