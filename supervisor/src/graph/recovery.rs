@@ -1,0 +1,293 @@
+//! What the supervisor does when a stage fails or is made to fail: process faults injected
+//! from the scenario, hang watching, slowness noticed, and the restart of a failed stage
+//! without losing a frame (the steps are in `supervisor/DESIGN.md`). A child module of
+//! `graph`, as it works on the flight's private state.
+
+use super::*;
+
+/// How long a `slow` process fault lasts (wall time).
+pub const SLOW_FOR: Duration = Duration::from_secs(1);
+
+/// Slows a process to a fifth of its speed for `how_long`: stopped 4 ms of every 5 (the
+/// stop is shorter than the hang timeout, so it is slow, not hung). A thread of its own, so
+/// the supervisor's loop goes on; it always leaves the process running.
+fn slow_down(pid: i32, how_long: Duration) {
+    std::thread::spawn(move || {
+        let end = Instant::now() + how_long;
+        while Instant::now() < end {
+            // SAFETY: signalling our own child by pid.
+            unsafe { libc::kill(pid, libc::SIGSTOP) };
+            std::thread::sleep(Duration::from_millis(4));
+            // SAFETY: as above.
+            unsafe { libc::kill(pid, libc::SIGCONT) };
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    });
+}
+
+impl Flight<'_> {
+    /// The scenario's process faults whose time has come (flight time of the frames
+    /// navigated so far): kill → SIGKILL, hang → SIGSTOP, slow → not yet injected (noted).
+    pub(super) fn inject_process_faults(&mut self) {
+        let now_s = self.recorder.navigated() as f64 / self.plan.run.scenario.rate_hz as f64;
+        while self.process_faults.first().is_some_and(|p| p.at_s <= now_s) {
+            let pf = self.process_faults.remove(0);
+            let Some(stage) = Stage::GRAPH.into_iter().find(|s| s.name() == pf.process) else { continue };
+            let sig = match pf.action {
+                icd::scenario::ProcessAction::Kill => libc::SIGKILL,
+                icd::scenario::ProcessAction::Hang => libc::SIGSTOP,
+                icd::scenario::ProcessAction::Slow => {
+                    if let Some(pid) = self.children.pid(stage) {
+                        tracing::info!(%stage, at_s = pf.at_s, "injecting a process fault: slowed to a fifth for {SLOW_FOR:?}");
+                        slow_down(pid, SLOW_FOR);
+                    }
+                    continue;
+                }
+            };
+            tracing::info!(%stage, action = ?pf.action, at_s = pf.at_s, "injecting a process fault");
+            self.injected.insert(stage, Instant::now());
+            self.children.signal(stage, sig);
+        }
+    }
+
+    /// New deadline misses in a stage's heartbeat: the graph runs late (in realtime pace a
+    /// slow stage anywhere shows as the emulator's lateness, through back-pressure). The
+    /// emulator raises its own deadline_miss events; after an injected process fault the
+    /// supervisor adds one per burst with how long after the fault it was noticed.
+    pub(super) fn note_slowness(&mut self) {
+        for (stage, misses, seq) in self.health.new_deadline_misses() {
+            tracing::warn!(%stage, misses, "deadline misses: the graph runs late");
+            let Some((s, d)) = self.injected.iter().map(|(s, t)| (*s, t.elapsed())).min_by_key(|(_, d)| *d) else { continue };
+            let noticed = format!("; {:.0} ms after the fault injected into {s}", d.as_secs_f64() * 1e3);
+            self.recorder.on_supervision(Event {
+                t_s: self.t_ns(seq) as f64 * 1e-9,
+                kind: "deadline_miss".into(),
+                sensor: None,
+                process: Some(stage.name().into()),
+                detail: format!("{misses} frame(s) late by more than a sample period, seen in its heartbeat{noticed}"),
+                seq,
+            });
+        }
+    }
+
+    /// A stage silent past the hang timeout is killed (SIGKILL works on a stopped process
+    /// too); its exit is then handled as a failure, with the silence as the cause.
+    pub(super) fn watch_for_hangs(&mut self) {
+        for (stage, silent) in self.health.silent(&self.live, Instant::now(), self.opts.hang_timeout) {
+            if self.hung.contains_key(&stage) {
+                continue;
+            }
+            tracing::warn!(%stage, ?silent, "no heartbeat: hung; killing it");
+            self.hung.insert(stage, silent);
+            self.children.signal(stage, libc::SIGKILL);
+        }
+    }
+
+    /// A stage failed: restart it (or degrade, or stop) by the restart policy.
+    pub(super) fn recover(&mut self, stage: Stage, failure: Failure, status: ExitStatus, log: &Option<PathBuf>) -> Result<(), FlightError> {
+        let noticed = Instant::now();
+        let t_s = self.started.elapsed().as_secs_f64();
+        let last_heard = self.health.heartbeat(stage).map(|h| h.t_mono_ns);
+        let silent_ms = last_heard.map_or(0.0, |t| icd::frames::monotonic_ns().saturating_sub(t) as f64 / 1e6);
+        let cause = match failure {
+            Failure::Exited => format!("exited ({status})"),
+            Failure::Hung { silent } => format!("hung: no heartbeat for {} ms, killed", silent.as_millis()),
+        };
+        tracing::warn!(%stage, %cause, "stage failed");
+        let detection_ms = self.injected.remove(&stage).map(|t| noticed.saturating_duration_since(t).as_secs_f64() * 1e3);
+        let decision = self.tracker.on_failure(stage, t_s);
+        let (mode, backoff_s) = match &decision {
+            Decision::Stop { reason } => {
+                return Err(FlightError::Escalated { stage, cause, reason: reason.clone(), log_tail: log_tail(log) });
+            }
+            Decision::Restart { after_s, .. } => (None, *after_s),
+            Decision::Degrade(m) => (Some(*m), 0.0),
+        };
+        self.drain()?;
+        let removed = self.bus.remove_dead_nodes()?;
+        tracing::debug!(?removed, "dead nodes removed");
+        let producers: Vec<Stage> = icd::services::producers_for(stage).into_iter().filter(|p| self.live.contains(p)).collect();
+        // The frame producers hold until the replay (nothing must be sent into a connection
+        // the new stage has not attached to). Not the calibrator: its coefficient stream is
+        // deep (256 slices) and small, and held it would stop draining the weigher, which
+        // then could not attach either.
+        let held: Vec<Stage> = producers.iter().copied().filter(|p| *p != Stage::Calibrator).collect();
+        for &p in &producers {
+            if held.contains(&p) {
+                self.control.send(&[ControlFrame::command(ControlKind::Hold, Some(p), 0)])?;
+            }
+            // One waiting on the dead stage's full buffer gives up on it.
+            self.children.signal(p, libc::SIGUSR1);
+        }
+        let last_done = self.health.heartbeat(stage).map_or(0, |h| h.frames_done);
+        if mode == Some(Degraded::CalibrationOff) {
+            self.live.retain(|s| *s != Stage::Calibrator);
+            self.control.send(&[ControlFrame::command(ControlKind::CalibrationOff, Some(Stage::Compensator), 0)])?;
+            for &p in &held {
+                // Released with nothing to replay: there is no successor to feed.
+                self.control.send(&[ControlFrame::command(ControlKind::Replay, Some(p), u64::MAX)])?;
+            }
+            self.recorder.on_supervision(Event {
+                t_s: self.t_ns(self.recorder.navigated()) as f64 * 1e-9,
+                kind: "restart".into(),
+                sensor: None,
+                process: Some(stage.name().into()),
+                detail: format!(
+                    "{cause}; restart intensity exceeded: degraded mode, calibration off (the compensator keeps its coefficients)"
+                ),
+                seq: self.recorder.navigated(),
+            });
+            self.recorder.on_restart(RestartReport {
+                process: stage.name().into(),
+                cause,
+                detection_ms,
+                restart_ms: 0.0,
+                resumed_seq: self.recorder.navigated(),
+                mode: "degraded: calibration off".into(),
+            });
+            return Ok(());
+        }
+        let from_seq = match stage {
+            // The navigator restores the state of its last output the supervisor has.
+            Stage::Navigator => self.recorder.last_nav().map_or(0, |n| n.seq + 1),
+            // Else its last heartbeat's count: it lags the stage by at most a heartbeat
+            // period; the frames in between are done again and their repeats dropped.
+            _ => last_done,
+        };
+        let resume = icd::run::Resume {
+            from_seq,
+            nav: if stage == Stage::Navigator { self.recorder.last_nav() } else { None },
+            coeff_updates: self.recorder.decided_updates().to_vec(),
+            watermark_seq: self.watermark,
+            calibration_off: !self.live.contains(&Stage::Calibrator),
+            plain_lse: self.tracker.degraded(Stage::FdiWeigher) == Some(Degraded::PlainLse),
+        };
+        let restart_no = self.tracker.restarts(stage).max(1);
+        let resume_path = self.plan.run.run_dir.join(icd::run::Resume::file_name(stage, restart_no));
+        resume.write(&resume_path).map_err(|e| FlightError::Launch(format!("{}: {e}", resume_path.display())))?;
+        let backoff_until = noticed + Duration::from_secs_f64(backoff_s);
+        while Instant::now() < backoff_until {
+            self.waker.wait(Duration::from_millis(2))?;
+            self.drain()?;
+        }
+        let pid = self.children.respawn(stage, &[self.run_json, &resume_path], self.opts, restart_no)?;
+        self.health.expect(stage, pid);
+        self.reattach(stage)?;
+        let mut replayed = Vec::new();
+        for &p in &producers {
+            // The replay also ends the hold. The calibrator keeps no ring (its updates came
+            // in the resume file): it answers with its latest watermark, which may have gone
+            // out before the new compensator was there to take it.
+            let seq = self.replay_point(p, from_seq);
+            self.control.send(&[ControlFrame::command(ControlKind::Replay, Some(p), seq)])?;
+            replayed.push(if p == Stage::Calibrator { "calibrator its watermark".to_string() } else { format!("{p} from frame {seq}") });
+        }
+        self.control.send(&[ControlFrame::command(ControlKind::Go, Some(stage), 0)])?;
+        if stage == Stage::FdiWeigher {
+            // All of them again: those already due take effect at its first frame.
+            self.send_operator_commands()?;
+        }
+        let took = noticed.elapsed();
+        let detail = format!(
+            "{cause}; last heartbeat {silent_ms:.0} ms before it was noticed; restarted in {:.0} ms (back-off {:.0} ms){}, resumed at frame {from_seq}; replayed: {}",
+            took.as_secs_f64() * 1e3,
+            backoff_s * 1e3,
+            if mode == Some(Degraded::PlainLse) { " in degraded mode (plain LSE)" } else { "" },
+            if replayed.is_empty() { "nothing".to_string() } else { replayed.join(", ") }
+        );
+        tracing::info!(%stage, "{detail}");
+        self.recorder.on_restart(RestartReport {
+            process: stage.name().into(),
+            cause: cause.clone(),
+            detection_ms,
+            restart_ms: took.as_secs_f64() * 1e3,
+            resumed_seq: from_seq,
+            mode: if mode == Some(Degraded::PlainLse) { "degraded: plain LSE".into() } else { "normal".into() },
+        });
+        self.recorder.on_supervision(Event {
+            t_s: self.t_ns(from_seq) as f64 * 1e-9,
+            kind: "restart".into(),
+            sensor: None,
+            process: Some(stage.name().into()),
+            detail,
+            seq: from_seq,
+        });
+        Ok(())
+    }
+
+    /// Connects a restarted stage with its peers before any frame flows between them:
+    /// once it is Ready (its ports exist), its producers and consumers attach to the new
+    /// connections (Attach, confirmed by the generation in their heartbeats), then the stage
+    /// makes an attach pass of its own begun after that. (A frame sent into a connection its
+    /// receiver has not attached to is lost once the buffer is full.)
+    fn reattach(&mut self, stage: Stage) -> Result<(), FlightError> {
+        let began = Instant::now();
+        let peers: Vec<Stage> = icd::services::producers_for(stage)
+            .into_iter()
+            .chain(icd::services::consumers_of(stage))
+            .filter(|s| *s != stage && *s != Stage::Supervisor && self.live.contains(s))
+            .collect();
+        self.attach_generation += 1;
+        let generation = self.attach_generation;
+        let mut phase = 0;
+        let mut since = 0u64;
+        loop {
+            match phase {
+                0 if self.health.all_at_least(&[stage], StageState::Ready) => {
+                    self.control.send(&[ControlFrame::command(ControlKind::Attach, None, generation as u64)])?;
+                    for p in [&self.truth_in as &dyn Connect, &self.nav_in, &self.coeff_in, &self.ev_in, &self.hb_in] {
+                        p.connect()?;
+                    }
+                    phase = 1;
+                }
+                1 if peers.iter().all(|p| self.health.heartbeat(*p).is_some_and(|h| h.attached >= generation)) => {
+                    since = icd::frames::monotonic_ns();
+                    phase = 2;
+                }
+                2 if self.health.heartbeat(stage).is_some_and(|h| h.t_mono_ns > since) => return Ok(()),
+                _ => {}
+            }
+            if signals::terminated() {
+                return Err(FlightError::Interrupted(signals::signal()));
+            }
+            if let Some((s, status, log)) = self.children.poll_exit() {
+                if s == stage {
+                    return Err(died(s, status, &log));
+                }
+                self.children.unpoll((s, status, log));
+            }
+            if began.elapsed() > self.opts.start_timeout {
+                let states: Vec<String> = peers
+                    .iter()
+                    .chain([&stage])
+                    .map(|p| match self.health.heartbeat(*p) {
+                        Some(h) => format!("{p}: {:?}, attached {}", StageState::from_code(h.state), h.attached),
+                        None => format!("{p}: not heard"),
+                    })
+                    .collect();
+                return Err(FlightError::Launch(format!(
+                    "restarted {stage} not attached to its peers after {:?} (phase {phase}, generation {generation}; {})",
+                    self.opts.start_timeout,
+                    states.join("; ")
+                )));
+            }
+            self.waker.wait(Duration::from_millis(2))?;
+            self.drain()?;
+        }
+    }
+
+    /// Where producer `p` must replay from: the restarted stage's resume point, or earlier
+    /// if another consumer of `p` may have had frames given up on while `p` waited.
+    fn replay_point(&self, p: Stage, from_seq: u64) -> u64 {
+        let mut seq = from_seq;
+        for c in icd::services::consumers_of(p) {
+            let done = match c {
+                Stage::Supervisor if p == Stage::SensorEmulator => self.truth_in.next(),
+                Stage::Supervisor => self.nav_in.next(),
+                c => self.health.heartbeat(c).map_or(from_seq, |h| h.frames_done),
+            };
+            seq = seq.min(done);
+        }
+        seq
+    }
+}
