@@ -344,12 +344,10 @@ impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> ReplayOutbox<T> {
     pub fn send(&self, frames: &[T]) -> Result<(), BusError> {
         {
             let mut ring = self.ring.borrow_mut();
-            for f in frames {
-                if ring.len() == REPLAY_FRAMES {
-                    ring.pop_front();
-                }
-                ring.push_back(*f);
-            }
+            let kept = &frames[frames.len().saturating_sub(REPLAY_FRAMES)..];
+            let excess = (ring.len() + kept.len()).saturating_sub(REPLAY_FRAMES);
+            ring.drain(..excess);
+            ring.extend(kept.iter().copied());
         }
         self.outbox.send(frames)
     }
@@ -375,19 +373,12 @@ impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> Connect for ReplayOut
 pub struct SeqInbox<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> {
     inbox: Inbox<T>,
     next: std::cell::Cell<u64>,
-    /// Frames never seen: seqs jumped over.
-    missing: std::cell::Cell<u64>,
 }
 
 impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> SeqInbox<T> {
     /// Frames before `next` are taken as already had.
     pub fn new(inbox: Inbox<T>, next: u64) -> Self {
-        SeqInbox { inbox, next: std::cell::Cell::new(next), missing: std::cell::Cell::new(0) }
-    }
-
-    /// Frames jumped over so far (a gap is never silent: the stage raises it too).
-    pub fn missing(&self) -> u64 {
-        self.missing.get()
+        SeqInbox { inbox, next: std::cell::Cell::new(next) }
     }
 
     /// The seq expected next.
@@ -403,8 +394,8 @@ impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> SeqInbox<T> {
                 return true;
             }
             if frame.seq() > self.next.get() {
+                // Never silent: the stage's own frame guard raises it as a frame_gap too.
                 tracing::warn!(topic = self.inbox.topic, expected = self.next.get(), got = frame.seq(), "frames missing");
-                self.missing.set(self.missing.get() + frame.seq() - self.next.get());
             }
             self.next.set(frame.seq() + 1);
             n += 1;

@@ -220,10 +220,10 @@ impl StageContext {
             }
             self.beat_stamped(StageState::Ready, &counters, stamp)?;
             let controls = self.controls()?;
-            if controls.iter().any(|c| ControlKind::from_code(c.kind) == ControlKind::Shutdown) {
+            if controls.iter().any(|c| c.kind() == ControlKind::Shutdown) {
                 return Ok(());
             }
-            if let Some(go) = controls.iter().position(|c| ControlKind::from_code(c.kind) == ControlKind::Go) {
+            if let Some(go) = controls.iter().position(|c| c.kind() == ControlKind::Go) {
                 pending.extend_from_slice(&controls[go + 1..]);
                 break;
             }
@@ -241,7 +241,7 @@ impl StageContext {
             }
             let mut controls = std::mem::take(&mut pending);
             controls.extend(self.controls()?);
-            if controls.iter().any(|c| ControlKind::from_code(c.kind) == ControlKind::Shutdown) {
+            if controls.iter().any(|c| c.kind() == ControlKind::Shutdown) {
                 break;
             }
             if let Some(generation) = controls.iter().filter(|c| c.kind() == ControlKind::Attach).map(|c| c.seq as u32).max() {

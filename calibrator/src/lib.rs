@@ -90,6 +90,13 @@ pub struct Corrections {
     pub dc2_per_mps2: [f64; ACCELS],
 }
 
+impl Corrections {
+    /// The correction of sensor `i` at input `m`: what it adds back to an output.
+    fn at(&self, i: usize, m: f64) -> f64 {
+        self.dc0_mps2[i] + self.dc1[i] * m + self.dc2_per_mps2[i] * m * m
+    }
+}
+
 struct SensorTrack {
     lms: Nlms,
     fit: WindowFit,
@@ -231,7 +238,7 @@ impl Calibrator {
     fn weigher_errors_against_ground(e: &EstFrame, inputs: &[f64; ACCELS], in_force: &Corrections) -> [f64; ACCELS] {
         std::array::from_fn(|i| {
             let m = inputs[i];
-            e.fault_estimate_mps2[i] + in_force.dc0_mps2[i] + in_force.dc1[i] * m + in_force.dc2_per_mps2[i] * m * m
+            e.fault_estimate_mps2[i] + in_force.at(i, m)
         })
     }
 
@@ -262,7 +269,7 @@ impl Calibrator {
     ) -> [f64; ACCELS] {
         let m = nalgebra::SVector::<f64, ACCELS>::from_fn(|i, _| {
             let x = inputs[i];
-            let ground = c.accel_mps2[i] + in_force.dc0_mps2[i] + in_force.dc1[i] * x + in_force.dc2_per_mps2[i] * x * x;
+            let ground = c.accel_mps2[i] + in_force.at(i, x);
             if valid & (1 << i) != 0 { ground } else { 0.0 }
         });
         let r = ip * m;

@@ -86,7 +86,7 @@ pub fn run_scenario(file: &str, s: Scenario, opts: &GraphOptions) -> Verdict {
     let expected: Vec<&str> =
         s.process_faults.iter().filter(|p| p.action != icd::scenario::ProcessAction::Slow).map(|p| p.process.as_str()).collect();
     let outcome = FlightPlan::new(s.clone(), None, Pace::Fast)
-        .map_err(|e| e.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; "))
+        .map_err(|e| one_line(&e))
         .and_then(|plan| graph::fly(&plan, opts).map_err(|e| e.to_string()));
     match outcome {
         Ok(r) => {
@@ -131,9 +131,14 @@ impl Verdict {
     }
 }
 
+/// Input errors as one line (a drill's evidence).
+fn one_line(errors: &[icd::scenario::InputError]) -> String {
+    errors.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; ")
+}
+
 fn fly(text: &str, opts: &GraphOptions) -> Result<Report, String> {
-    let s = Scenario::parse(text, "drill").map_err(|e| e.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; "))?;
-    let plan = FlightPlan::new(s, None, Pace::Fast).map_err(|e| e.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; "))?;
+    let s = Scenario::parse(text, "drill").map_err(|e| one_line(&e))?;
+    let plan = FlightPlan::new(s, None, Pace::Fast).map_err(|e| one_line(&e))?;
     graph::fly(&plan, opts).map_err(|e| e.to_string())
 }
 
@@ -277,8 +282,8 @@ fn dead_then_stuck(opts: &GraphOptions) -> Outcome {
     Ok((passed, json!({ "isolated": iso, "apogee_error_km": apogee }), format!("isolated {iso:?}, flew on four, apogee {apogee:+.2} km")))
 }
 
-/// Stage processes whose command line mentions `needle` (a run id).
-fn processes_mentioning(needle: &str) -> Vec<i32> {
+/// Processes whose command line mentions `needle` (a run id: its stages).
+pub fn processes_mentioning(needle: &str) -> Vec<i32> {
     let Ok(rd) = std::fs::read_dir("/proc") else { return Vec::new() };
     rd.flatten()
         .filter_map(|e| {
@@ -347,8 +352,8 @@ fn supervisor_killed() -> Outcome {
 
 fn second_publisher(opts: &GraphOptions) -> Outcome {
     let text = "name = \"second-publisher\"\nprofile = \"static\"\nduration_s = 20.0\n";
-    let s = Scenario::parse(text, "drill").map_err(|e| format!("{e:?}"))?;
-    let plan = FlightPlan::new(s, None, Pace::Realtime).map_err(|e| format!("{e:?}"))?;
+    let s = Scenario::parse(text, "drill").map_err(|e| one_line(&e))?;
+    let plan = FlightPlan::new(s, None, Pace::Realtime).map_err(|e| one_line(&e))?;
     let (run_id, run_dir) = (plan.run.run_id.clone(), plan.run.run_dir.clone());
     let opts = opts.clone();
     let flight = std::thread::spawn(move || graph::fly(&plan, &opts));

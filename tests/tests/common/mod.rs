@@ -62,20 +62,8 @@ pub fn supervisor_cmd(tmp: &Path) -> Command {
     c
 }
 
-/// Processes whose command line mentions `needle`.
-pub fn processes_mentioning(needle: &str) -> Vec<i32> {
-    let mut found = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
-            continue;
-        };
-        let cmdline = std::fs::read(e.path().join("cmdline")).unwrap_or_default();
-        if String::from_utf8_lossy(&cmdline).contains(needle) {
-            found.push(pid);
-        }
-    }
-    found
-}
+/// Processes whose command line mentions `needle` (the drills' own finder).
+pub use supervisor::drill::processes_mentioning;
 
 /// Waits for a run folder to appear under `<tmp>/r/` and returns (run id, folder).
 pub fn wait_for_run_dir(tmp: &Path, timeout: std::time::Duration) -> (String, PathBuf) {
