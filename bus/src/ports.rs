@@ -389,9 +389,17 @@ impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> SeqInbox<T> {
     /// Like [`Inbox::drain_while`], skipping repeats (a skipped frame does not count).
     pub fn drain_while(&self, mut f: impl FnMut(&T) -> bool) -> Result<usize, BusError> {
         let mut n = 0;
+        // One clock reading for the batch: the ages are for the slow-stage signal, not a
+        // latency measurement.
+        let now_ns = icd::frames::monotonic_ns();
+        let (mut aged, mut old) = (0u64, 0u64);
         self.inbox.drain_while(|frame| {
             if frame.seq() < self.next.get() {
                 return true;
+            }
+            if frame.t_emit_ns() != 0 {
+                aged += 1;
+                old += (now_ns.saturating_sub(frame.t_emit_ns()) > icd::frames::OLD_INPUT_NS) as u64;
             }
             if frame.seq() > self.next.get() {
                 // Never silent: the stage's own frame guard raises it as a frame_gap too.
@@ -401,6 +409,7 @@ impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> SeqInbox<T> {
             n += 1;
             f(frame)
         })?;
+        crate::stage_loop::note_input_frames(aged, old);
         Ok(n)
     }
 

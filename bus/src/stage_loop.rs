@@ -78,6 +78,14 @@ thread_local! {
     static LAST_COUNTERS: Cell<Counters> = Cell::new(Counters::default());
     static LAST_BEAT_NS: Cell<u64> = const { Cell::new(0) };
     static ATTACHED: Cell<u32> = const { Cell::new(0) };
+    /// Input frames taken in so far, and how many of them were old (see [`Heartbeat`]).
+    static INPUT_FRAMES: Cell<(u64, u64)> = const { Cell::new((0, 0)) };
+}
+
+/// Input frames were taken in, `old` of them old.
+pub(crate) fn note_input_frames(frames: u64, old: u64) {
+    let (n, o) = INPUT_FRAMES.get();
+    INPUT_FRAMES.set((n + frames, o + old));
 }
 
 /// Called while a send waits on a full consumer: a Blocked heartbeat at the usual period,
@@ -106,6 +114,8 @@ fn heartbeat(stage: Stage, state: StageState, c: &Counters, t_mono_ns: u64) -> H
         frames_out: c.frames_out,
         deadline_misses: c.deadline_misses,
         t_mono_ns,
+        input_frames: INPUT_FRAMES.get().0,
+        input_frames_old: INPUT_FRAMES.get().1,
     }
 }
 
@@ -277,7 +287,8 @@ impl StageContext {
                 Work::SleepUntil(t) => {
                     let left = Duration::from_nanos(t.saturating_sub(monotonic_ns()));
                     if left > WAKE_TIMEOUT {
-                        self.waker.wait(left - WAKE_TIMEOUT)?;
+                        // Never silent for longer than a heartbeat period.
+                        self.waker.wait((left - WAKE_TIMEOUT).min(HEARTBEAT_PERIOD))?;
                     } else {
                         sleep_until(t);
                     }

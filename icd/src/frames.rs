@@ -249,7 +249,16 @@ pub struct Heartbeat {
     /// Frames emitted later than their deadline (realtime pace, sensor-emulator).
     pub deadline_misses: u64,
     pub t_mono_ns: u64,
+    /// Input frames taken in, and how many of them were older than [`OLD_INPUT_NS`] at
+    /// receipt (monotonic clock − `t_emit_ns`): where that share jumps between a producer
+    /// and its consumer, the consumer is late to take its frames (slow, or stopped).
+    pub input_frames: u64,
+    pub input_frames_old: u64,
 }
+
+/// Age at receipt past which an input frame counts as old (see [`Heartbeat`]): ten
+/// times a hop's cost across cores here, a third of a sample period at 400 Hz.
+pub const OLD_INPUT_NS: u64 = 1_000_000;
 
 /// Commands from the supervisor.
 #[repr(u32)]
@@ -484,7 +493,7 @@ assert_layout!(CompFrame, 112, 8);
 assert_layout!(EstFrame, 192, 8);
 assert_layout!(NavFrame, 168, 8);
 assert_layout!(CoeffUpdate, 176, 8);
-assert_layout!(Heartbeat, 56, 8);
+assert_layout!(Heartbeat, 72, 8);
 assert_layout!(ControlFrame, 24, 8);
 assert_layout!(EventFrame, 48, 8);
 
@@ -548,12 +557,25 @@ mod tests {
 /// A frame of a stream: it knows its place in the flight.
 pub trait Sequenced {
     fn seq(&self) -> u64;
+    /// When the sample was emitted (monotonic ns; 0: not a sample's frame).
+    fn t_emit_ns(&self) -> u64 {
+        0
+    }
 }
 
 macro_rules! sequenced {
-    ($($t:ty),*) => { $(impl Sequenced for $t { fn seq(&self) -> u64 { self.seq } })* };
+    ($($t:ty),*) => { $(impl Sequenced for $t {
+        fn seq(&self) -> u64 { self.seq }
+        fn t_emit_ns(&self) -> u64 { self.t_emit_ns }
+    })* };
 }
-sequenced!(RawFrame, TruthFrame, CompFrame, EstFrame, NavFrame, EventFrame);
+sequenced!(RawFrame, TruthFrame, CompFrame, EstFrame, NavFrame);
+
+impl Sequenced for EventFrame {
+    fn seq(&self) -> u64 {
+        self.seq
+    }
+}
 
 /// What a stage should do with an incoming frame, by its `seq`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -88,6 +88,11 @@ pub struct Resume {
     pub calibration_off: bool,
     /// Weigher: restarted on the plain (classical) LSE (degraded mode).
     pub plain_lse: bool,
+    /// Sensor emulator, realtime pace: the monotonic time its sample schedule started at
+    /// (sample n is due at t0 + (n + 1)·dt), so the samples of the outage go out late, at
+    /// once, and the rest on the flight's own clock (0: start a schedule of its own).
+    #[serde(default)]
+    pub schedule_t0_ns: u64,
 }
 
 impl Resume {

@@ -33,7 +33,8 @@ fn main() -> ExitCode {
     let dt_ns = ctx.run.scenario.dt_ns();
     let mut raws = Vec::with_capacity(batch);
     let mut truths = Vec::with_capacity(batch);
-    let mut start_ns = None;
+    // A restart keeps the flight's schedule (the outage's samples are then late).
+    let mut start_ns = ctx.resume.as_ref().map(|r| r.schedule_t0_ns).filter(|t| *t != 0);
     let mut late_episode = false;
     ctx.run(&[&raw_out, &truth_out], |tick| {
         answer_replays(tick, &raw_out)?;

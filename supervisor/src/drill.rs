@@ -5,7 +5,8 @@
 //! The catalogue: SIGKILL, SIGSTOP and slow-down of each of the five stages early, mid and
 //! late in a GTO ascent with a 10 mg fault; two sensor faults at once; a fault beyond the
 //! isolation limit; a sensor that goes dead, then one that sticks; the supervisor itself
-//! killed; a second process publishing on a stage's service.
+//! killed; a second process publishing on a stage's service; and in realtime pace, each
+//! stage killed (its outage counted and bridged) and slowed (named).
 
 use crate::graph::{self, GraphOptions};
 use crate::plan::{FlightPlan, runs_root};
@@ -23,6 +24,11 @@ const BASE: &str = "profile = \"gto\"\n[[fault]]\nsensor = 3\nkind = \"bias\"\ns
 /// Flight times of the early, mid and late process faults (s).
 const WHEN: [(&str, f64); 3] = [("early", 50.0), ("mid", 400.0), ("late", 1100.0)];
 
+/// The realtime drills' flight: short, on the pad (its wall time is its flight time).
+const REALTIME_BASE: &str = "profile = \"static\"\nduration_s = 4.0\nrate_hz = 400\n";
+/// When the realtime drills' process fault comes (s).
+const REALTIME_AT_S: f64 = 1.5;
+
 /// Most a process drill may move the injection apogee from the undisturbed flight's (km).
 pub const MAX_APOGEE_SHIFT_KM: f64 = 1.0;
 
@@ -30,6 +36,9 @@ pub const MAX_APOGEE_SHIFT_KM: f64 = 1.0;
 pub enum DrillKind {
     /// A scenario with one process fault.
     Process { stage: Stage, action: &'static str, at_s: f64 },
+    /// A short flight in realtime pace with one process fault: a kill's outage is counted
+    /// (outputs late) and bridged (none lost); a slow-down is noticed and its stage named.
+    Realtime { stage: Stage, action: &'static str },
     /// A stage killed four times within the restart window: past the intensity, it goes on
     /// in its degraded mode (the calibrator dropped, or the weigher on plain LSE).
     KeepsDying { stage: Stage },
@@ -61,6 +70,11 @@ pub fn catalogue() -> Vec<Drill> {
             }
         }
     }
+    for stage in [Stage::Compensator, Stage::FdiWeigher, Stage::Calibrator, Stage::Navigator, Stage::SensorEmulator] {
+        for action in ["kill", "slow"] {
+            out.push(Drill { name: format!("{action}-{}-realtime", stage.name()), kind: DrillKind::Realtime { stage, action } });
+        }
+    }
     for (name, kind) in [
         ("calibrator-keeps-dying", DrillKind::KeepsDying { stage: Stage::Calibrator }),
         ("fdi-weigher-keeps-dying", DrillKind::KeepsDying { stage: Stage::FdiWeigher }),
@@ -82,10 +96,10 @@ pub fn undisturbed_scenario() -> String {
 
 /// A user's drill: a scenario file with process faults. It passes when every kill and hang
 /// was followed by a restart of that stage, nothing else restarted, and no frame was lost.
-pub fn run_scenario(file: &str, s: Scenario, opts: &GraphOptions) -> Verdict {
+pub fn run_scenario(file: &str, s: Scenario, pace: Pace, opts: &GraphOptions) -> Verdict {
     let expected: Vec<&str> =
         s.process_faults.iter().filter(|p| p.action != icd::scenario::ProcessAction::Slow).map(|p| p.process.as_str()).collect();
-    let outcome = FlightPlan::new(s.clone(), None, Pace::Fast)
+    let outcome = FlightPlan::new(s.clone(), None, pace)
         .map_err(|e| one_line(&e))
         .and_then(|plan| graph::fly(&plan, opts).map_err(|e| e.to_string()));
     match outcome {
@@ -96,9 +110,10 @@ pub fn run_scenario(file: &str, s: Scenario, opts: &GraphOptions) -> Verdict {
             want.sort();
             let lost = r.frames.emitted.saturating_sub(r.frames.navigated);
             let passed = got == want && lost == 0 && r.frames.dropped == 0;
-            let evidence = json!({ "scenario": file, "restarts": r.restarts.iter().map(|x| json!({"process": x.process, "cause": x.cause,
-                "detection_ms": x.detection_ms, "restart_ms": x.restart_ms, "resumed_seq": x.resumed_seq})).collect::<Vec<_>>(),
-                "frames_lost": lost, "apogee_error_km": apogee_km(&r) });
+            let evidence = json!({ "scenario": file, "pace": r.pace, "restarts": r.restarts.iter().map(|x| json!({"process": x.process,
+                "cause": x.cause, "detection_ms": x.detection_ms, "restart_ms": x.restart_ms, "resumed_seq": x.resumed_seq,
+                "frames_late": x.frames_late, "latest_late_ms": x.latest_late_ms})).collect::<Vec<_>>(),
+                "slow_stages": r.slow_stages, "frames_lost": lost, "apogee_error_km": apogee_km(&r) });
             Verdict {
                 name: file.into(),
                 passed,
@@ -137,8 +152,12 @@ fn one_line(errors: &[icd::scenario::InputError]) -> String {
 }
 
 fn fly(text: &str, opts: &GraphOptions) -> Result<Report, String> {
+    fly_at(text, Pace::Fast, opts)
+}
+
+fn fly_at(text: &str, pace: Pace, opts: &GraphOptions) -> Result<Report, String> {
     let s = Scenario::parse(text, "drill").map_err(|e| one_line(&e))?;
-    let plan = FlightPlan::new(s, None, Pace::Fast).map_err(|e| one_line(&e))?;
+    let plan = FlightPlan::new(s, None, pace).map_err(|e| one_line(&e))?;
     graph::fly(&plan, opts).map_err(|e| e.to_string())
 }
 
@@ -151,6 +170,7 @@ fn apogee_km(r: &Report) -> f64 {
 pub fn run(drill: &Drill, opts: &GraphOptions, undisturbed_apogee_km: f64) -> Verdict {
     let outcome = match &drill.kind {
         DrillKind::Process { stage, action, at_s } => process_drill(drill, *stage, action, *at_s, opts, undisturbed_apogee_km),
+        DrillKind::Realtime { stage, action } => realtime_drill(&drill.name, *stage, action, opts),
         DrillKind::KeepsDying { stage } => keeps_dying(&drill.name, *stage, opts, undisturbed_apogee_km),
         DrillKind::TwoSensorFaults => two_sensor_faults(opts),
         DrillKind::BeyondIsolationLimit => beyond_isolation_limit(opts),
@@ -203,6 +223,60 @@ fn process_drill(drill: &Drill, stage: Stage, action: &str, at_s: f64, opts: &Gr
             apogee - undisturbed,
             r.wall_s
         ),
+    };
+    Ok((passed, evidence, summary))
+}
+
+/// The scenario text of a realtime drill.
+pub fn realtime_scenario(name: &str, stage: Stage, action: &str) -> String {
+    format!(
+        "name = \"{name}\"\n{REALTIME_BASE}[[process_fault]]\nprocess = \"{}\"\nat_s = {REALTIME_AT_S}\naction = \"{action}\"\n",
+        stage.name()
+    )
+}
+
+/// Realtime pace: a killed stage is restarted and its outage's outputs are counted late,
+/// none lost; a slowed one is named (and no other), nothing restarted, none lost.
+fn realtime_drill(name: &str, stage: Stage, action: &str, opts: &GraphOptions) -> Outcome {
+    let text = realtime_scenario(name, stage, action);
+    let r = fly_at(&text, Pace::Realtime, opts)?;
+    let lost = r.frames.emitted.saturating_sub(r.frames.navigated);
+    let restarted: Vec<&str> = r.restarts.iter().map(|x| x.process.as_str()).collect();
+    let slow: Vec<&str> = r.slow_stages.iter().map(|x| x.process.as_str()).collect();
+    let first = r.restarts.first();
+    let passed = lost == 0
+        && r.frames.dropped == 0
+        && if action == "kill" { restarted == [stage.name()] } else { restarted.is_empty() && slow == [stage.name()] };
+    let evidence = json!({
+        "scenario": text,
+        "pace": "realtime",
+        "restarts": restarted,
+        "detection_ms": first.and_then(|x| x.detection_ms).or(r.slow_stages.first().and_then(|x| x.detection_ms)),
+        "restart_ms": first.map(|x| x.restart_ms),
+        "frames_late_in_outage": first.map(|x| x.frames_late),
+        "latest_late_ms": first.map(|x| x.latest_late_ms),
+        "slow_stages": r.slow_stages,
+        "frames_late": r.frames_late,
+        "frames_lost": lost,
+        "frames_dropped": r.frames.dropped,
+        "deadline_misses": r.deadline_misses,
+        "latency_us": r.latency_us,
+    });
+    let summary = match (action, first, r.slow_stages.first()) {
+        ("kill", Some(x), _) => format!(
+            "detected in {} ms, restarted in {:.0} ms; outage: {} outputs late (latest {:.0} ms), {lost} lost",
+            x.detection_ms.map_or("?".into(), |d| format!("{d:.0}")),
+            x.restart_ms,
+            x.frames_late,
+            x.latest_late_ms
+        ),
+        (_, _, Some(s)) => format!(
+            "named slow: {slow:?}, {} ms after the slow-down ({}); {} outputs late, {lost} lost, restarts {restarted:?}",
+            s.detection_ms.map_or("?".into(), |d| format!("{d:.0}")),
+            s.sign,
+            r.frames_late
+        ),
+        _ => format!("restarts {restarted:?}, slow stages {slow:?}, {lost} frames lost"),
     };
     Ok((passed, evidence, summary))
 }

@@ -14,14 +14,15 @@
 use crate::health::Health;
 use crate::plan::{FlightPlan, runs_root};
 use crate::record::FlightRecorder;
-use crate::report::{Event, Report, RestartReport};
+use crate::report::{Event, Report, RestartReport, SlowReport};
 use crate::restart::{Decision, Degraded, RestartPolicy, RestartTracker};
 use bus::ports::iox_prefix;
 use bus::{Bus, BusError, Connect, Inbox, Outbox, SeqInbox, signals};
 use icd::frames::{CoeffUpdate, ControlFrame, ControlKind, EventFrame, Heartbeat, NavFrame, StageState, TruthFrame};
+use icd::run::Pace;
 use icd::services::{COEFF, CONTROL, EVENTS, HEARTBEAT, NAV, TRUTH};
 use icd::stage::Stage;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -446,6 +447,10 @@ struct Flight<'a> {
     injected: BTreeMap<Stage, Instant>,
     /// Process faults of the scenario not yet injected, earliest first.
     process_faults: Vec<icd::scenario::ProcessFault>,
+    /// Stages in a slow episode (realtime pace), reported once each.
+    slow: BTreeSet<Stage>,
+    /// No slow-stage verdicts before (a restart's catch-up).
+    slow_quiet_until: Instant,
     started: Instant,
 }
 
@@ -475,6 +480,8 @@ fn supervise(plan: &FlightPlan, opts: &GraphOptions, bus: &Bus, run_json: &Path)
         attach_generation: 0,
         injected: BTreeMap::new(),
         process_faults,
+        slow: BTreeSet::new(),
+        slow_quiet_until: Instant::now(),
         started: Instant::now(),
     };
     f.wait_attached(&Stage::GRAPH, true)?;

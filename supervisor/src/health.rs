@@ -33,6 +33,53 @@ pub struct Health {
     misses_seen: BTreeMap<Stage, u64>,
     /// Counters of the stage's earlier, dead processes (frames in, out, deadline misses).
     carried: BTreeMap<Stage, (u64, u64, u64)>,
+    /// The beat each stage's current window began with.
+    window_from: BTreeMap<Stage, Heartbeat>,
+    /// Each stage's figures over its last whole window.
+    windows: BTreeMap<Stage, Window>,
+}
+
+/// The span the slow-stage figures are taken over: four heartbeats.
+pub const SLOW_WINDOW: Duration = Duration::from_millis(200);
+/// Share of old input frames (see [`icd::frames::OLD_INPUT_NS`]) a stage may add to its
+/// producers' before it is slow (realtime pace). A share, not a mean age: one stall of the
+/// VM (tens of ms, a few frames) must not look like a stage slowed for a whole window.
+pub const SLOW_OLD_SHARE: f64 = 0.3;
+/// Share of its samples the emitter may emit late before it is slow (realtime pace).
+pub const SLOW_MISS_SHARE: f64 = 0.25;
+
+/// A stage's figures over one window of [`SLOW_WINDOW`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Window {
+    /// Share of the input frames it took in that were old (none if it took in none).
+    pub old_input_share: Option<f64>,
+    /// Share of the frames it finished that missed their deadline.
+    pub miss_share: f64,
+}
+
+/// Why a stage is taken for slow.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SlowSign {
+    /// This share of its inputs more than its producers' were old when it took them in.
+    OldInputs { share: f64 },
+    /// The emitter: this share of its samples went out late.
+    LateEmission { share: f64 },
+}
+
+impl std::fmt::Display for SlowSign {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SlowSign::OldInputs { share } => {
+                write!(
+                    f,
+                    "{:.0} % more of its inputs than its producers' were over {} ms old",
+                    share * 100.0,
+                    icd::frames::OLD_INPUT_NS / 1_000_000
+                )
+            }
+            SlowSign::LateEmission { share } => write!(f, "{:.0} % of its samples went out late", share * 100.0),
+        }
+    }
 }
 
 impl Health {
@@ -45,6 +92,76 @@ impl Health {
         }
     }
 
+    /// Closes the windows of every stage at once, once [`SLOW_WINDOW`] has passed since
+    /// they opened (by the stages' own clocks): windows taken at the same time compare, so
+    /// a delay is blamed where it is added, not where it arrives first.
+    pub fn close_windows(&mut self) {
+        let newest = self.last.values().map(|(h, _)| h.t_mono_ns).max().unwrap_or(0);
+        let opened = self.window_from.values().map(|h| h.t_mono_ns).min();
+        if opened.is_some_and(|t| newest.saturating_sub(t) < SLOW_WINDOW.as_nanos() as u64) {
+            return;
+        }
+        for (stage, (hb, _)) in &self.last {
+            if let Some(from) = self.window_from.get(stage).filter(|f| f.t_mono_ns < hb.t_mono_ns) {
+                let aged = hb.input_frames.saturating_sub(from.input_frames);
+                let done = hb.frames_done.saturating_sub(from.frames_done);
+                let window = Window {
+                    old_input_share: (aged > 0).then(|| hb.input_frames_old.saturating_sub(from.input_frames_old) as f64 / aged as f64),
+                    miss_share: if done == 0 { 0.0 } else { hb.deadline_misses.saturating_sub(from.deadline_misses) as f64 / done as f64 },
+                };
+                self.windows.insert(*stage, window);
+            }
+            self.window_from.insert(*stage, *hb);
+        }
+    }
+
+    pub fn window(&self, stage: Stage) -> Option<Window> {
+        self.windows.get(&stage).copied()
+    }
+
+    /// Starts every window over (after a restart: the catch-up is not slowness).
+    pub fn restart_windows(&mut self) {
+        self.window_from.clear();
+        self.windows.clear();
+    }
+
+    /// Realtime pace: the stages of `among` that were slow over their last window, and
+    /// why — the emitter when it emits late; any other stage when [`SLOW_OLD_SHARE`] more of
+    /// its inputs than of its producers' are old when it takes them in (the emitter's
+    /// frames are new when they leave it). `None`: not known yet (no whole window).
+    /// A stage whose own producer is slow too is not blamed (windows close a heartbeat
+    /// apart at worst, and the delay it inherits may show first there).
+    pub fn slow(&self, among: &[Stage]) -> Vec<(Stage, Option<SlowSign>)> {
+        let signs: Vec<(Stage, Option<SlowSign>)> = among
+            .iter()
+            .map(|s| {
+                let Some(w) = self.window(*s) else { return (*s, None) };
+                if *s == Stage::SensorEmulator {
+                    return (*s, (w.miss_share > SLOW_MISS_SHARE).then_some(SlowSign::LateEmission { share: w.miss_share }));
+                }
+                // Not the calibrator's coefficients: they carry no sample (the feedback loop).
+                let upstream = icd::services::producers_for(*s)
+                    .into_iter()
+                    .filter(|p| among.contains(p) && *p != Stage::Calibrator)
+                    .map(|p| if p == Stage::SensorEmulator { Some(0.0) } else { self.window(p).and_then(|w| w.old_input_share) })
+                    .try_fold(0.0f64, |m, a| a.map(|a| m.max(a)));
+                let added = match (w.old_input_share, upstream) {
+                    (Some(mine), Some(theirs)) => mine - theirs,
+                    _ => return (*s, None),
+                };
+                (*s, (added > SLOW_OLD_SHARE).then_some(SlowSign::OldInputs { share: added }))
+            })
+            .collect();
+        // A late emitter stamps its frames late: it delays nobody's inputs.
+        let flagged = |p: Stage| signs.iter().any(|(s, sign)| *s == p && matches!(sign, Some(SlowSign::OldInputs { .. })));
+        signs
+            .iter()
+            .map(|(s, sign)| {
+                (*s, sign.filter(|_| !icd::services::producers_for(*s).into_iter().any(|p| p != Stage::Calibrator && flagged(p))))
+            })
+            .collect()
+    }
+
     /// From now on only beats from process `pid` count for `stage`; what the process it
     /// replaces had counted is carried over.
     pub fn expect(&mut self, stage: Stage, pid: u32) {
@@ -54,6 +171,8 @@ impl Health {
             *c = (c.0 + h.frames_in, c.1 + h.frames_out, c.2 + h.deadline_misses);
         }
         self.misses_seen.remove(&stage);
+        self.window_from.remove(&stage);
+        self.windows.remove(&stage);
     }
 
     pub fn heartbeat(&self, stage: Stage) -> Option<&Heartbeat> {
@@ -117,6 +236,47 @@ impl Health {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_stage_its_inputs_wait_for_is_slow_and_the_emitter_when_it_emits_late() {
+        let mut h = Health::default();
+        let t0 = Instant::now();
+        let among = [Stage::SensorEmulator, Stage::Compensator, Stage::FdiWeigher];
+        // 400 Hz, windows of 200 ms (80 frames each); `old`: old input frames so far.
+        let at = |stage, t_ms: u64, old: u64, misses: u64| {
+            let frames = t_ms * 2 / 5;
+            Heartbeat {
+                t_mono_ns: t_ms * 1_000_000,
+                input_frames: frames,
+                input_frames_old: old,
+                deadline_misses: misses,
+                ..beat(stage, StageState::Running, frames)
+            }
+        };
+        let close = |h: &mut Health, t, emulator_misses, compensator_old, weigher_old| {
+            h.on(&at(Stage::SensorEmulator, t, 0, emulator_misses), t0);
+            h.on(&at(Stage::Compensator, t, compensator_old, 0), t0);
+            h.on(&at(Stage::FdiWeigher, t, weigher_old, 0), t0);
+            h.close_windows();
+        };
+        close(&mut h, 0, 0, 0, 0);
+        assert!(h.slow(&among).iter().all(|(_, sign)| sign.is_none()), "no whole window yet");
+        // A stall: 8 of 80 old at the compensator, the weigher inherits them; 2 samples late.
+        close(&mut h, 200, 2, 8, 9);
+        assert!(h.slow(&among).iter().all(|(_, sign)| sign.is_none()), "{:?}", h.slow(&among));
+        // Slowed compensator: 60 of 80 old (the weigher inherits them); 29 of 80 late.
+        close(&mut h, 400, 31, 68, 70);
+        let slow = h.slow(&among);
+        assert!(matches!(slow[0], (Stage::SensorEmulator, Some(SlowSign::LateEmission { share })) if (share - 29.0 / 80.0).abs() < 1e-12));
+        assert!(matches!(slow[1], (Stage::Compensator, Some(SlowSign::OldInputs { share })) if (share - 0.75).abs() < 1e-12), "{slow:?}");
+        assert_eq!(slow[2], (Stage::FdiWeigher, None), "it only inherits the old frames");
+        // A window that closed late for the weigher: its producer is slow, not it.
+        close(&mut h, 600, 31, 128, 150);
+        assert!(matches!(h.slow(&among)[1], (Stage::Compensator, Some(_))));
+        assert_eq!(h.slow(&among)[2], (Stage::FdiWeigher, None), "its producer is slow");
+        h.restart_windows();
+        assert_eq!(h.slow(&[Stage::Compensator]), [(Stage::Compensator, None)], "a restart starts over");
+    }
 
     fn beat(stage: Stage, state: StageState, frames_done: u64) -> Heartbeat {
         Heartbeat { stage: stage as u32, state: state as u32, frames_done, ..Default::default() }

@@ -69,6 +69,9 @@ enum Command {
         /// Where drills.json goes (default: a new folder under runs/).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Pace of the drills given as scenario files (the catalogue's own are fixed).
+        #[arg(long, value_enum, default_value_t = PaceArg::Fast)]
+        pace: PaceArg,
     },
     /// Validate a scenario file and say what it would fly.
     Check { scenario: String },
@@ -91,12 +94,18 @@ struct Common {
     quiet: bool,
 }
 
-impl Common {
-    fn pace(&self) -> Pace {
-        match self.pace {
+impl From<PaceArg> for Pace {
+    fn from(p: PaceArg) -> Pace {
+        match p {
             PaceArg::Fast => Pace::Fast,
             PaceArg::Realtime => Pace::Realtime,
         }
+    }
+}
+
+impl Common {
+    fn pace(&self) -> Pace {
+        self.pace.into()
     }
 }
 
@@ -141,7 +150,7 @@ fn plots(with: &Report, out: &std::path::Path, stem: &str) -> Vec<String> {
     }
 }
 
-fn drill_command(names: &[String], list: bool, out: Option<PathBuf>) -> ExitCode {
+fn drill_command(names: &[String], list: bool, out: Option<PathBuf>, pace: Pace) -> ExitCode {
     use supervisor::drill::{self, Drill, DrillKind};
     let catalogue = drill::catalogue();
     if list {
@@ -202,7 +211,7 @@ fn drill_command(names: &[String], list: bool, out: Option<PathBuf>) -> ExitCode
         verdicts.push(v);
     }
     for (file, s) in custom {
-        let v = drill::run_scenario(&file, s, &opts);
+        let v = drill::run_scenario(&file, s, pace, &opts);
         println!("{} {:<34} {}", if v.passed { "PASS" } else { "FAIL" }, v.name, v.summary);
         verdicts.push(v);
     }
@@ -324,7 +333,7 @@ fn main() -> ExitCode {
             println!("  paper: {}", out.join("paper.md").display());
             ExitCode::SUCCESS
         }
-        Command::Drill { drills, list, out } => drill_command(&drills, list, out),
+        Command::Drill { drills, list, out, pace } => drill_command(&drills, list, out, pace.into()),
         Command::Check { scenario } => match load(&scenario, None) {
             Ok((s, dir)) => match FlightPlan::new(s, dir.as_deref(), Pace::Fast) {
                 Ok(plan) => {

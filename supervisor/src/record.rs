@@ -6,7 +6,7 @@
 use crate::report::*;
 use icd::earth::orbit_elements;
 use icd::frames::{CoeffUpdate, EventFrame, EventKind, NavFrame, TruthFrame, monotonic_ns};
-use icd::run::RunConfig;
+use icd::run::{Pace, RunConfig};
 use icd::stage::Stage;
 use icd::{ACCELS, MG_MPS2};
 use nalgebra::Vector3;
@@ -28,8 +28,25 @@ pub struct FlightRecorder {
     supervision: Vec<Event>,
     restarts: Vec<RestartReport>,
     latency_ns: hdrhistogram::Histogram<u64>,
+    /// Realtime pace: navigation outputs later than a sample period after their emission.
+    frames_late: u64,
+    /// The outage of a failed stage, from its failure until outputs are on time again.
+    outage: Option<Outage>,
+    slow_stages: Vec<SlowReport>,
+    /// Realtime pace: when the emitter's sample schedule started (the earliest of its
+    /// frames' emission time less their due offset).
+    schedule_t0_ns: Option<u64>,
     digest: u64,
     started: std::time::Instant,
+}
+
+/// What the navigation outputs of one outage were like (realtime pace).
+#[derive(Debug, Default)]
+struct Outage {
+    late: u64,
+    latest_ns: u64,
+    /// The stage is back (its restart report is the last one).
+    restarted: bool,
 }
 
 const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
@@ -74,6 +91,10 @@ impl FlightRecorder {
             supervision: Vec::new(),
             restarts: Vec::new(),
             latency_ns: hdrhistogram::Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("histogram bounds"),
+            frames_late: 0,
+            outage: None,
+            slow_stages: Vec::new(),
+            schedule_t0_ns: None,
             digest: FNV_OFFSET,
             started: std::time::Instant::now(),
         }
@@ -89,6 +110,10 @@ impl FlightRecorder {
 
     pub fn on_truth(&mut self, t: &TruthFrame) {
         self.truth_count += 1;
+        if self.run.pace == Pace::Realtime && t.t_emit_ns > 0 {
+            let t0 = t.t_emit_ns.saturating_sub((t.seq + 1) * self.run.scenario.dt_ns());
+            self.schedule_t0_ns = Some(self.schedule_t0_ns.map_or(t0, |s| s.min(t0)));
+        }
         if self.injection.is_some_and(|(seq, _)| seq == t.seq) {
             self.truth_at_injection = Some(*t);
         }
@@ -106,6 +131,11 @@ impl FlightRecorder {
         if n.t_emit_ns > 0 {
             let lat = monotonic_ns().saturating_sub(n.t_emit_ns).max(1);
             let _ = self.latency_ns.record(lat.min(60_000_000_000));
+            if self.run.pace == Pace::Realtime {
+                // Against the sample's due time: a late emitter stamps its frames late.
+                let due_ns = self.schedule_t0_ns.map_or(n.t_emit_ns, |t0| t0 + (n.seq + 1) * self.run.scenario.dt_ns());
+                self.note_lateness(monotonic_ns().saturating_sub(due_ns));
+            }
         }
         for x in n.r_eci_m.iter().chain(&n.v_eci_mps).chain(&n.q_body_to_eci) {
             self.digest = fnv(self.digest, *x);
@@ -132,8 +162,53 @@ impl FlightRecorder {
         self.supervision.push(e);
     }
 
+    /// Realtime pace: an output is late when it comes more than a sample period after its
+    /// sample was due. Late outputs after a failure count for its outage, which ends at
+    /// the first output on time once the stage is back.
+    fn note_lateness(&mut self, latency_ns: u64) {
+        let late = latency_ns > self.run.scenario.dt_ns();
+        self.frames_late += late as u64;
+        let Some(o) = &mut self.outage else { return };
+        if late {
+            o.late += 1;
+            o.latest_ns = o.latest_ns.max(latency_ns);
+        } else if o.restarted {
+            self.close_outage();
+        }
+    }
+
+    fn close_outage(&mut self) {
+        if let (Some(o), Some(r)) = (self.outage.take(), self.restarts.last_mut()) {
+            r.frames_late = o.late;
+            r.latest_late_ms = o.latest_ns as f64 * 1e-6;
+        }
+    }
+
+    /// A stage failed: its outage begins.
+    pub fn on_failure(&mut self) {
+        self.close_outage();
+        self.outage = Some(Outage::default());
+    }
+
     pub fn on_restart(&mut self, r: RestartReport) {
         self.restarts.push(r);
+        if let Some(o) = &mut self.outage {
+            o.restarted = true;
+        }
+    }
+
+    pub fn on_slow_stage(&mut self, s: SlowReport) {
+        self.slow_stages.push(s);
+    }
+
+    /// Realtime pace: when the emitter's schedule started, as its frames show.
+    pub fn schedule_t0_ns(&self) -> Option<u64> {
+        self.schedule_t0_ns
+    }
+
+    /// Realtime pace: navigation outputs late so far.
+    pub fn frames_late(&self) -> u64 {
+        self.frames_late
     }
 
     /// The last navigation output received.
@@ -285,7 +360,15 @@ impl FlightRecorder {
                     frames_out: c.frames_out,
                 })
                 .collect(),
-            restarts: self.restarts.clone(),
+            restarts: {
+                let mut r = self.restarts.clone();
+                if let (Some(o), Some(last)) = (&self.outage, r.last_mut()) {
+                    (last.frames_late, last.latest_late_ms) = (o.late, o.latest_ns as f64 * 1e-6);
+                }
+                r
+            },
+            slow_stages: self.slow_stages.clone(),
+            frames_late: self.frames_late,
             coefficient_truth: {
                 let mut points = self.coeff_truth.clone();
                 if let Some(t) = self.last_truth.filter(|t| points.last().is_some_and(|p| p.c0_mps2 != t.c0_err_mps2 || p.c1 != t.c1_err)) {

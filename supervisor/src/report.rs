@@ -108,6 +108,22 @@ pub struct RestartReport {
     pub resumed_seq: u64,
     /// "degraded: …" when the policy chose a degraded mode instead.
     pub mode: String,
+    /// Realtime pace: navigation outputs of the outage that came later than a sample period
+    /// after their sample was due (none is lost: the producers replay them), and the latest.
+    pub frames_late: u64,
+    pub latest_late_ms: f64,
+}
+
+/// A stage seen slow (realtime pace).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct SlowReport {
+    pub process: String,
+    /// What showed it.
+    pub sign: String,
+    /// From the injected slow-down (when the supervisor injected it) to its detection.
+    pub detection_ms: Option<f64>,
+    /// Frames navigated when it was noticed.
+    pub seq: u64,
 }
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -148,6 +164,11 @@ pub struct Report {
     pub coefficient_truth: Vec<CoefficientTruth>,
     /// hexad additions: every stage restart, with its evidence.
     pub restarts: Vec<RestartReport>,
+    /// hexad additions: stages seen slow (realtime pace).
+    pub slow_stages: Vec<SlowReport>,
+    /// hexad additions: realtime pace, navigation outputs later than a sample period after
+    /// their sample was due.
+    pub frames_late: u64,
     /// hexad additions: how the flight was flown and what it cost.
     pub transport: String,
     pub wall_s: f64,

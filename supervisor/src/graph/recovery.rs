@@ -8,8 +8,8 @@ use super::*;
 /// How long a `slow` process fault lasts (wall time).
 pub const SLOW_FOR: Duration = Duration::from_secs(1);
 
-/// Slows a process to a fifth of its speed for `how_long`: stopped 4 ms of every 5 (the
-/// stop is shorter than the hang timeout, so it is slow, not hung). A thread of its own, so
+/// Slows a process to a fifth of its speed for `how_long`: stopped 8 ms of every 10 (the
+/// stop is far shorter than the hang timeout, so it is slow, not hung). A thread of its own, so
 /// the supervisor's loop goes on; it always leaves the process running.
 fn slow_down(pid: i32, how_long: Duration) {
     std::thread::spawn(move || {
@@ -17,10 +17,10 @@ fn slow_down(pid: i32, how_long: Duration) {
         while Instant::now() < end {
             // SAFETY: signalling our own child by pid.
             unsafe { libc::kill(pid, libc::SIGSTOP) };
-            std::thread::sleep(Duration::from_millis(4));
+            std::thread::sleep(Duration::from_millis(8));
             // SAFETY: as above.
             unsafe { libc::kill(pid, libc::SIGCONT) };
-            std::thread::sleep(Duration::from_millis(1));
+            std::thread::sleep(Duration::from_millis(2));
         }
     });
 }
@@ -40,6 +40,7 @@ impl Flight<'_> {
                     if let Some(pid) = self.children.pid(stage) {
                         tracing::info!(%stage, at_s = pf.at_s, "injecting a process fault: slowed to a fifth for {SLOW_FOR:?}");
                         slow_down(pid, SLOW_FOR);
+                        self.injected.insert(stage, Instant::now());
                     }
                     continue;
                 }
@@ -50,10 +51,12 @@ impl Flight<'_> {
         }
     }
 
-    /// New deadline misses in a stage's heartbeat: the graph runs late (in realtime pace a
-    /// slow stage anywhere shows as the emulator's lateness, through back-pressure). The
-    /// emulator raises its own deadline_miss events; after an injected process fault the
-    /// supervisor adds one per burst with how long after the fault it was noticed.
+    /// Slowness. New deadline misses in a heartbeat: the graph runs late (the emulator
+    /// raises its own deadline_miss events; after an injected process fault the supervisor
+    /// adds one per burst with how long after the fault it was noticed). And in realtime
+    /// pace, a stage its inputs wait for (or an emitter that emits late) is the slow one
+    /// (see [`Health::slow`]): a slow_stage event naming it, once per episode. (In fast pace every stage is as busy as the slowest
+    /// lets it be: there is no deadline to miss, and a slow stage makes the flight longer.)
     pub(super) fn note_slowness(&mut self) {
         for (stage, misses, seq) in self.health.new_deadline_misses() {
             tracing::warn!(%stage, misses, "deadline misses: the graph runs late");
@@ -67,6 +70,43 @@ impl Flight<'_> {
                 detail: format!("{misses} frame(s) late by more than a sample period, seen in its heartbeat{noticed}"),
                 seq,
             });
+        }
+        if self.plan.run.pace != Pace::Realtime {
+            return;
+        }
+        if Instant::now() < self.slow_quiet_until {
+            // Catching up after a restart (replayed, old frames) is not slowness.
+            self.health.restart_windows();
+            return;
+        }
+        self.health.close_windows();
+        let verdicts = self.health.slow(&self.live);
+        for (stage, sign) in verdicts {
+            let running = matches!(self.health.state(stage), Some(StageState::Running | StageState::Blocked));
+            let Some(sign) = sign.filter(|_| running) else {
+                self.slow.remove(&stage);
+                continue;
+            };
+            if !self.slow.insert(stage) {
+                continue;
+            }
+            let detection_ms = self.injected.remove(&stage).map(|t| t.elapsed().as_secs_f64() * 1e3);
+            let seq = self.recorder.navigated();
+            let late = self.recorder.frames_late();
+            tracing::warn!(%stage, %sign, "slow stage");
+            self.recorder.on_supervision(Event {
+                t_s: self.t_ns(seq) as f64 * 1e-9,
+                kind: "slow_stage".into(),
+                sensor: None,
+                process: Some(stage.name().into()),
+                detail: format!(
+                    "slow over the last {} ms: {sign}{}; {late} navigation output(s) late so far",
+                    crate::health::SLOW_WINDOW.as_millis(),
+                    detection_ms.map_or(String::new(), |d| format!("; noticed {d:.0} ms after the slow-down was injected"))
+                ),
+                seq,
+            });
+            self.recorder.on_slow_stage(SlowReport { process: stage.name().into(), sign: sign.to_string(), detection_ms, seq });
         }
     }
 
@@ -94,6 +134,8 @@ impl Flight<'_> {
             Failure::Hung { silent } => format!("hung: no heartbeat for {} ms, killed", silent.as_millis()),
         };
         tracing::warn!(%stage, %cause, "stage failed");
+        self.recorder.on_failure();
+        self.health.restart_windows();
         let detection_ms = self.injected.remove(&stage).map(|t| noticed.saturating_duration_since(t).as_secs_f64() * 1e3);
         let decision = self.tracker.on_failure(stage, t_s);
         let (mode, backoff_s) = match &decision {
@@ -121,6 +163,7 @@ impl Flight<'_> {
         }
         let last_done = self.health.heartbeat(stage).map_or(0, |h| h.frames_done);
         if mode == Some(Degraded::CalibrationOff) {
+            self.slow_quiet_until = Instant::now() + crate::health::SLOW_WINDOW;
             self.live.retain(|s| *s != Stage::Calibrator);
             self.control.send(&[ControlFrame::command(ControlKind::CalibrationOff, Some(Stage::Compensator), 0)])?;
             for &p in &held {
@@ -144,6 +187,8 @@ impl Flight<'_> {
                 restart_ms: 0.0,
                 resumed_seq: self.recorder.navigated(),
                 mode: "degraded: calibration off".into(),
+                frames_late: 0,
+                latest_late_ms: 0.0,
             });
             return Ok(());
         }
@@ -161,6 +206,7 @@ impl Flight<'_> {
             watermark_seq: self.watermark,
             calibration_off: !self.live.contains(&Stage::Calibrator),
             plain_lse: self.tracker.degraded(Stage::FdiWeigher) == Some(Degraded::PlainLse),
+            schedule_t0_ns: if stage == Stage::SensorEmulator { self.recorder.schedule_t0_ns().unwrap_or(0) } else { 0 },
         };
         let restart_no = self.tracker.restarts(stage).max(1);
         let resume_path = self.plan.run.run_dir.join(icd::run::Resume::file_name(stage, restart_no));
@@ -188,6 +234,7 @@ impl Flight<'_> {
             self.send_operator_commands()?;
         }
         let took = noticed.elapsed();
+        self.slow_quiet_until = Instant::now() + crate::health::SLOW_WINDOW;
         let detail = format!(
             "{cause}; last heartbeat {silent_ms:.0} ms before it was noticed; restarted in {:.0} ms (back-off {:.0} ms){}, resumed at frame {from_seq}; replayed: {}",
             took.as_secs_f64() * 1e3,
@@ -203,6 +250,8 @@ impl Flight<'_> {
             restart_ms: took.as_secs_f64() * 1e3,
             resumed_seq: from_seq,
             mode: if mode == Some(Degraded::PlainLse) { "degraded: plain LSE".into() } else { "normal".into() },
+            frames_late: 0,
+            latest_late_ms: 0.0,
         });
         self.recorder.on_supervision(Event {
             t_s: self.t_ns(from_seq) as f64 * 1e-9,

@@ -63,6 +63,7 @@ pub fn supervisor_cmd(tmp: &Path) -> Command {
 }
 
 /// Processes whose command line mentions `needle` (the drills' own finder).
+#[allow(unused_imports)]
 pub use supervisor::drill::processes_mentioning;
 
 /// Waits for a run folder to appear under `<tmp>/r/` and returns (run id, folder).
