@@ -112,6 +112,8 @@ pub struct Calibrator {
     est: VecDeque<EstFrame>,
     paired: u64,
     next_seq: u64,
+    /// The watermark last sent on its own (without an update).
+    watermark_sent: u64,
     tracks: Vec<SensorTrack>,
     totals: Corrections,
     version: u32,
@@ -152,6 +154,7 @@ impl Calibrator {
             est: VecDeque::new(),
             paired: 0,
             next_seq: 0,
+            watermark_sent: 0,
             tracks,
             totals: Corrections::default(),
             version: 0,
@@ -189,6 +192,7 @@ impl Calibrator {
             self.history.push((u.version, self.totals));
         }
         self.next_seq = from_seq;
+        self.watermark_sent = from_seq;
         self
     }
 
@@ -228,8 +232,12 @@ impl Calibrator {
                 }
             }
         }
-        if let Some(s) = last_seq {
+        // The watermark lets the compensator run up to `latency_frames` ahead of it: a
+        // quarter of that between two keeps it going with a wake-up per 32 frames, not
+        // per frame (the compensator and the supervisor each wake for one).
+        if let Some(s) = last_seq.filter(|s| s + 1 - self.watermark_sent.min(s + 1) >= (self.cfg.latency_frames / 4).max(1)) {
             out.push(CoeffUpdate { watermark_seq: s + 1, ..Default::default() });
+            self.watermark_sent = s + 1;
         }
     }
 
@@ -508,7 +516,8 @@ mod tests {
 
     #[test]
     fn frames_pair_by_seq_in_any_arrival_order() {
-        let mut cal = Calibrator::new(config(false));
+        // A watermark for every frame (a quarter of the latency).
+        let mut cal = Calibrator::new(CalibratorConfig { latency_frames: 4, ..config(false) });
         let mut up = Vec::new();
         for s in 0..5 {
             cal.push_comp(&CompFrame { seq: s, ..Default::default() });
@@ -522,6 +531,22 @@ mod tests {
         cal.drain(&mut up);
         assert_eq!(cal.frames_done(), 4);
         assert_eq!(up, [CoeffUpdate { watermark_seq: 5, ..Default::default() }]);
+    }
+
+    /// The compensator may run `latency_frames` ahead of the watermark: one goes out for
+    /// every quarter of that, not for every frame — and never fewer, so it never waits long.
+    #[test]
+    fn a_watermark_goes_out_for_every_quarter_of_the_loop_latency() {
+        let mut cal = Calibrator::new(CalibratorConfig { latency_frames: 128, ..config(false) });
+        let mut sent = Vec::new();
+        for s in 0..200u64 {
+            cal.push_comp(&CompFrame { seq: s, ..Default::default() });
+            cal.push_est(&EstFrame { seq: s, ..Default::default() });
+            let mut up = Vec::new();
+            cal.drain(&mut up);
+            sent.extend(up.iter().map(|u| u.watermark_seq));
+        }
+        assert_eq!(sent, [32, 64, 96, 128, 160, 192]);
     }
 
     /// A frame whose sensor `bias_on` carries `bias` (in its compensated output, as the

@@ -6,6 +6,7 @@
 //! consumer's own wake event (`wake/<stage>`) after it sends, so a stage blocks on one
 //! listener whatever number of inputs it has.
 
+use crate::run::Pace;
 use crate::stage::Stage;
 
 /// A publish/subscribe service of the graph.
@@ -20,18 +21,55 @@ pub struct ServiceSpec {
     /// true: the oldest sample is overwritten when a buffer is full (status streams);
     /// false: the publisher waits (frame streams: nothing is ever dropped).
     pub safe_overflow: bool,
-    /// The stages woken when something is sent (the supervisor counts as one).
+    /// The stages that take this stream (the supervisor counts as one).
     pub consumers: &'static [Stage],
+    /// Consumers this stream does not wake: another stream of the same frames, sent
+    /// after it, does (a wake-up costs more than the work of a frame here).
+    pub woken_by_another: &'static [Stage],
+    /// Consumers off the latency path: in realtime pace (a frame per send) they are woken
+    /// for every half buffer of sends, and take them in one batch (in fast pace a send is
+    /// a slice of frames already, and they are woken for each).
+    pub batched_in_realtime: &'static [Stage],
+}
+
+impl ServiceSpec {
+    /// The consumers a send wakes in `pace`, each with how many sends one wake-up is for.
+    pub fn woken(&self, pace: Pace) -> Vec<(Stage, usize)> {
+        self.consumers
+            .iter()
+            .filter(|s| !self.woken_by_another.contains(s))
+            .map(|s| {
+                let batched = pace == Pace::Realtime && self.batched_in_realtime.contains(s);
+                (*s, if batched { (self.buffer_samples / 2).max(1) } else { 1 })
+            })
+            .collect()
+    }
 }
 
 const fn stream(topic: &'static str, consumers: &'static [Stage]) -> ServiceSpec {
-    ServiceSpec { topic, max_publishers: 1, max_subscribers: 4, buffer_samples: 16, safe_overflow: false, consumers }
+    ServiceSpec {
+        topic,
+        max_publishers: 1,
+        max_subscribers: 4,
+        buffer_samples: 16,
+        safe_overflow: false,
+        consumers,
+        woken_by_another: &[],
+        batched_in_realtime: &[],
+    }
 }
 
 pub const RAW: ServiceSpec = stream("raw", &[Stage::Compensator]);
-pub const TRUTH: ServiceSpec = stream("truth", &[Stage::Supervisor]);
-pub const COMP: ServiceSpec = stream("comp", &[Stage::FdiWeigher, Stage::Calibrator]);
-pub const EST: ServiceSpec = stream("est", &[Stage::Navigator, Stage::Calibrator]);
+/// The supervisor is woken by the navigation output of the same frames.
+pub const TRUTH: ServiceSpec = ServiceSpec { woken_by_another: &[Stage::Supervisor], ..stream("truth", &[Stage::Supervisor]) };
+/// The calibrator pairs each comp frame with the weigher's estimate of it: the est stream
+/// wakes it.
+pub const COMP: ServiceSpec =
+    ServiceSpec { woken_by_another: &[Stage::Calibrator], ..stream("comp", &[Stage::FdiWeigher, Stage::Calibrator]) };
+/// The calibrator works on seconds of frames and its updates take effect frames later:
+/// in realtime pace it takes its frames in batches.
+pub const EST: ServiceSpec =
+    ServiceSpec { batched_in_realtime: &[Stage::Calibrator], ..stream("est", &[Stage::Navigator, Stage::Calibrator]) };
 pub const NAV: ServiceSpec = stream("nav", &[Stage::Supervisor]);
 /// Deeper than the frame streams: the calibrator must never wait on the compensator,
 /// which may be waiting for the calibrator to drain its comp frames.
@@ -43,9 +81,11 @@ pub const CONTROL: ServiceSpec = ServiceSpec {
     buffer_samples: 16,
     safe_overflow: false,
     consumers: &Stage::GRAPH,
+    woken_by_another: &[],
+    batched_in_realtime: &[],
 };
 pub const HEARTBEAT: ServiceSpec =
-    ServiceSpec { topic: "heartbeat", max_publishers: 8, max_subscribers: 4, buffer_samples: 64, safe_overflow: true, consumers: &[] };
+    ServiceSpec { topic: "heartbeat", max_publishers: 8, buffer_samples: 64, safe_overflow: true, consumers: &[], ..stream("", &[]) };
 pub const EVENTS: ServiceSpec = ServiceSpec {
     topic: "events",
     max_publishers: 8,
@@ -53,6 +93,8 @@ pub const EVENTS: ServiceSpec = ServiceSpec {
     buffer_samples: 256,
     safe_overflow: false,
     consumers: &[Stage::Supervisor],
+    woken_by_another: &[],
+    batched_in_realtime: &[],
 };
 
 /// Every frame stream with the stage that publishes it: the graph's topology.
@@ -93,6 +135,23 @@ pub fn wake_name(run_id: &str, stage: Stage) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_frame_is_woken_for_on_its_latency_path_and_no_consumer_waits_unwoken_in_fast_pace() {
+        // Realtime: the emitter → compensator → weigher → navigator → supervisor path wakes
+        // each next stage; the calibrator and the supervisor's truth ride along.
+        for (spec, next) in [(RAW, Stage::Compensator), (COMP, Stage::FdiWeigher), (EST, Stage::Navigator), (NAV, Stage::Supervisor)] {
+            assert!(spec.woken(Pace::Realtime).contains(&(next, 1)), "{}", spec.topic);
+        }
+        assert!(TRUTH.woken(Pace::Realtime).is_empty());
+        // The calibrator is woken before its buffer can fill: no one waits on it.
+        assert_eq!(EST.woken(Pace::Realtime), [(Stage::Navigator, 1), (Stage::Calibrator, EST.buffer_samples / 2)]);
+        // Fast: every consumer of a frame is woken for every send by one of its streams.
+        for stage in [Stage::Compensator, Stage::FdiWeigher, Stage::Calibrator, Stage::Navigator, Stage::Supervisor] {
+            let woken = STREAMS.iter().any(|(_, s)| s.woken(Pace::Fast).contains(&(stage, 1)));
+            assert!(woken, "{stage} is never woken in fast pace");
+        }
+    }
 
     #[test]
     fn names_are_under_the_run_prefix() {

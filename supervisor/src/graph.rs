@@ -46,6 +46,9 @@ pub struct GraphOptions {
     /// No heartbeat for this long: the stage is hung (heartbeats come every 50 ms).
     pub hang_timeout: Duration,
     pub restart: RestartPolicy,
+    /// The core each stage process is pinned to (none: the scheduler decides); the
+    /// benchmark's placements.
+    pub cpu_of: Vec<(Stage, usize)>,
 }
 
 impl GraphOptions {
@@ -59,6 +62,7 @@ impl GraphOptions {
             stop_grace: Duration::from_secs(2),
             hang_timeout: Duration::from_millis(500),
             restart: RestartPolicy::default(),
+            cpu_of: Vec::new(),
         }
     }
 }
@@ -128,13 +132,13 @@ pub fn default_bin_dir() -> PathBuf {
 }
 
 /// The run's private folder and shared-memory files; removed when dropped.
-struct RunFiles {
+pub(crate) struct RunFiles {
     run_id: String,
     run_dir: PathBuf,
 }
 
 impl RunFiles {
-    fn create(run_id: &str, run_dir: &Path) -> std::io::Result<RunFiles> {
+    pub(crate) fn create(run_id: &str, run_dir: &Path) -> std::io::Result<RunFiles> {
         std::fs::create_dir_all(run_dir)?;
         std::fs::write(run_dir.join("supervisor.pid"), std::process::id().to_string())?;
         Ok(RunFiles { run_id: run_id.to_string(), run_dir: run_dir.to_path_buf() })
@@ -205,6 +209,8 @@ fn spawn_one(stage: Stage, args: &[&Path], opts: &GraphOptions, restart: u32) ->
         }
         None => None,
     };
+    // Pinned to its core, or free of the supervisor's own pinning.
+    let cpus = bench::placement::cpu_set(opts.cpu_of.iter().find(|(s, _)| *s == stage).map(|(_, c)| *c));
     // SAFETY: only async-signal-safe calls between fork and exec.
     unsafe {
         cmd.pre_exec(move || {
@@ -213,6 +219,7 @@ fn spawn_one(stage: Stage, args: &[&Path], opts: &GraphOptions, restart: u32) ->
             if libc::getppid() != parent {
                 libc::_exit(1);
             }
+            libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &cpus);
             Ok(())
         });
     }
@@ -257,6 +264,11 @@ impl Children {
             None => self.procs.push(p),
         }
         Ok(pid)
+    }
+
+    /// CPU seconds each live child has used so far, by pid.
+    fn cpu_s(&self) -> BTreeMap<u32, f64> {
+        self.procs.iter().filter_map(|p| Some((p.child.id(), bench::cpu::process_cpu_s(p.child.id())?))).collect()
     }
 
     fn pid(&self, stage: Stage) -> Option<i32> {
@@ -451,6 +463,8 @@ struct Flight<'a> {
     slow: BTreeSet<Stage>,
     /// No slow-stage verdicts before (a restart's catch-up).
     slow_quiet_until: Instant,
+    /// At Go: the time, each child's CPU seconds (by pid) and the supervisor thread's.
+    cpu_at_go: (Instant, BTreeMap<u32, f64>, f64),
     started: Instant,
 }
 
@@ -482,10 +496,12 @@ fn supervise(plan: &FlightPlan, opts: &GraphOptions, bus: &Bus, run_json: &Path)
         process_faults,
         slow: BTreeSet::new(),
         slow_quiet_until: Instant::now(),
+        cpu_at_go: (Instant::now(), BTreeMap::new(), 0.0),
         started: Instant::now(),
     };
     f.wait_attached(&Stage::GRAPH, true)?;
     f.control.send(&[ControlFrame::command(ControlKind::Go, None, 0)])?;
+    f.cpu_at_go = (Instant::now(), f.children.cpu_s(), bench::cpu::thread_cpu_s());
     f.send_operator_commands()?;
     tracing::debug!(run = %run.run_id, scenario = %run.scenario.name, "go");
     f.fly()?;
@@ -613,6 +629,20 @@ impl Flight<'_> {
     }
 
     fn finish(mut self) -> Result<Report, FlightError> {
+        // CPU over the flight, before the stages exit: each stage's current process from
+        // Go (or from its restart), and the supervisor's own thread.
+        let (go_at, at_go, supervisor_at_go) = &self.cpu_at_go;
+        let flown_s = go_at.elapsed().as_secs_f64().max(1e-9);
+        let cpu_of_stage: Vec<(Stage, f64)> = self
+            .children
+            .procs
+            .iter()
+            .filter_map(|p| {
+                let now = bench::cpu::process_cpu_s(p.child.id())?;
+                Some((p.stage, (now - at_go.get(&p.child.id()).copied().unwrap_or(0.0)) / flown_s * 100.0))
+            })
+            .collect();
+        self.recorder.set_supervisor_cpu_percent((bench::cpu::thread_cpu_s() - supervisor_at_go) / flown_s * 100.0);
         self.control.send(&[ControlFrame::command(ControlKind::Shutdown, None, 0)])?;
         self.children.stop(Duration::from_secs(5));
         self.ev_in.drain(|e| self.recorder.on_event(e))?;
@@ -623,7 +653,10 @@ impl Flight<'_> {
             }
         }
         let tracker = &self.tracker;
-        let counters = self.health.counters(|s| tracker.restarts(s));
+        let mut counters = self.health.counters(|s| tracker.restarts(s));
+        for (stage, c) in &mut counters {
+            c.cpu_percent = cpu_of_stage.iter().find(|(s, _)| s == stage).map_or(0.0, |(_, p)| *p);
+        }
         Ok(self.recorder.report(&counters, "process graph (iceoryx2)", self.plan.notes.clone()))
     }
 }

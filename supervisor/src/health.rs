@@ -226,6 +226,7 @@ impl Health {
                     frames_in: i + h.frames_in,
                     frames_out: o + h.frames_out,
                     deadline_misses: m + h.deadline_misses,
+                    cpu_percent: 0.0,
                 };
                 (*s, counters)
             })

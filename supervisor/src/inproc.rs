@@ -27,6 +27,16 @@ where
     txs.iter().all(|tx| tx.send(batch.to_vec()).is_ok())
 }
 
+/// A stage's thread; its counters come back with the CPU it used (% of one core).
+fn stage_thread(work: impl FnOnce() -> Counts + Send + 'static) -> thread::JoinHandle<Counts> {
+    thread::spawn(move || {
+        let (t0, cpu0) = (std::time::Instant::now(), bench::cpu::thread_cpu_s());
+        let (stage, mut c) = work();
+        c.cpu_percent = (bench::cpu::thread_cpu_s() - cpu0) / t0.elapsed().as_secs_f64().max(1e-9) * 100.0;
+        (stage, c)
+    })
+}
+
 /// Flies the scenario of `run` in this process; returns the recorder and each stage's counters.
 pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
     let batch = run.batch_frames.max(1) as usize;
@@ -44,7 +54,7 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
     let (coeff_tx, coeff_rx) = crossbeam_channel::unbounded::<Vec<CoeffUpdate>>();
     let (ev_tx, ev_rx) = bounded::<Vec<EventFrame>>(1024);
 
-    let emulator = thread::spawn(move || {
+    let emulator = stage_thread(move || {
         let mut emu = emu;
         let mut c = ProcessCounters::default();
         loop {
@@ -69,7 +79,7 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
     let ground = run.ground.clone();
     let latency = run.scenario.scheme.in_flight_calibration.then_some(run.scenario.calibration.update_latency_frames as u64);
     let ev = ev_tx.clone();
-    let compensator = thread::spawn(move || {
+    let compensator = stage_thread(move || {
         let mut comp = match latency {
             Some(l) => Compensator::in_loop(&ground, l),
             None => Compensator::new(&ground),
@@ -124,15 +134,14 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
         w.command(seq, cmd);
     }
     let ev = ev_tx.clone();
-    let weigher =
-        thread::spawn(move || relay(Stage::FdiWeigher, comp_fdi_rx, &[est_nav_tx, est_cal_tx], ev, |f, events| w.step(f, events)));
+    let weigher = stage_thread(move || relay(Stage::FdiWeigher, comp_fdi_rx, &[est_nav_tx, est_cal_tx], ev, |f, events| w.step(f, events)));
 
     let cal_cfg = CalibratorConfig::from_scenario(&run.scenario);
     let (coeff_rec_tx, coeff_rec_rx) = crossbeam_channel::unbounded::<Vec<CoeffUpdate>>();
-    let calibrator = thread::spawn(move || calibrate(cal_cfg, comp_cal_rx, est_cal_rx, coeff_tx, coeff_rec_tx));
+    let calibrator = stage_thread(move || calibrate(cal_cfg, comp_cal_rx, est_cal_rx, coeff_tx, coeff_rec_tx));
 
     let mut nav = Navigator::new(&run.alignment);
-    let navigator = thread::spawn(move || relay(Stage::Navigator, est_nav_rx, &[nav_tx], ev_tx, |e, events| nav.step(e, events)));
+    let navigator = stage_thread(move || relay(Stage::Navigator, est_nav_rx, &[nav_tx], ev_tx, |e, events| nav.step(e, events)));
 
     let (mut truth_open, mut nav_open, mut ev_open, mut coeff_open) = (true, true, true, true);
     while truth_open || nav_open || ev_open || coeff_open {

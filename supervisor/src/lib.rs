@@ -10,7 +10,10 @@
 //! * [`compare`] — without and with in-flight calibration, beside the paper's tables.
 //! * [`plot`] — estimated against true coefficients over time (PNG).
 //! * [`restart`] — the restart policy (pure state machine).
+//! * [`benchmark`] — `supervisor bench`: the graph against the in-process pipeline and the
+//!   bare iceoryx2 chain.
 
+pub mod benchmark;
 pub mod compare;
 pub mod drill;
 pub mod graph;

@@ -73,6 +73,16 @@ enum Command {
         #[arg(long, value_enum, default_value_t = PaceArg::Fast)]
         pace: PaceArg,
     },
+    /// Latency and throughput of the graph against the in-process pipeline and the bare
+    /// iceoryx2 chain; a table and bench.json.
+    Bench {
+        /// Where bench.json goes (default: a new folder under runs/).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// A short pass over every figure (seconds, not minutes).
+        #[arg(long)]
+        quick: bool,
+    },
     /// Validate a scenario file and say what it would fly.
     Check { scenario: String },
 }
@@ -228,6 +238,34 @@ fn drill_command(names: &[String], list: bool, out: Option<PathBuf>, pace: Pace)
     if passed == verdicts.len() && !bus::signals::terminated() { ExitCode::SUCCESS } else { ExitCode::from(1) }
 }
 
+fn bench_command(out: Option<PathBuf>, quick: bool) -> ExitCode {
+    use supervisor::benchmark::{self, BenchOptions};
+    let out = out.unwrap_or_else(|| default_out("bench"));
+    bus::signals::install();
+    let bin_dir = graph::default_bin_dir();
+    let opts = if quick { BenchOptions::quick(bin_dir) } else { BenchOptions::full(bin_dir) };
+    let report = match benchmark::run(&opts, |what| eprintln!("bench: {what}")) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: the benchmark could not be completed: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    print!("{}", benchmark::render(&report));
+    let json = match serde_json::to_value(&report) {
+        Ok(j) => j,
+        Err(e) => {
+            eprintln!("error: bench.json: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    if let Err(code) = write_json(&out.join("bench.json"), &json) {
+        return code;
+    }
+    println!("  bench: {}", out.join("bench.json").display());
+    ExitCode::SUCCESS
+}
+
 fn write_json(path: &std::path::Path, value: &serde_json::Value) -> Result<(), ExitCode> {
     let write = || -> std::io::Result<()> {
         std::fs::create_dir_all(path.parent().unwrap_or(std::path::Path::new(".")))?;
@@ -334,6 +372,7 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Command::Drill { drills, list, out, pace } => drill_command(&drills, list, out, pace.into()),
+        Command::Bench { out, quick } => bench_command(out, quick),
         Command::Check { scenario } => match load(&scenario, None) {
             Ok((s, dir)) => match FlightPlan::new(s, dir.as_deref(), Pace::Fast) {
                 Ok(plan) => {

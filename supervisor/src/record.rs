@@ -36,6 +36,13 @@ pub struct FlightRecorder {
     /// Realtime pace: when the emitter's sample schedule started (the earliest of its
     /// frames' emission time less their due offset).
     schedule_t0_ns: Option<u64>,
+    /// When the first output came and how many had come by then; when the last came.
+    first_nav_at: Option<(std::time::Instant, u64)>,
+    /// Realtime pace: the latest the emitter sent a sample after it was due.
+    emitter_late_max_ns: u64,
+    last_nav_at: Option<std::time::Instant>,
+    /// The supervisor's (or the pipeline's caller's) own CPU use, % of one core.
+    supervisor_cpu_percent: f64,
     digest: u64,
     started: std::time::Instant,
 }
@@ -61,12 +68,14 @@ fn fnv(mut h: u64, x: f64) -> u64 {
 }
 
 /// Counters of one process at the end of the flight.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ProcessCounters {
     pub restarts: u32,
     pub frames_in: u64,
     pub frames_out: u64,
     pub deadline_misses: u64,
+    /// Its CPU use over the flight, in % of one core (0: not measured).
+    pub cpu_percent: f64,
 }
 
 impl FlightRecorder {
@@ -95,6 +104,10 @@ impl FlightRecorder {
             outage: None,
             slow_stages: Vec::new(),
             schedule_t0_ns: None,
+            first_nav_at: None,
+            emitter_late_max_ns: 0,
+            last_nav_at: None,
+            supervisor_cpu_percent: 0.0,
             digest: FNV_OFFSET,
             started: std::time::Instant::now(),
         }
@@ -112,7 +125,10 @@ impl FlightRecorder {
         self.truth_count += 1;
         if self.run.pace == Pace::Realtime && t.t_emit_ns > 0 {
             let t0 = t.t_emit_ns.saturating_sub((t.seq + 1) * self.run.scenario.dt_ns());
-            self.schedule_t0_ns = Some(self.schedule_t0_ns.map_or(t0, |s| s.min(t0)));
+            let first = *self.schedule_t0_ns.get_or_insert(t0);
+            self.schedule_t0_ns = Some(first.min(t0));
+            // How late the emitter's timer woke for this sample (against the earliest start).
+            self.emitter_late_max_ns = self.emitter_late_max_ns.max(t0.saturating_sub(first.min(t0)));
         }
         if self.injection.is_some_and(|(seq, _)| seq == t.seq) {
             self.truth_at_injection = Some(*t);
@@ -128,6 +144,9 @@ impl FlightRecorder {
 
     pub fn on_nav(&mut self, n: &NavFrame) {
         self.nav_count += 1;
+        let now = std::time::Instant::now();
+        self.first_nav_at.get_or_insert((now, self.nav_count));
+        self.last_nav_at = Some(now);
         if n.t_emit_ns > 0 {
             let lat = monotonic_ns().saturating_sub(n.t_emit_ns).max(1);
             let _ = self.latency_ns.record(lat.min(60_000_000_000));
@@ -199,6 +218,18 @@ impl FlightRecorder {
 
     pub fn on_slow_stage(&mut self, s: SlowReport) {
         self.slow_stages.push(s);
+    }
+
+    pub fn set_supervisor_cpu_percent(&mut self, percent: f64) {
+        self.supervisor_cpu_percent = percent;
+    }
+
+    /// Outputs per second from the first output to the last (the flow, without start-up).
+    fn sustained_fps(&self) -> f64 {
+        match (self.first_nav_at, self.last_nav_at) {
+            (Some((t0, n0)), Some(t1)) if t1 > t0 => (self.nav_count - n0) as f64 / (t1 - t0).as_secs_f64(),
+            _ => 0.0,
+        }
     }
 
     /// Realtime pace: when the emitter's schedule started, as its frames show.
@@ -358,6 +389,7 @@ impl FlightRecorder {
                     restarts: c.restarts,
                     frames_in: c.frames_in,
                     frames_out: c.frames_out,
+                    cpu_percent: c.cpu_percent,
                 })
                 .collect(),
             restarts: {
@@ -398,6 +430,9 @@ impl FlightRecorder {
             latency_us: Percentiles { p50: self.pct(0.5), p99: self.pct(0.99), p999: self.pct(0.999), max: self.pct(1.0) },
             transport: transport.to_string(),
             wall_s: self.started.elapsed().as_secs_f64(),
+            sustained_fps: self.sustained_fps(),
+            emitter_late_max_us: self.emitter_late_max_ns as f64 * 1e-3,
+            supervisor_cpu_percent: self.supervisor_cpu_percent,
             duration_s: s.duration_s(),
             rate_hz: s.rate_hz,
             deadline_misses: processes.iter().map(|(_, c)| c.deadline_misses).sum(),

@@ -132,9 +132,11 @@ pub struct ProcessReport {
     pub restarts: u32,
     pub frames_in: u64,
     pub frames_out: u64,
+    /// hexad addition: CPU use over the flight, % of one core (0: not measured).
+    pub cpu_percent: f64,
 }
 
-#[derive(Debug, Clone, Copy, Serialize, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, Serialize, PartialEq, Default, serde::Deserialize)]
 pub struct Percentiles {
     pub p50: f64,
     pub p99: f64,
@@ -172,6 +174,12 @@ pub struct Report {
     /// hexad additions: how the flight was flown and what it cost.
     pub transport: String,
     pub wall_s: f64,
+    /// Navigation outputs per second from the first to the last (start-up left out).
+    pub sustained_fps: f64,
+    /// Realtime pace: the latest the emitter sent a sample after it was due (its timer).
+    pub emitter_late_max_us: f64,
+    /// The supervisor's own CPU use over the flight (graph), % of one core.
+    pub supervisor_cpu_percent: f64,
     pub duration_s: f64,
     pub rate_hz: u32,
     pub deadline_misses: u64,
