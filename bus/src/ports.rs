@@ -56,8 +56,6 @@ pub fn iox_prefix(run_id: &str) -> String {
 pub struct Bus {
     node: Node<Svc>,
     run_id: String,
-    /// Which consumers a send wakes depends on it (see `ServiceSpec::woken`).
-    pace: icd::run::Pace,
 }
 
 impl Bus {
@@ -65,12 +63,7 @@ impl Bus {
         let config = run_config(run_id, run_dir)?;
         let name = NodeName::new(node_name).map_err(ctx("node name"))?;
         let node = NodeBuilder::new().name(&name).config(&config).create::<Svc>().map_err(ctx(format!("creating node {node_name}")))?;
-        Ok(Bus { node, run_id: run_id.to_string(), pace: icd::run::Pace::Fast })
-    }
-
-    /// The pace of the run (fast until told).
-    pub fn set_pace(&mut self, pace: icd::run::Pace) {
-        self.pace = pace;
+        Ok(Bus { node, run_id: run_id.to_string() })
     }
 
     pub fn node(&self) -> &Node<Svc> {
@@ -155,18 +148,11 @@ impl Bus {
             .create()
             .map_err(ctx(format!("publisher on {}", spec.topic)))?;
         let wake = spec
-            .woken(self.pace)
+            .woken()
             .iter()
-            .map(|(s, every)| Ok((self.wake_event(*s)?.notifier_builder().create().map_err(ctx(format!("notifier for {s}")))?, *every)))
-            .collect::<Result<Vec<_>, BusError>>()?;
-        Ok(Outbox {
-            publisher,
-            wake,
-            sends: std::cell::Cell::new(0),
-            max_frames: max_frames.max(1),
-            topic: spec.topic,
-            waits: !spec.safe_overflow,
-        })
+            .map(|s| self.wake_event(*s)?.notifier_builder().create().map_err(ctx(format!("notifier for {s}"))))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Outbox { publisher, wake, max_frames: max_frames.max(1), topic: spec.topic, waits: !spec.safe_overflow })
     }
 
     pub fn inbox<T: ZeroCopySend + Debug + Copy + 'static>(&self, spec: &ServiceSpec) -> Result<Inbox<T>, BusError> {
@@ -215,9 +201,8 @@ pub struct GraphServices {
 /// Sending side of a frame stream.
 pub struct Outbox<T: ZeroCopySend + Debug + Copy + 'static> {
     publisher: Publisher<Svc, [T], ()>,
-    /// Each consumer's wake event, with how many sends one wake-up is for.
-    wake: Vec<(Notifier<Svc>, usize)>,
-    sends: std::cell::Cell<u64>,
+    /// The wake events of the consumers this stream wakes.
+    wake: Vec<Notifier<Svc>>,
     max_frames: usize,
     topic: &'static str,
     /// A frame stream (it waits on full consumers), not a status stream.
@@ -252,14 +237,10 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Outbox<T> {
         self.notify()
     }
 
-    /// Wakes every consumer due.
+    /// Wakes the consumers this stream wakes.
     fn notify(&self) -> Result<(), BusError> {
-        let sends = self.sends.get() + 1;
-        self.sends.set(sends);
-        for (n, every) in &self.wake {
-            if sends % *every as u64 == 0 {
-                n.notify().map_err(ctx(format!("notify for {}", self.topic)))?;
-            }
+        for n in &self.wake {
+            n.notify().map_err(ctx(format!("notify for {}", self.topic)))?;
         }
         Ok(())
     }

@@ -163,8 +163,7 @@ impl StageContext {
         if let Some(r) = &resume {
             tracing::info!(%stage, from_seq = r.from_seq, "restarted: taking up the flight");
         }
-        let mut bus = Bus::open(&run.run_id, &run.run_dir, stage.name()).map_err(|e| e.to_string())?;
-        bus.set_pace(run.pace);
+        let bus = Bus::open(&run.run_id, &run.run_dir, stage.name()).map_err(|e| e.to_string())?;
         let heartbeat = Rc::new(bus.outbox::<Heartbeat>(&services::HEARTBEAT, 1).map_err(|e| e.to_string())?);
         BLOCKED_BEAT.with_borrow_mut(|b| *b = Some((heartbeat.clone(), stage)));
         let control = bus.inbox::<ControlFrame>(&services::CONTROL).map_err(|e| e.to_string())?;

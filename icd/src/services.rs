@@ -6,7 +6,6 @@
 //! consumer's own wake event (`wake/<stage>`) after it sends, so a stage blocks on one
 //! listener whatever number of inputs it has.
 
-use crate::run::Pace;
 use crate::stage::Stage;
 
 /// A publish/subscribe service of the graph.
@@ -26,37 +25,17 @@ pub struct ServiceSpec {
     /// Consumers this stream does not wake: another stream of the same frames, sent
     /// after it, does (a wake-up costs more than the work of a frame here).
     pub woken_by_another: &'static [Stage],
-    /// Consumers off the latency path: in realtime pace (a frame per send) they are woken
-    /// for every half buffer of sends, and take them in one batch (in fast pace a send is
-    /// a slice of frames already, and they are woken for each).
-    pub batched_in_realtime: &'static [Stage],
 }
 
 impl ServiceSpec {
-    /// The consumers a send wakes in `pace`, each with how many sends one wake-up is for.
-    pub fn woken(&self, pace: Pace) -> Vec<(Stage, usize)> {
-        self.consumers
-            .iter()
-            .filter(|s| !self.woken_by_another.contains(s))
-            .map(|s| {
-                let batched = pace == Pace::Realtime && self.batched_in_realtime.contains(s);
-                (*s, if batched { (self.buffer_samples / 2).max(1) } else { 1 })
-            })
-            .collect()
+    /// The consumers a send wakes.
+    pub fn woken(&self) -> Vec<Stage> {
+        self.consumers.iter().copied().filter(|s| !self.woken_by_another.contains(s)).collect()
     }
 }
 
 const fn stream(topic: &'static str, consumers: &'static [Stage]) -> ServiceSpec {
-    ServiceSpec {
-        topic,
-        max_publishers: 1,
-        max_subscribers: 4,
-        buffer_samples: 16,
-        safe_overflow: false,
-        consumers,
-        woken_by_another: &[],
-        batched_in_realtime: &[],
-    }
+    ServiceSpec { topic, max_publishers: 1, max_subscribers: 4, buffer_samples: 16, safe_overflow: false, consumers, woken_by_another: &[] }
 }
 
 pub const RAW: ServiceSpec = stream("raw", &[Stage::Compensator]);
@@ -66,10 +45,7 @@ pub const TRUTH: ServiceSpec = ServiceSpec { woken_by_another: &[Stage::Supervis
 /// wakes it.
 pub const COMP: ServiceSpec =
     ServiceSpec { woken_by_another: &[Stage::Calibrator], ..stream("comp", &[Stage::FdiWeigher, Stage::Calibrator]) };
-/// The calibrator works on seconds of frames and its updates take effect frames later:
-/// in realtime pace it takes its frames in batches.
-pub const EST: ServiceSpec =
-    ServiceSpec { batched_in_realtime: &[Stage::Calibrator], ..stream("est", &[Stage::Navigator, Stage::Calibrator]) };
+pub const EST: ServiceSpec = stream("est", &[Stage::Navigator, Stage::Calibrator]);
 pub const NAV: ServiceSpec = stream("nav", &[Stage::Supervisor]);
 /// Deeper than the frame streams: the calibrator must never wait on the compensator,
 /// which may be waiting for the calibrator to drain its comp frames.
@@ -82,7 +58,6 @@ pub const CONTROL: ServiceSpec = ServiceSpec {
     safe_overflow: false,
     consumers: &Stage::GRAPH,
     woken_by_another: &[],
-    batched_in_realtime: &[],
 };
 pub const HEARTBEAT: ServiceSpec =
     ServiceSpec { topic: "heartbeat", max_publishers: 8, buffer_samples: 64, safe_overflow: true, consumers: &[], ..stream("", &[]) };
@@ -94,7 +69,6 @@ pub const EVENTS: ServiceSpec = ServiceSpec {
     safe_overflow: false,
     consumers: &[Stage::Supervisor],
     woken_by_another: &[],
-    batched_in_realtime: &[],
 };
 
 /// Every frame stream with the stage that publishes it: the graph's topology.
@@ -137,19 +111,17 @@ mod tests {
     use super::*;
 
     #[test]
-    fn every_frame_is_woken_for_on_its_latency_path_and_no_consumer_waits_unwoken_in_fast_pace() {
-        // Realtime: the emitter → compensator → weigher → navigator → supervisor path wakes
-        // each next stage; the calibrator and the supervisor's truth ride along.
+    fn every_consumer_is_woken_by_one_of_the_streams_of_a_frame_and_the_path_by_each() {
+        // The emitter → compensator → weigher → navigator → supervisor path wakes each next
+        // stage; the supervisor's truth rides on the nav frames, the calibrator's comp
+        // frames on the est frames of the same seq.
         for (spec, next) in [(RAW, Stage::Compensator), (COMP, Stage::FdiWeigher), (EST, Stage::Navigator), (NAV, Stage::Supervisor)] {
-            assert!(spec.woken(Pace::Realtime).contains(&(next, 1)), "{}", spec.topic);
+            assert!(spec.woken().contains(&next), "{}", spec.topic);
         }
-        assert!(TRUTH.woken(Pace::Realtime).is_empty());
-        // The calibrator is woken before its buffer can fill: no one waits on it.
-        assert_eq!(EST.woken(Pace::Realtime), [(Stage::Navigator, 1), (Stage::Calibrator, EST.buffer_samples / 2)]);
-        // Fast: every consumer of a frame is woken for every send by one of its streams.
+        assert!(TRUTH.woken().is_empty());
+        assert_eq!(COMP.woken(), [Stage::FdiWeigher]);
         for stage in [Stage::Compensator, Stage::FdiWeigher, Stage::Calibrator, Stage::Navigator, Stage::Supervisor] {
-            let woken = STREAMS.iter().any(|(_, s)| s.woken(Pace::Fast).contains(&(stage, 1)));
-            assert!(woken, "{stage} is never woken in fast pace");
+            assert!(STREAMS.iter().any(|(_, s)| s.woken().contains(&stage)), "{stage} is never woken");
         }
     }
 

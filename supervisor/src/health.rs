@@ -70,12 +70,7 @@ impl std::fmt::Display for SlowSign {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             SlowSign::OldInputs { share } => {
-                write!(
-                    f,
-                    "{:.0} % more of its inputs than its producers' were over {} ms old",
-                    share * 100.0,
-                    icd::frames::OLD_INPUT_NS / 1_000_000
-                )
+                write!(f, "{:.0} % more of its inputs than its producers' were old when taken in", share * 100.0)
             }
             SlowSign::LateEmission { share } => write!(f, "{:.0} % of its samples went out late", share * 100.0),
         }

@@ -151,3 +151,49 @@ fn drill_runs_named_drills_and_user_scenarios() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--list"));
 }
+
+/// `supervisor bench --quick`: every figure of DESIGN §8 in bench.json (the shared shape),
+/// measured, not made up — every frame of every run arrived (back-pressure, in both the
+/// graph and the bare chain), each latency run flew its rate × duration, the CPU of the
+/// processes was read from the kernel, and the targets name what they were judged on.
+#[test]
+fn bench_measures_every_figure_and_keeps_the_contract() {
+    let tmp = TempDir::new("bench");
+    let out_dir = tmp.path().join("out");
+    let out = supervisor_cmd(tmp.path()).args(["bench", "--quick", "--out", out_dir.to_str().unwrap()]).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("graph / in-process") && stdout.contains("targets"), "{stdout}");
+    let path = out_dir.join("bench.json");
+    let check = std::process::Command::new("python3").arg(check_report_tool()).arg(&path).output().unwrap();
+    assert!(check.status.success(), "check-report: {}", String::from_utf8_lossy(&check.stdout));
+    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let t = &j["throughput_fps"];
+    assert_eq!(t["dropped"], 0);
+    for k in ["graph", "inproc", "bare"] {
+        assert!(t[k].as_f64().unwrap() > 10_000.0, "{k}: {t}");
+    }
+    let latency = j["latency"].as_array().unwrap();
+    assert_eq!(latency.len(), 9, "three rates × three placements");
+    for l in latency {
+        let frames = l["frames"].as_u64().unwrap();
+        assert_eq!(frames, (l["rate_hz"].as_f64().unwrap() * 0.5) as u64);
+        assert_eq!((l["graph_frames_lost"].as_u64(), l["bare_frames_lost"].as_u64()), (Some(0), Some(0)), "{l}");
+        let (g, b) = (&l["graph_us"], &l["bare_us"]);
+        assert!(
+            g["p50"].as_f64().unwrap() > 0.0 && g["p50"].as_f64() <= g["p99"].as_f64() && g["p99"].as_f64() <= g["max"].as_f64(),
+            "{l}"
+        );
+        assert!(b["p50"].as_f64().unwrap() > 0.0 && b["p99"].as_f64() <= b["max"].as_f64(), "{l}");
+    }
+    let cpu = &j["cpu_percent"];
+    assert!(cpu["graph_total_at_1khz"].as_f64().unwrap() > 0.0 && cpu["bare_total_at_1khz"].as_f64().unwrap() > 0.0, "{cpu}");
+    assert_eq!(cpu["graph_at_1khz"].as_array().unwrap().len(), 6, "five stages and the supervisor");
+    assert_eq!(j["long_run"]["lost"], 0);
+    let targets = j["targets"].as_array().unwrap();
+    assert!(targets.iter().all(|t| t["met"].as_bool().unwrap() || t["bound"].is_string()), "an unmet target says what bounds it");
+    // Only this test runs bare chains.
+    let left: Vec<_> =
+        std::fs::read_dir("/dev/shm").unwrap().flatten().filter(|e| e.file_name().to_string_lossy().starts_with("hexad_bare")).collect();
+    assert!(left.is_empty(), "bare chain files left: {left:?}");
+}
