@@ -54,6 +54,26 @@ pub fn pin_current_thread(cpu: Option<usize>) -> std::io::Result<()> {
     if rc == 0 { Ok(()) } else { Err(std::io::Error::last_os_error()) }
 }
 
+/// Makes `cmd`'s process a child that dies with this one (PR_SET_PDEATHSIG, even if this
+/// one is SIGKILLed) and runs on `cpu` (or on any core, free of this thread's pinning).
+pub fn tie_and_place_child(cmd: &mut std::process::Command, cpu: Option<usize>) {
+    use std::os::unix::process::CommandExt;
+    let parent = std::process::id() as i32;
+    let cpus = cpu_set(cpu);
+    // SAFETY: only async-signal-safe calls between fork and exec.
+    unsafe {
+        cmd.pre_exec(move || {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            // The parent died before the line above: die now, not never.
+            if libc::getppid() != parent {
+                libc::_exit(1);
+            }
+            libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &cpus);
+            Ok(())
+        });
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

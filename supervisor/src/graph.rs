@@ -195,7 +195,6 @@ pub fn clean_stale_runs() -> Vec<String> {
 /// supervisor dies, stderr to its log (`<stage>.log`, then `<stage>.<n>.log` after the
 /// n-th restart).
 fn spawn_one(stage: Stage, args: &[&Path], opts: &GraphOptions, restart: u32) -> Result<StageProcess, FlightError> {
-    let parent = std::process::id() as i32;
     let exe = opts.bin_dir.join(stage.executable());
     let mut cmd = Command::new(&exe);
     cmd.args(args).stdin(Stdio::null()).stdout(Stdio::null()).process_group(0);
@@ -209,20 +208,9 @@ fn spawn_one(stage: Stage, args: &[&Path], opts: &GraphOptions, restart: u32) ->
         }
         None => None,
     };
-    // Pinned to its core, or free of the supervisor's own pinning.
-    let cpus = bench::placement::cpu_set(opts.cpu_of.iter().find(|(s, _)| *s == stage).map(|(_, c)| *c));
-    // SAFETY: only async-signal-safe calls between fork and exec.
-    unsafe {
-        cmd.pre_exec(move || {
-            // Children never outlive the supervisor, even if it is SIGKILLed.
-            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-            if libc::getppid() != parent {
-                libc::_exit(1);
-            }
-            libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &cpus);
-            Ok(())
-        });
-    }
+    // Children never outlive the supervisor; pinned to its core, or free of the
+    // supervisor's own pinning.
+    bench::placement::tie_and_place_child(&mut cmd, opts.cpu_of.iter().find(|(s, _)| *s == stage).map(|(_, c)| *c));
     let child = cmd
         .spawn()
         .map_err(|e| FlightError::Launch(format!("{}: {e} (build the workspace first: cargo build --release)", exe.display())))?;

@@ -5,7 +5,7 @@ use crate::graph::RunFiles;
 use crate::plan::runs_root;
 use crate::report::Percentiles;
 use bench::chain::{ChainSpec, Sink, SourceStats, read_source_stats};
-use bench::placement::{Placement, cpu_set, pin_current_thread};
+use bench::placement::{Placement, pin_current_thread, tie_and_place_child};
 use std::os::unix::process::CommandExt;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -68,7 +68,6 @@ pub fn fly_bare(bin_dir: &Path, hops: usize, frames: u64, rate_hz: u32, batch: u
     let spec = ChainSpec { run_id, run_dir, hops, frames, rate_hz, batch };
     let sink = Sink::create(&spec)?;
     let exe = bin_dir.join("hexad-relay");
-    let parent = std::process::id() as i32;
     let mut relays = Relays(Vec::new());
     for position in 0..hops {
         let mut cmd = Command::new(&exe);
@@ -78,18 +77,7 @@ pub fn fly_bare(bin_dir: &Path, hops: usize, frames: u64, rate_hz: u32, batch: u
             cmd.args(["relay", &position.to_string()]);
         }
         cmd.args(spec.args()).stdin(Stdio::null()).stdout(Stdio::null()).process_group(0);
-        let cpus = cpu_set(placement.cpu(position, hops + 1));
-        // SAFETY: only async-signal-safe calls between fork and exec.
-        unsafe {
-            cmd.pre_exec(move || {
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-                if libc::getppid() != parent {
-                    libc::_exit(1);
-                }
-                libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &cpus);
-                Ok(())
-            });
-        }
+        tie_and_place_child(&mut cmd, placement.cpu(position, hops + 1));
         let child = cmd.spawn().map_err(|e| format!("{}: {e} (build the workspace first: cargo build --release)", exe.display()))?;
         relays.0.push((if position == 0 { "source".to_string() } else { format!("relay{position}") }, child));
     }

@@ -57,7 +57,15 @@ pub fn targets(t: &Throughput, latency: &[Latency], cpu: &Cpu, long: Option<&Lon
             "<= 1.5 x the bare chain",
             format!("{:.2} x ({:.0} vs {:.0} µs)", l.graph_over_bare_p50, l.graph_us.p50, l.bare_us.p50),
             l.graph_over_bare_p50 <= 1.5,
-            || format!("hops of the same kind: the graph's path is {} hops like the bare chain's; the difference is the stages' work and their heartbeats", super::HOPS),
+            || {
+                // Wake-ups per frame: every consumer a sample's frames wake (coefficient
+                // updates go out once per 32 frames and are left out).
+                let per_frame: usize = icd::services::STREAMS.iter().filter(|(_, s)| s.topic != "coeff").map(|(_, s)| s.woken().len()).sum();
+                format!(
+                    "wake-ups: on one core each process a frame wakes runs in turn before the next hop; the graph wakes {per_frame} per frame (the calibrator beside the navigator), the bare chain {} (BENCHMARKS.md)",
+                    super::HOPS
+                )
+            },
         ));
         out.push(target(
             &format!("1 kHz p99, {}", l.placement),
