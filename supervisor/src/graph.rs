@@ -191,10 +191,13 @@ pub fn clean_stale_runs() -> Vec<String> {
     cleaned
 }
 
+/// The nice value of the stages off the latency path (the calibrator), in realtime pace.
+pub const OFF_PATH_NICE: i32 = 5;
+
 /// Spawns one stage process: its own process group, killed by the kernel if the
 /// supervisor dies, stderr to its log (`<stage>.log`, then `<stage>.<n>.log` after the
 /// n-th restart).
-fn spawn_one(stage: Stage, args: &[&Path], opts: &GraphOptions, restart: u32) -> Result<StageProcess, FlightError> {
+fn spawn_one(stage: Stage, args: &[&Path], opts: &GraphOptions, pace: Pace, restart: u32) -> Result<StageProcess, FlightError> {
     let exe = opts.bin_dir.join(stage.executable());
     let mut cmd = Command::new(&exe);
     cmd.args(args).stdin(Stdio::null()).stdout(Stdio::null()).process_group(0);
@@ -211,6 +214,18 @@ fn spawn_one(stage: Stage, args: &[&Path], opts: &GraphOptions, restart: u32) ->
     // Children never outlive the supervisor; pinned to its core, or free of the
     // supervisor's own pinning.
     bench::placement::tie_and_place_child(&mut cmd, opts.cpu_of.iter().find(|(s, _)| *s == stage).map(|(_, c)| *c));
+    if stage == Stage::Calibrator && pace == Pace::Realtime {
+        // Off the latency path (its updates take effect frames later): where it shares a
+        // core with the path, the path's stages go first. Not in fast pace, where the
+        // throughput needs every stage's share of the cores (measured: it cost there).
+        // SAFETY: setpriority is async-signal-safe.
+        unsafe {
+            cmd.pre_exec(|| {
+                libc::setpriority(libc::PRIO_PROCESS, 0, OFF_PATH_NICE);
+                Ok(())
+            });
+        }
+    }
     let child = cmd
         .spawn()
         .map_err(|e| FlightError::Launch(format!("{}: {e} (build the workspace first: cargo build --release)", exe.display())))?;
@@ -231,13 +246,14 @@ struct Children {
     grace: Duration,
     /// Exits seen but not yet handled.
     pending: Vec<(Stage, ExitStatus, Option<PathBuf>)>,
+    pace: Pace,
 }
 
 impl Children {
-    fn spawn(run_json: &Path, opts: &GraphOptions) -> Result<Children, FlightError> {
-        let mut children = Children { procs: Vec::new(), grace: opts.stop_grace, pending: Vec::new() };
+    fn spawn(run_json: &Path, opts: &GraphOptions, pace: Pace) -> Result<Children, FlightError> {
+        let mut children = Children { procs: Vec::new(), grace: opts.stop_grace, pending: Vec::new(), pace };
         for stage in Stage::GRAPH {
-            let p = spawn_one(stage, &[run_json], opts, 0)?;
+            let p = spawn_one(stage, &[run_json], opts, pace, 0)?;
             children.procs.push(p);
         }
         Ok(children)
@@ -245,7 +261,7 @@ impl Children {
 
     /// Starts a stage again in place of its dead process.
     fn respawn(&mut self, stage: Stage, args: &[&Path], opts: &GraphOptions, restart: u32) -> Result<u32, FlightError> {
-        let p = spawn_one(stage, args, opts, restart)?;
+        let p = spawn_one(stage, args, opts, self.pace, restart)?;
         let pid = p.child.id();
         match self.procs.iter_mut().find(|p| p.stage == stage) {
             Some(slot) => *slot = p,
@@ -474,7 +490,7 @@ fn supervise(plan: &FlightPlan, opts: &GraphOptions, bus: &Bus, run_json: &Path)
         waker: bus.waker(Stage::Supervisor)?,
         recorder: FlightRecorder::new(run, plan.injection_s),
         health: Health::default(),
-        children: Children::spawn(run_json, opts)?,
+        children: Children::spawn(run_json, opts, run.pace)?,
         tracker: RestartTracker::new(opts.restart),
         live: Stage::GRAPH.to_vec(),
         watermark: 0,
