@@ -191,6 +191,9 @@ pub fn clean_stale_runs() -> Vec<String> {
     cleaned
 }
 
+/// How often the flight loop looks for exited children.
+const EXIT_POLL: Duration = Duration::from_millis(2);
+
 /// The nice value of the stages off the latency path (the calibrator), in realtime pace.
 pub const OFF_PATH_NICE: i32 = 5;
 
@@ -592,6 +595,7 @@ impl Flight<'_> {
         let total = self.plan.run.frames_total();
         let progress = Progress::new(self.opts.progress, self.plan);
         let mut last_progress = (0u64, Instant::now());
+        let mut last_exit_poll = Instant::now();
         loop {
             if signals::terminated() {
                 return Err(FlightError::Interrupted(signals::signal()));
@@ -600,7 +604,15 @@ impl Flight<'_> {
             self.drain()?;
             self.inject_process_faults();
             self.watch_for_hangs();
-            if let Some((stage, status, log)) = self.children.poll_exit() {
+            // A wait4 per child costs more than a frame's work: at most every EXIT_POLL
+            // (the loop itself wakes for every navigation output in realtime pace).
+            let exited = if last_exit_poll.elapsed() >= EXIT_POLL {
+                last_exit_poll = Instant::now();
+                self.children.poll_exit()
+            } else {
+                None
+            };
+            if let Some((stage, status, log)) = exited {
                 let failure = self.hung.remove(&stage).map_or(Failure::Exited, |silent| Failure::Hung { silent });
                 self.recover(stage, failure, status, &log)?;
                 last_progress.1 = Instant::now();
