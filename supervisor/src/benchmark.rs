@@ -36,6 +36,9 @@ pub struct BenchOptions {
     pub placements: Vec<Placement>,
     /// Wall (= flight) time of each realtime latency run (s).
     pub latency_s: f64,
+    /// The 1 kHz unpinned run, whose CPU figures are compared, is this long (s): CPU time
+    /// comes in clock ticks of 10 ms, so a short run reads too few of them.
+    pub cpu_run_s: f64,
     /// The long realtime run at 10 kHz (s; 0: none).
     pub long_s: f64,
 }
@@ -50,13 +53,21 @@ impl BenchOptions {
             rates_hz: vec![400, 1000, 10_000],
             placements: Placement::ALL.to_vec(),
             latency_s: 3.0,
+            cpu_run_s: 10.0,
             long_s: 60.0,
         }
     }
 
     /// A short pass over every figure (tests, a first look).
     pub fn quick(bin_dir: PathBuf) -> BenchOptions {
-        BenchOptions { repeats: 1, throughput_duration_s: Some(120.0), latency_s: 0.5, long_s: 1.0, ..BenchOptions::full(bin_dir) }
+        BenchOptions {
+            repeats: 1,
+            throughput_duration_s: Some(120.0),
+            latency_s: 0.5,
+            cpu_run_s: 1.0,
+            long_s: 1.0,
+            ..BenchOptions::full(bin_dir)
+        }
     }
 }
 
@@ -92,6 +103,7 @@ pub struct Latency {
     pub graph_over_bare_p50: f64,
     pub graph_over_bare_p99: f64,
     pub frames: u64,
+    pub duration_s: f64,
     pub graph_frames_lost: u64,
     pub bare_frames_lost: u64,
     pub graph_emitter_late_max_us: f64,
@@ -244,13 +256,19 @@ pub fn run(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<BenchR
     let mut cpu = None;
     for &rate in &opts.rates_hz {
         for &placement in &opts.placements {
-            progress(&format!("latency, realtime {rate} Hz, {}, {} s each", placement.name(), opts.latency_s));
-            let text = format!("name = \"bench-{rate}hz\"\nprofile = \"gto\"\nduration_s = {}\nrate_hz = {rate}\n", opts.latency_s);
+            let cpu_run = rate == 1000 && placement == Placement::Unpinned;
+            let duration_s = if cpu_run { opts.cpu_run_s } else { opts.latency_s };
+            progress(&format!(
+                "latency, realtime {rate} Hz, {}, {duration_s} s each{}",
+                placement.name(),
+                if cpu_run { " (the CPU run)" } else { "" }
+            ));
+            let text = format!("name = \"bench-{rate}hz\"\nprofile = \"gto\"\nduration_s = {duration_s}\nrate_hz = {rate}\n");
             let rt = plan(&text, Pace::Realtime)?;
             let g = fly_graph(&rt, opts, placement)?;
             let b = fly_bare(&opts.bin_dir, HOPS, rt.run.frames_total(), rate, 1, placement)?;
             let (g_cpu, b_cpu) = (cpu_by_process(&g), b.cpu_percent.clone());
-            if rate == 1000 && placement == Placement::Unpinned {
+            if cpu_run {
                 cpu = Some(Cpu {
                     graph_total_at_1khz: total(&g_cpu),
                     bare_total_at_1khz: total(&b_cpu),
@@ -269,6 +287,7 @@ pub fn run(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<BenchR
                 bare_us: b.latency_us,
                 bare_deadline_misses: b.source.deadline_misses,
                 frames: rt.run.frames_total(),
+                duration_s,
                 graph_frames_lost: g.frames.emitted - g.frames.navigated,
                 bare_frames_lost: rt.run.frames_total() - b.received,
                 graph_emitter_late_max_us: g.emitter_late_max_us,
