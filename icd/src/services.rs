@@ -50,26 +50,9 @@ pub const NAV: ServiceSpec = stream("nav", &[Stage::Supervisor]);
 /// Deeper than the frame streams: the calibrator must never wait on the compensator,
 /// which may be waiting for the calibrator to drain its comp frames.
 pub const COEFF: ServiceSpec = ServiceSpec { buffer_samples: 256, ..stream("coeff", &[Stage::Compensator, Stage::Supervisor]) };
-pub const CONTROL: ServiceSpec = ServiceSpec {
-    topic: "control",
-    max_publishers: 1,
-    max_subscribers: 8,
-    buffer_samples: 16,
-    safe_overflow: false,
-    consumers: &Stage::GRAPH,
-    woken_by_another: &[],
-};
-pub const HEARTBEAT: ServiceSpec =
-    ServiceSpec { topic: "heartbeat", max_publishers: 8, buffer_samples: 64, safe_overflow: true, consumers: &[], ..stream("", &[]) };
-pub const EVENTS: ServiceSpec = ServiceSpec {
-    topic: "events",
-    max_publishers: 8,
-    max_subscribers: 4,
-    buffer_samples: 256,
-    safe_overflow: false,
-    consumers: &[Stage::Supervisor],
-    woken_by_another: &[],
-};
+pub const CONTROL: ServiceSpec = ServiceSpec { max_subscribers: 8, ..stream("control", &Stage::GRAPH) };
+pub const HEARTBEAT: ServiceSpec = ServiceSpec { max_publishers: 8, buffer_samples: 64, safe_overflow: true, ..stream("heartbeat", &[]) };
+pub const EVENTS: ServiceSpec = ServiceSpec { max_publishers: 8, buffer_samples: 256, ..stream("events", &[Stage::Supervisor]) };
 
 /// Every frame stream with the stage that publishes it: the graph's topology.
 pub const STREAMS: [(Stage, &ServiceSpec); 6] = [

@@ -90,11 +90,12 @@ impl Health {
     /// Closes the windows of every stage at once, once [`SLOW_WINDOW`] has passed since
     /// they opened (by the stages' own clocks): windows taken at the same time compare, so
     /// a delay is blamed where it is added, not where it arrives first.
-    pub fn close_windows(&mut self) {
+    /// Returns whether it did (only then can [`Health::slow`] say something new).
+    pub fn close_windows(&mut self) -> bool {
         let newest = self.last.values().map(|(h, _)| h.t_mono_ns).max().unwrap_or(0);
         let opened = self.window_from.values().map(|h| h.t_mono_ns).min();
         if opened.is_some_and(|t| newest.saturating_sub(t) < SLOW_WINDOW.as_nanos() as u64) {
-            return;
+            return false;
         }
         for (stage, (hb, _)) in &self.last {
             if let Some(from) = self.window_from.get(stage).filter(|f| f.t_mono_ns < hb.t_mono_ns) {
@@ -108,6 +109,7 @@ impl Health {
             }
             self.window_from.insert(*stage, *hb);
         }
+        true
     }
 
     pub fn window(&self, stage: Stage) -> Option<Window> {

@@ -148,12 +148,13 @@ impl FlightRecorder {
         self.first_nav_at.get_or_insert((now, self.nav_count));
         self.last_nav_at = Some(now);
         if n.t_emit_ns > 0 {
-            let lat = monotonic_ns().saturating_sub(n.t_emit_ns).max(1);
+            let now_ns = monotonic_ns();
+            let lat = now_ns.saturating_sub(n.t_emit_ns).max(1);
             let _ = self.latency_ns.record(lat.min(60_000_000_000));
             if self.run.pace == Pace::Realtime {
                 // Against the sample's due time: a late emitter stamps its frames late.
                 let due_ns = self.schedule_t0_ns.map_or(n.t_emit_ns, |t0| t0 + (n.seq + 1) * self.run.scenario.dt_ns());
-                self.note_lateness(monotonic_ns().saturating_sub(due_ns));
+                self.note_lateness(now_ns.saturating_sub(due_ns));
             }
         }
         for x in n.r_eci_m.iter().chain(&n.v_eci_mps).chain(&n.q_body_to_eci) {

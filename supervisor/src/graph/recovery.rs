@@ -79,7 +79,10 @@ impl Flight<'_> {
             self.health.restart_windows();
             return;
         }
-        self.health.close_windows();
+        // The verdicts change only when the windows do (every 200 ms, not every frame).
+        if !self.health.close_windows() {
+            return;
+        }
         let verdicts = self.health.slow(&self.live);
         for (stage, sign) in verdicts {
             let running = matches!(self.health.state(stage), Some(StageState::Running | StageState::Blocked));
