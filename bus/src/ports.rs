@@ -2,6 +2,7 @@
 
 use crate::signals;
 use icd::frames::Sequenced;
+use icd::services::LazyWake;
 use icd::services::{self, ServiceSpec};
 use icd::stage::Stage;
 use iceoryx2::node::NodeView;
@@ -13,6 +14,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
+use std::cell::Cell;
 use std::fmt::Debug;
 use std::time::Duration;
 
@@ -35,6 +37,12 @@ fn ctx<E: Debug>(what: impl Into<String>) -> impl FnOnce(E) -> BusError {
     move |e| BusError(format!("{what}: {e:?}"))
 }
 
+/// [`ctx`] for the per-frame paths: the message is built only on failure (building it
+/// eagerly was a measurable share of a stage's CPU per frame).
+fn on_topic<E: Debug>(what: &'static str, topic: &'static str) -> impl FnOnce(E) -> BusError {
+    move |e| BusError(format!("{what} {topic}: {e:?}"))
+}
+
 /// The iceoryx2 configuration of a run: every file carries the run's prefix and lives
 /// under the run's private root folder, so runs never meet and cleanup is one folder
 /// plus the prefixed shared-memory files.
@@ -44,8 +52,16 @@ pub fn run_config(run_id: &str, run_dir: &std::path::Path) -> Result<Config, Bus
     let mut root = run_dir.display().to_string();
     root.push('/');
     config.global.set_root_path(&Path::new(root.as_bytes()).map_err(ctx("iceoryx2 root path"))?);
+    // A subscriber scans every slot of its connection table (the publishers it admits plus
+    // this many expired connections) on every receive: the default 128 made a receive
+    // cost about a thousand instructions. A connection expires when its publisher is
+    // restarted, one at a time, seconds apart.
+    config.defaults.publish_subscribe.subscriber_expired_connection_buffer = EXPIRED_CONNECTIONS;
     Ok(config)
 }
+
+/// Expired connections a subscriber keeps reading from (at least its borrowed samples).
+pub const EXPIRED_CONNECTIONS: usize = 4;
 
 /// The prefix of every iceoryx2 file (in /dev/shm too) of a run.
 pub fn iox_prefix(run_id: &str) -> String {
@@ -150,8 +166,12 @@ impl Bus {
         let wake = spec
             .woken()
             .iter()
-            .map(|s| self.wake_event(*s)?.notifier_builder().create().map_err(ctx(format!("notifier for {s}"))))
-            .collect::<Result<Vec<_>, _>>()?;
+            .map(|s| {
+                let notifier = self.wake_event(*s)?.notifier_builder().create().map_err(ctx(format!("notifier for {s}")))?;
+                let lazy = spec.woken_lazily.contains(s).then(|| Lazy::new(max_frames.max(1) as u64));
+                Ok(Wake { notifier, lazy })
+            })
+            .collect::<Result<Vec<_>, BusError>>()?;
         Ok(Outbox { publisher, wake, max_frames: max_frames.max(1), topic: spec.topic, waits: !spec.safe_overflow })
     }
 
@@ -198,11 +218,61 @@ pub struct GraphServices {
     _held: Vec<Box<dyn std::any::Any>>,
 }
 
+/// The wake event of one consumer of a stream.
+struct Wake {
+    notifier: Notifier<Svc>,
+    /// Set for a consumer woken lazily.
+    lazy: Option<Lazy>,
+}
+
+/// What waits for a lazily woken consumer since its last wake-up (see
+/// [`icd::services::LazyWake`]).
+#[derive(Default)]
+struct Lazy {
+    /// The producer's frame limit (a full slice unless it sets one).
+    max_frames: Cell<u64>,
+    frames: Cell<u64>,
+    slices: Cell<u32>,
+    /// When the oldest frame not woken for was sent (0: none).
+    since_ns: Cell<u64>,
+    /// When the last send was, and how long before it the one before it.
+    last_send_ns: Cell<u64>,
+    interval_ns: Cell<u64>,
+}
+
+impl Lazy {
+    fn new(max_frames: u64) -> Lazy {
+        Lazy { max_frames: Cell::new(max_frames), ..Lazy::default() }
+    }
+
+    /// Counts a send of `frames` in `slices`; true when the consumer is to be woken now.
+    /// The wait limit is kept ahead of time: the consumer is woken now when the next
+    /// send, as far apart as the last two were, would come too late.
+    fn due(&self, frames: u64, slices: u32, now_ns: u64) -> bool {
+        self.interval_ns.set(now_ns.saturating_sub(self.last_send_ns.get()));
+        self.last_send_ns.set(now_ns);
+        if self.since_ns.get() == 0 {
+            self.since_ns.set(now_ns);
+        }
+        self.frames.set(self.frames.get() + frames);
+        self.slices.set(self.slices.get() + slices);
+        let due = self.frames.get() >= self.max_frames.get()
+            || self.slices.get() >= LazyWake::MAX_SLICES
+            || now_ns - self.since_ns.get() + self.interval_ns.get() >= LazyWake::MAX_WAIT_NS;
+        if due {
+            self.frames.set(0);
+            self.slices.set(0);
+            self.since_ns.set(0);
+        }
+        due
+    }
+}
+
 /// Sending side of a frame stream.
 pub struct Outbox<T: ZeroCopySend + Debug + Copy + 'static> {
     publisher: Publisher<Svc, [T], ()>,
     /// The wake events of the consumers this stream wakes.
-    wake: Vec<Notifier<Svc>>,
+    wake: Vec<Wake>,
     max_frames: usize,
     topic: &'static str,
     /// A frame stream (it waits on full consumers), not a status stream.
@@ -221,8 +291,10 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Outbox<T> {
             // consumer: by the time a new one starts, the dead consumer's connection is gone.
             signals::clear_consumer_lost();
         }
+        let mut slices = 0;
         for chunk in frames.chunks(self.max_frames) {
-            let sample = self.publisher.loan_slice_uninit(chunk.len()).map_err(ctx(format!("loan on {}", self.topic)))?;
+            slices += 1;
+            let sample = self.publisher.loan_slice_uninit(chunk.len()).map_err(on_topic("loan on", self.topic))?;
             match sample.write_from_slice(chunk).send() {
                 Ok(_) => {}
                 // The supervisor's signal cut short the wait on a full consumer (the wait
@@ -234,15 +306,25 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Outbox<T> {
                 Err(e) => return Err(BusError(format!("send on {}: {e:?}", self.topic))),
             }
         }
-        self.notify()
+        self.notify(frames.len() as u64, slices)
     }
 
-    /// Wakes the consumers this stream wakes.
-    fn notify(&self) -> Result<(), BusError> {
-        for n in &self.wake {
-            n.notify().map_err(ctx(format!("notify for {}", self.topic)))?;
+    /// Wakes the consumers this stream wakes (a lazily woken one when it is due).
+    fn notify(&self, frames: u64, slices: u32) -> Result<(), BusError> {
+        for w in &self.wake {
+            if w.lazy.as_ref().is_none_or(|l| l.due(frames, slices, icd::frames::monotonic_ns())) {
+                w.notifier.notify().map_err(on_topic("notify for", self.topic))?;
+            }
         }
         Ok(())
+    }
+
+    /// Wakes a lazily woken consumer at the latest when this many frames wait for it.
+    pub fn lazy_wake_frames(self, frames: u64) -> Self {
+        for l in self.wake.iter().filter_map(|w| w.lazy.as_ref()) {
+            l.max_frames.set(frames.max(1));
+        }
+        self
     }
 }
 
@@ -256,13 +338,13 @@ pub trait Connect {
 
 impl<T: ZeroCopySend + Debug + Copy + 'static> Connect for Outbox<T> {
     fn connect(&self) -> Result<(), BusError> {
-        self.publisher.update_connections().map_err(ctx(format!("connections of the {} publisher", self.topic)))
+        self.publisher.update_connections().map_err(on_topic("connections of the publisher on", self.topic))
     }
 }
 
 impl<T: ZeroCopySend + Debug + Copy + 'static> Connect for Inbox<T> {
     fn connect(&self) -> Result<(), BusError> {
-        self.subscriber.update_connections().map_err(ctx(format!("connections of the {} subscriber", self.topic)))
+        self.subscriber.update_connections().map_err(on_topic("connections of the subscriber on", self.topic))
     }
 }
 
@@ -276,7 +358,7 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Inbox<T> {
     /// Hands every frame waiting, in order, to `f`; returns how many.
     pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, BusError> {
         let mut n = 0;
-        while let Some(sample) = self.subscriber.receive().map_err(ctx(format!("receive on {}", self.topic)))? {
+        while let Some(sample) = self.subscriber.receive().map_err(on_topic("receive on", self.topic))? {
             for frame in sample.payload() {
                 f(frame);
                 n += 1;
@@ -289,7 +371,7 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Inbox<T> {
     /// (the rest waits for the next call).
     pub fn drain_while(&self, mut f: impl FnMut(&T) -> bool) -> Result<usize, BusError> {
         let mut n = 0;
-        while let Some(sample) = self.subscriber.receive().map_err(ctx(format!("receive on {}", self.topic)))? {
+        while let Some(sample) = self.subscriber.receive().map_err(on_topic("receive on", self.topic))? {
             let mut go_on = true;
             for frame in sample.payload() {
                 go_on &= f(frame);
@@ -374,12 +456,20 @@ impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> Connect for ReplayOut
 pub struct SeqInbox<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> {
     inbox: Inbox<T>,
     next: std::cell::Cell<u64>,
+    /// Age at receipt past which a frame counts as old (see `Heartbeat::input_frames_old`).
+    old_after_ns: u64,
 }
 
 impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> SeqInbox<T> {
     /// Frames before `next` are taken as already had.
     pub fn new(inbox: Inbox<T>, next: u64) -> Self {
-        SeqInbox { inbox, next: std::cell::Cell::new(next) }
+        SeqInbox { inbox, next: std::cell::Cell::new(next), old_after_ns: icd::frames::OLD_INPUT_NS }
+    }
+
+    /// For a stage that waits longer by design (woken lazily, see
+    /// [`icd::services::old_input_ns`]).
+    pub fn old_after_ns(self, old_after_ns: u64) -> Self {
+        SeqInbox { old_after_ns, ..self }
     }
 
     /// The seq expected next.
@@ -400,7 +490,7 @@ impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> SeqInbox<T> {
             }
             if frame.t_emit_ns() != 0 {
                 aged += 1;
-                old += (now_ns.saturating_sub(frame.t_emit_ns()) > icd::frames::OLD_INPUT_NS) as u64;
+                old += (now_ns.saturating_sub(frame.t_emit_ns()) > self.old_after_ns) as u64;
             }
             if frame.seq() > self.next.get() {
                 // Never silent: the stage's own frame guard raises it as a frame_gap too.
@@ -425,5 +515,47 @@ impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> SeqInbox<T> {
 impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> Connect for SeqInbox<T> {
     fn connect(&self) -> Result<(), BusError> {
         self.inbox.connect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sends (as times in ms) of one frame each after which a consumer woken lazily is
+    /// woken, sent every `period_us` for `sends` sends.
+    fn woken_at(lazy: &Lazy, period_us: u64, sends: u64) -> Vec<u64> {
+        (1..=sends).filter(|i| lazy.due(1, 1, 1_000_000_000 + i * period_us * 1000)).collect()
+    }
+
+    #[test]
+    fn a_lazily_woken_consumer_is_woken_before_a_frame_waits_longer_than_the_limit() {
+        let limit_us = LazyWake::MAX_WAIT_NS / 1000;
+        // The first send wakes it (nothing says when the next comes); then at 1 kHz every
+        // third, so the oldest frame waits 2 ms (< 3 ms) for its wake-up.
+        assert_eq!(woken_at(&Lazy::new(32), 1000, 12), [1, 4, 7, 10]);
+        // 400 Hz: every second send (2.5 ms), never a third (5 ms).
+        assert_eq!(woken_at(&Lazy::new(32), 2500, 8), [1, 3, 5, 7]);
+        for period_us in [400, 1000, 2500, 10_000] {
+            let at = woken_at(&Lazy::new(32), period_us, 40);
+            let mut last = at[0];
+            for a in at.into_iter().skip(1) {
+                // The first frame a wake-up covers was sent right after the last wake-up.
+                assert!((a - last - 1) * period_us < limit_us, "{period_us} µs: waits {} µs", (a - last - 1) * period_us);
+                last = a;
+            }
+        }
+        // 10 kHz: half the consumer's buffer in slices comes first.
+        assert_eq!(woken_at(&Lazy::new(32), 100, 24), [1, 9, 17]);
+    }
+
+    #[test]
+    fn a_lazily_woken_consumer_is_woken_within_the_producers_frame_limit() {
+        // Fast pace: slices of 64 frames against a limit of 32 wake it on every send.
+        let lazy = Lazy::new(32);
+        assert!((1..=10).all(|i| lazy.due(64, 1, 1_000_000_000 + i * 100)));
+        // A limit of 4 frames at 10 kHz wakes it every fourth.
+        let lazy = Lazy::new(4);
+        assert_eq!((1..=12).filter(|i| lazy.due(1, 1, 1_000_000_000 + i * 100_000)).collect::<Vec<_>>(), [1, 5, 9]);
     }
 }

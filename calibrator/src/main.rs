@@ -15,10 +15,12 @@ fn main() -> ExitCode {
     };
     let total = ctx.run.frames_total();
     let first = ctx.first_seq();
+    // Woken lazily: its inputs wait longer than the path's by design.
+    let old_ns = icd::services::old_input_ns(Stage::Calibrator);
     let (comp_in, est_in, coeff_out) = match ctx.ports(|bus| {
         Ok((
-            SeqInbox::new(bus.inbox::<CompFrame>(&COMP)?, first),
-            SeqInbox::new(bus.inbox::<EstFrame>(&EST)?, first),
+            SeqInbox::new(bus.inbox::<CompFrame>(&COMP)?, first).old_after_ns(old_ns),
+            SeqInbox::new(bus.inbox::<EstFrame>(&EST)?, first).old_after_ns(old_ns),
             bus.outbox::<CoeffUpdate>(&COEFF, 16)?,
         ))
     }) {

@@ -15,9 +15,15 @@ fn main() -> ExitCode {
     let batch = ctx.run.batch_frames as usize;
     let total = ctx.run.frames_total();
     let first = ctx.first_seq();
-    let (comp_in, est_out) = match ctx
-        .ports(|bus| Ok((SeqInbox::new(bus.inbox::<CompFrame>(&COMP)?, first), ReplayOutbox::new(bus.outbox::<EstFrame>(&EST, batch)?))))
-    {
+    // The calibrator is woken lazily, but within a quarter of the calibration latency (its
+    // watermark cadence): the compensator runs at most that latency ahead of it.
+    let calibrator_within = (ctx.run.scenario.calibration.update_latency_frames as u64 / 4).max(1);
+    let (comp_in, est_out) = match ctx.ports(|bus| {
+        Ok((
+            SeqInbox::new(bus.inbox::<CompFrame>(&COMP)?, first),
+            ReplayOutbox::new(bus.outbox::<EstFrame>(&EST, batch)?.lazy_wake_frames(calibrator_within)),
+        ))
+    }) {
         Ok(p) => p,
         Err(code) => return code,
     };

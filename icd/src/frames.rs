@@ -249,8 +249,9 @@ pub struct Heartbeat {
     /// Frames emitted later than their deadline (realtime pace, sensor-emulator).
     pub deadline_misses: u64,
     pub t_mono_ns: u64,
-    /// Input frames taken in, and how many of them were older than [`OLD_INPUT_NS`] at
-    /// receipt (monotonic clock − `t_emit_ns`): where that share jumps between a producer
+    /// Input frames taken in, and how many of them were older than the stage's limit
+    /// ([`OLD_INPUT_NS`]; more for a stage woken lazily, see
+    /// [`crate::services::old_input_ns`]) at receipt (monotonic clock − `t_emit_ns`): where that share jumps between a producer
     /// and its consumer, the consumer is late to take its frames (slow, or stopped).
     pub input_frames: u64,
     pub input_frames_old: u64,

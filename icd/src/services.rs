@@ -25,6 +25,37 @@ pub struct ServiceSpec {
     /// Consumers this stream does not wake: another stream of the same frames, sent
     /// after it, does (a wake-up costs more than the work of a frame here).
     pub woken_by_another: &'static [Stage],
+    /// Consumers off the latency path this stream wakes lazily: once enough waits for them
+    /// ([`LazyWake`]), not on every send.
+    pub woken_lazily: &'static [Stage],
+}
+
+/// When a stream wakes a consumer it wakes lazily: before the oldest frame it has not woken
+/// it for is [`LazyWake::MAX_WAIT_NS`] old (the producer expects its next send as far
+/// after this one as this one came after the last), when [`LazyWake::MAX_SLICES`] slices wait,
+/// or the producer's own frame limit is reached (the weigher's: a quarter of the
+/// calibration latency, so the compensator never waits on the calibrator's watermark).
+/// A wake-up costs 25–50 µs of CPU on the 2-core VM; the calibrator's work per frame is
+/// well under a microsecond, and its output is due `update_latency_frames` later.
+pub struct LazyWake;
+
+impl LazyWake {
+    pub const MAX_WAIT_NS: u64 = 3_000_000;
+    /// Half a consumer's buffer: the producer never waits on a consumer it did not wake.
+    pub const MAX_SLICES: u32 = 8;
+}
+
+/// Whether a stream wakes `stage` lazily.
+pub fn woken_lazily(stage: Stage) -> bool {
+    STREAMS.iter().any(|(_, s)| s.woken_lazily.contains(&stage))
+}
+
+/// Age at receipt past which `consumer`'s input frames count as old (see
+/// [`crate::frames::Heartbeat`]): [`crate::frames::OLD_INPUT_NS`], plus, for a stage woken
+/// lazily, the wait that allows by design. That bound holds while its producer sends at
+/// the pace: a late emitter's bursts leave it to its own wait timeout.
+pub fn old_input_ns(consumer: Stage) -> u64 {
+    crate::frames::OLD_INPUT_NS + if woken_lazily(consumer) { LazyWake::MAX_WAIT_NS } else { 0 }
 }
 
 impl ServiceSpec {
@@ -35,7 +66,16 @@ impl ServiceSpec {
 }
 
 const fn stream(topic: &'static str, consumers: &'static [Stage]) -> ServiceSpec {
-    ServiceSpec { topic, max_publishers: 1, max_subscribers: 4, buffer_samples: 16, safe_overflow: false, consumers, woken_by_another: &[] }
+    ServiceSpec {
+        topic,
+        max_publishers: 1,
+        max_subscribers: 4,
+        buffer_samples: 16,
+        safe_overflow: false,
+        consumers,
+        woken_by_another: &[],
+        woken_lazily: &[],
+    }
 }
 
 pub const RAW: ServiceSpec = stream("raw", &[Stage::Compensator]);
@@ -45,7 +85,8 @@ pub const TRUTH: ServiceSpec = ServiceSpec { woken_by_another: &[Stage::Supervis
 /// wakes it.
 pub const COMP: ServiceSpec =
     ServiceSpec { woken_by_another: &[Stage::Calibrator], ..stream("comp", &[Stage::FdiWeigher, Stage::Calibrator]) };
-pub const EST: ServiceSpec = stream("est", &[Stage::Navigator, Stage::Calibrator]);
+/// The calibrator is off the latency path: woken lazily.
+pub const EST: ServiceSpec = ServiceSpec { woken_lazily: &[Stage::Calibrator], ..stream("est", &[Stage::Navigator, Stage::Calibrator]) };
 pub const NAV: ServiceSpec = stream("nav", &[Stage::Supervisor]);
 /// Deeper than the frame streams: the calibrator must never wait on the compensator,
 /// which may be waiting for the calibrator to drain its comp frames.
@@ -103,9 +144,20 @@ mod tests {
         }
         assert!(TRUTH.woken().is_empty());
         assert_eq!(COMP.woken(), [Stage::FdiWeigher]);
+        // Lazily is still woken: the calibrator never depends on its timeout alone.
+        assert!(EST.woken().contains(&Stage::Calibrator) && EST.woken_lazily == [Stage::Calibrator]);
         for stage in [Stage::Compensator, Stage::FdiWeigher, Stage::Calibrator, Stage::Navigator, Stage::Supervisor] {
             assert!(STREAMS.iter().any(|(_, s)| s.woken().contains(&stage)), "{stage} is never woken");
         }
+    }
+
+    #[test]
+    fn only_a_lazily_woken_stage_has_a_longer_old_input_limit() {
+        for stage in [Stage::Compensator, Stage::FdiWeigher, Stage::Navigator, Stage::Supervisor] {
+            assert_eq!(old_input_ns(stage), crate::frames::OLD_INPUT_NS);
+        }
+        assert_eq!(old_input_ns(Stage::Calibrator), crate::frames::OLD_INPUT_NS + LazyWake::MAX_WAIT_NS);
+        assert!(LazyWake::MAX_SLICES as usize * 2 <= EST.buffer_samples);
     }
 
     #[test]

@@ -149,12 +149,16 @@ impl Health {
                 (*s, (added > SLOW_OLD_SHARE).then_some(SlowSign::OldInputs { share: added }))
             })
             .collect();
-        // A late emitter stamps its frames late: it delays nobody's inputs.
+        // A late emitter stamps its frames late: it delays the inputs of no stage woken on
+        // every send — but one woken lazily waits out its own timeout after each burst.
         let flagged = |p: Stage| signs.iter().any(|(s, sign)| *s == p && matches!(sign, Some(SlowSign::OldInputs { .. })));
+        let emitter_late = signs.iter().any(|(s, sign)| *s == Stage::SensorEmulator && sign.is_some());
         signs
             .iter()
             .map(|(s, sign)| {
-                (*s, sign.filter(|_| !icd::services::producers_for(*s).into_iter().any(|p| p != Stage::Calibrator && flagged(p))))
+                let inherited = icd::services::producers_for(*s).into_iter().any(|p| p != Stage::Calibrator && flagged(p))
+                    || (emitter_late && icd::services::woken_lazily(*s));
+                (*s, sign.filter(|_| !inherited))
             })
             .collect()
     }
@@ -274,6 +278,47 @@ mod tests {
         assert_eq!(h.slow(&among)[2], (Stage::FdiWeigher, None), "its producer is slow");
         h.restart_windows();
         assert_eq!(h.slow(&[Stage::Compensator]), [(Stage::Compensator, None)], "a restart starts over");
+    }
+
+    #[test]
+    fn a_lazily_woken_stage_is_not_blamed_for_the_bursts_of_a_late_emitter_but_is_when_it_alone_is_late() {
+        assert!(icd::services::woken_lazily(Stage::Calibrator));
+        let t0 = Instant::now();
+        let among = [Stage::SensorEmulator, Stage::Compensator, Stage::FdiWeigher, Stage::Calibrator];
+        // 400 Hz, windows of 200 ms: (stage, old inputs so far, deadline misses so far).
+        let close = |h: &mut Health, t_ms: u64, beats: &[(Stage, u64, u64)]| {
+            let frames = t_ms * 2 / 5;
+            for &(stage, old, misses) in beats {
+                let hb = Heartbeat {
+                    t_mono_ns: t_ms * 1_000_000,
+                    input_frames: frames,
+                    input_frames_old: old,
+                    deadline_misses: misses,
+                    ..beat(stage, StageState::Running, frames)
+                };
+                h.on(&hb, t0);
+            }
+            h.close_windows();
+        };
+        let quiet = |misses, calibrator_old| {
+            [
+                (Stage::SensorEmulator, 0, misses),
+                (Stage::Compensator, 0, 0),
+                (Stage::FdiWeigher, 0, 0),
+                (Stage::Calibrator, calibrator_old, 0),
+            ]
+        };
+        let mut h = Health::default();
+        close(&mut h, 0, &quiet(0, 0));
+        // The emitter late in 40 of 80 samples: its bursts leave the calibrator's inputs
+        // waiting for its own timeout (50 of 80 old), which is not the calibrator's doing.
+        close(&mut h, 200, &quiet(40, 50));
+        let slow = h.slow(&among);
+        assert!(matches!(slow[0], (Stage::SensorEmulator, Some(SlowSign::LateEmission { .. }))), "{slow:?}");
+        assert_eq!(slow[3], (Stage::Calibrator, None));
+        // The emitter on time again and the calibrator alone late: it is named.
+        close(&mut h, 400, &quiet(40, 100));
+        assert!(matches!(h.slow(&among)[3], (Stage::Calibrator, Some(SlowSign::OldInputs { .. }))), "{:?}", h.slow(&among));
     }
 
     fn beat(stage: Stage, state: StageState, frames_done: u64) -> Heartbeat {

@@ -58,11 +58,16 @@ pub fn targets(t: &Throughput, latency: &[Latency], cpu: &Cpu, long: Option<&Lon
             format!("{:.2} x ({:.0} vs {:.0} µs)", l.graph_over_bare_p50, l.graph_us.p50, l.bare_us.p50),
             l.graph_over_bare_p50 <= 1.5,
             || {
-                // Wake-ups per frame: every consumer a sample's frames wake (coefficient
-                // updates go out once per 32 frames and are left out).
-                let per_frame: usize = icd::services::STREAMS.iter().filter(|(_, s)| s.topic != "coeff").map(|(_, s)| s.woken().len()).sum();
+                // Wake-ups per frame: every consumer a sample's frames wake on each send
+                // (coefficient updates go out once per 32 frames, the calibrator is woken
+                // lazily: both are left out).
+                let per_frame: usize = icd::services::STREAMS
+                    .iter()
+                    .filter(|(_, s)| s.topic != "coeff")
+                    .map(|(_, s)| s.woken().iter().filter(|c| !s.woken_lazily.contains(c)).count())
+                    .sum();
                 format!(
-                    "wake-ups: on one core each process a frame wakes runs in turn before the next hop; the graph wakes {per_frame} per frame (the calibrator beside the navigator), the bare chain {} (BENCHMARKS.md)",
+                    "wake-ups: on one core each process a frame wakes runs in turn before the next hop; the graph wakes {per_frame} per frame (and the calibrator every few ms), the bare chain {} (BENCHMARKS.md)",
                     super::HOPS
                 )
             },
@@ -84,7 +89,7 @@ pub fn targets(t: &Throughput, latency: &[Latency], cpu: &Cpu, long: Option<&Lon
             let mut v = cpu.graph_at_1khz.clone();
             v.sort_by(|a, b| b.1.total_cmp(&a.1));
             format!(
-                "wake-ups: every process of the graph wakes for each frame, and more of them than the bare chain's ({})",
+                "wake-ups: each process on the path wakes for each frame, and one process more than the bare chain's is woken every few ms; per process ({})",
                 v.iter().map(|(n, c)| format!("{n} {c:.0} %")).collect::<Vec<_>>().join(", ")
             )
         },
