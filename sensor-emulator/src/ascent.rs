@@ -138,13 +138,8 @@ impl Ascent {
         &self.vehicle
     }
 
-    fn accel(&self, t: f64, r: &Vector3<f64>, burn: &crate::vehicle::Burn, t_burn: f64) -> Vector3<f64> {
-        let thrust = if burn.thrust_n > 0.0 {
-            self.plane.thrust_dir(self.steering.pitch_rad(t)) * burn.accel_at(t - t_burn)
-        } else {
-            Vector3::zeros()
-        };
-        gravity_j2(r) + thrust
+    fn thrust_accel(&self, t: f64, burn: &crate::vehicle::Burn, t_burn: f64) -> Vector3<f64> {
+        if burn.thrust_n > 0.0 { self.plane.thrust_dir(self.steering.pitch_rad(t)) * burn.accel_at(t - t_burn) } else { Vector3::zeros() }
     }
 
     /// RK4 over [t0, t1], an interval with no event inside.
@@ -155,16 +150,19 @@ impl Ascent {
         for k in 0..n {
             let t = t0 + k as f64 * h;
             let (r, v) = (self.r, self.v);
-            let a1 = self.accel(t, &r, &burn, t0);
+            // The thrust depends on time only: the two midpoint stages share it (its pitch
+            // and direction cost an exp and a sincos, a sixth of the emitter's step).
+            let thrust_mid = self.thrust_accel(t + 0.5 * h, &burn, t0);
+            let a1 = gravity_j2(&r) + self.thrust_accel(t, &burn, t0);
             let r2 = r + v * (0.5 * h);
             let v2 = v + a1 * (0.5 * h);
-            let a2 = self.accel(t + 0.5 * h, &r2, &burn, t0);
+            let a2 = gravity_j2(&r2) + thrust_mid;
             let r3 = r + v2 * (0.5 * h);
             let v3 = v + a2 * (0.5 * h);
-            let a3 = self.accel(t + 0.5 * h, &r3, &burn, t0);
+            let a3 = gravity_j2(&r3) + thrust_mid;
             let r4 = r + v3 * h;
             let v4 = v + a3 * h;
-            let a4 = self.accel(t + h, &r4, &burn, t0);
+            let a4 = gravity_j2(&r4) + self.thrust_accel(t + h, &burn, t0);
             self.r = r + (v + v2 * 2.0 + v3 * 2.0 + v4) * (h / 6.0);
             self.v = v + (a1 + a2 * 2.0 + a3 * 2.0 + a4) * (h / 6.0);
         }
