@@ -2,8 +2,7 @@
 
 use crate::signals;
 use icd::frames::Sequenced;
-use icd::services::LazyWake;
-use icd::services::{self, ServiceSpec};
+use icd::services::{self, LazyWake, ServiceSpec};
 use icd::stage::Stage;
 use iceoryx2::node::NodeView;
 use iceoryx2::port::BackpressureAction;
@@ -522,8 +521,8 @@ impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> Connect for SeqInbox<
 mod tests {
     use super::*;
 
-    /// The sends (as times in ms) of one frame each after which a consumer woken lazily is
-    /// woken, sent every `period_us` for `sends` sends.
+    /// Which of `sends` sends of one frame each, `period_us` apart (numbered from 1), wake
+    /// a consumer woken lazily.
     fn woken_at(lazy: &Lazy, period_us: u64, sends: u64) -> Vec<u64> {
         (1..=sends).filter(|i| lazy.due(1, 1, 1_000_000_000 + i * period_us * 1000)).collect()
     }
