@@ -235,7 +235,8 @@ impl Calibrator {
         // The watermark lets the compensator run up to `latency_frames` ahead of it: a
         // quarter of that between two keeps it going with a wake-up per 32 frames, not
         // per frame (the compensator and the supervisor each wake for one).
-        if let Some(s) = last_seq.filter(|s| s + 1 - self.watermark_sent.min(s + 1) >= (self.cfg.latency_frames / 4).max(1)) {
+        let every = icd::services::watermark_every_frames(self.cfg.latency_frames);
+        if let Some(s) = last_seq.filter(|s| s + 1 - self.watermark_sent.min(s + 1) >= every) {
             out.push(CoeffUpdate { watermark_seq: s + 1, ..Default::default() });
             self.watermark_sent = s + 1;
         }

@@ -15,9 +15,9 @@ fn main() -> ExitCode {
     let batch = ctx.run.batch_frames as usize;
     let total = ctx.run.frames_total();
     let first = ctx.first_seq();
-    // The calibrator is woken lazily, but within a quarter of the calibration latency (its
-    // watermark cadence): the compensator runs at most that latency ahead of it.
-    let calibrator_within = (ctx.run.scenario.calibration.update_latency_frames as u64 / 4).max(1);
+    // The calibrator is woken lazily, but within its watermark cadence: the compensator
+    // runs at most the calibration latency ahead of its last watermark.
+    let calibrator_within = icd::services::watermark_every_frames(ctx.run.scenario.calibration.update_latency_frames as u64);
     let (comp_in, est_out) = match ctx.ports(|bus| {
         Ok((
             SeqInbox::new(bus.inbox::<CompFrame>(&COMP)?, first),

@@ -45,6 +45,14 @@ impl LazyWake {
     pub const MAX_SLICES: u32 = 8;
 }
 
+/// Frames between two of the calibrator's watermarks, for a compensator allowed to run
+/// `update_latency_frames` ahead of the last one: a quarter of that keeps it going. The
+/// weigher wakes the calibrator within as many frames (see [`LazyWake`]), so a watermark
+/// is never held back by a wake-up.
+pub fn watermark_every_frames(update_latency_frames: u64) -> u64 {
+    (update_latency_frames / 4).max(1)
+}
+
 /// Whether a stream wakes `stage` lazily.
 pub fn woken_lazily(stage: Stage) -> bool {
     STREAMS.iter().any(|(_, s)| s.woken_lazily.contains(&stage))
