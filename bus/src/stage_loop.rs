@@ -158,8 +158,12 @@ impl StageContext {
         signals::install();
         let usage = || format!("usage: {} RUN.json [RESUME.json] (started by the supervisor)", stage.executable());
         let path = std::env::args().nth(1).ok_or_else(usage)?;
-        let run = RunConfig::read(std::path::Path::new(&path))?;
-        let resume = std::env::args().nth(2).map(|p| Resume::read(std::path::Path::new(&p))).transpose()?;
+        let run = RunConfig::read(std::path::Path::new(&path)).map_err(|e| e.to_string())?;
+        let resume = std::env::args()
+            .nth(2)
+            .map(|p| Resume::read(std::path::Path::new(&p), run.frames_total()))
+            .transpose()
+            .map_err(|e| e.to_string())?;
         if let Some(r) = &resume {
             tracing::info!(%stage, from_seq = r.from_seq, "restarted: taking up the flight");
         }

@@ -46,13 +46,13 @@ impl GroundCalibration {
 
     pub fn load(path: &std::path::Path) -> Result<GroundCalibration, Vec<InputError>> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| vec![InputError::new(&origin, "(file)", format!("cannot read the ground calibration: {e}"))])?;
+        let text = crate::input::read_file(path, "ground calibration").map_err(|e| vec![e])?;
         GroundCalibration::parse(&text, &origin)
     }
 
     pub fn parse(text: &str, origin: &str) -> Result<GroundCalibration, Vec<InputError>> {
-        let mut cal: GroundCalibration = toml::from_str(text).map_err(|e| vec![InputError::from_toml(origin, text, &e)])?;
+        let kinds = crate::input::TableKinds { tables: &[], arrays: &["accel"] };
+        let mut cal: GroundCalibration = crate::input::from_toml(text, origin, kinds).map_err(|e| vec![e])?;
         let mut errs = Vec::new();
         let mut seen = [false; ACCELS];
         for (i, a) in cal.accel.iter().enumerate() {
@@ -107,6 +107,25 @@ mod tests {
         let dup = format!("{one}{one}");
         let e = GroundCalibration::parse(&dup, "g.toml").unwrap_err();
         assert_eq!(e[0].field, "accel[2].sensor");
+    }
+
+    /// Every kind of error in the ground calibration file names its field path (issue 11).
+    #[test]
+    fn every_kind_of_error_names_the_field_path() {
+        let entry = |s: u32, extra: &str| format!("[[accel]]\nsensor = {s}\nc0_mps2 = 0.0\nc1 = 0.0\nc2_per_mps2 = 0.0\n{extra}");
+        let five: String = (1..=5).map(|s| entry(s, "")).collect();
+        for (what, text, field) in [
+            ("unknown key", format!("{five}{}", entry(6, "c3 = 1.0\n")), "accel[6].c3"),
+            ("wrong type", format!("{five}[[accel]]\nsensor = 6\nc0_mps2 = \"x\"\nc1 = 0.0\nc2_per_mps2 = 0.0\n"), "accel[6].c0_mps2"),
+            ("missing key", format!("{five}[[accel]]\nsensor = 6\nc0_mps2 = 0.0\nc1 = 0.0\n"), "accel[6].c2_per_mps2"),
+            ("duplicate key", format!("{five}{}", entry(6, "c1 = 0.1\n")), "accel[6].c1"),
+            ("NaN", format!("{five}[[accel]]\nsensor = 6\nc0_mps2 = nan\nc1 = 0.0\nc2_per_mps2 = 0.0\n"), "accel[6].c0_mps2"),
+            ("wrong table kind", "[accel]\nsensor = 1\n".to_string(), "accel"),
+            ("out of range", format!("{five}{}", entry(7, "")), "accel[6].sensor"),
+        ] {
+            let e = GroundCalibration::parse(&text, "g.toml").expect_err(what);
+            assert_eq!((e[0].file.as_str(), e[0].field.as_str()), ("g.toml", field), "{what}: {}", e[0]);
+        }
     }
 
     #[test]

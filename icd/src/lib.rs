@@ -4,6 +4,7 @@
 //! * [`services`] — service names under a per-run prefix, and their quality of service.
 //! * [`scenario`] — the scenario file (DESIGN §7), parsed strictly.
 //! * [`calibration`] — the ground calibration (initialization) file.
+//! * [`input`] — strict parsing of every input file: errors name file, field path, what is allowed.
 //! * [`run`] — what the supervisor hands every stage at launch.
 //! * [`geometry`] — the skewed hexad of accelerometers and the gyro triad.
 //! * [`earth`] — the Earth model (constants, J2 gravity) and orbital elements.
@@ -13,6 +14,7 @@ pub mod calibration;
 pub mod earth;
 pub mod frames;
 pub mod geometry;
+pub mod input;
 pub mod run;
 pub mod scenario;
 pub mod services;

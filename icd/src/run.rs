@@ -3,6 +3,7 @@
 //! text round-trips exactly, so every process starts from bit-identical numbers.
 
 use crate::calibration::GroundCalibration;
+use crate::input::InputError;
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -62,9 +63,9 @@ impl RunConfig {
         Ok(path)
     }
 
-    pub fn read(path: &Path) -> Result<RunConfig, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+    pub fn read(path: &Path) -> Result<RunConfig, InputError> {
+        let text = crate::input::read_file(path, "run configuration")?;
+        crate::input::from_json(&text, &path.display().to_string())
     }
 
     pub fn frames_total(&self) -> u64 {
@@ -75,6 +76,7 @@ impl RunConfig {
 /// What a restarted stage is handed beside `run.json` (a second argument): where to take
 /// up the flight and the state it cannot rebuild from its inputs alone.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Resume {
     /// The first frame the stage had not finished (its upstream replays from there).
     pub from_seq: u64,
@@ -104,8 +106,40 @@ impl Resume {
         std::fs::write(path, serde_json::to_string(self).map_err(std::io::Error::other)?)
     }
 
-    pub fn read(path: &Path) -> Result<Resume, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+    /// Reads and checks a resume file: it must name a frame of the flight (`frames_total`)
+    /// and updates the compensator can take in order.
+    pub fn read(path: &Path, frames_total: u64) -> Result<Resume, InputError> {
+        let origin = path.display().to_string();
+        let text = crate::input::read_file(path, "resume file")?;
+        let resume: Resume = crate::input::from_json(&text, &origin)?;
+        resume.check(&origin, frames_total)?;
+        Ok(resume)
+    }
+
+    /// What a resume file must hold beyond its types: a frame of the flight to take up at,
+    /// and coefficient updates in the order they were decided.
+    pub fn check(&self, origin: &str, frames_total: u64) -> Result<(), InputError> {
+        if self.from_seq > frames_total {
+            return Err(InputError::new(origin, "from_seq", format!("{}: want a frame of the flight, 0..={frames_total}", self.from_seq)));
+        }
+        if let Some(nav) = &self.nav {
+            let finite = nav.r_eci_m.iter().chain(&nav.v_eci_mps).chain(&nav.q_body_to_eci).all(|x| x.is_finite());
+            if !finite {
+                return Err(InputError::new(origin, "nav", "want finite position, velocity and attitude"));
+            }
+            if nav.seq.checked_add(1) != Some(self.from_seq) {
+                return Err(InputError::new(origin, "nav.seq", format!("{}: want the frame before from_seq ({})", nav.seq, self.from_seq)));
+            }
+        }
+        for (i, pair) in self.coeff_updates.windows(2).enumerate() {
+            if pair[1].version <= pair[0].version {
+                return Err(InputError::new(
+                    origin,
+                    format!("coeff_updates[{}].version", i + 2),
+                    format!("{}: want versions increasing in the order decided (the one before is {})", pair[1].version, pair[0].version),
+                ));
+            }
+        }
+        Ok(())
     }
 }

@@ -5,44 +5,8 @@
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// A bad input file: which file, which field, and what is allowed.
-#[derive(Debug, Clone, PartialEq)]
-pub struct InputError {
-    pub file: String,
-    pub field: String,
-    pub message: String,
-}
-
-impl std::fmt::Display for InputError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}: {}: {}", self.file, self.field, self.message)
-    }
-}
-
-impl std::error::Error for InputError {}
-
-impl InputError {
-    pub fn new(file: &str, field: impl Into<String>, message: impl Into<String>) -> Self {
-        InputError { file: file.to_string(), field: field.into(), message: message.into() }
-    }
-
-    /// Wraps a TOML/serde error; the offending key is the text the error points at.
-    pub fn from_toml(file: &str, text: &str, err: &toml::de::Error) -> Self {
-        let field = err
-            .span()
-            .and_then(|s| text.get(s))
-            .map(|s| s.trim().trim_matches('"').to_string())
-            .filter(|s| !s.is_empty() && s.len() < 80 && !s.contains('\n'))
-            .unwrap_or_else(|| "(file)".to_string());
-        let message = err.message().trim().to_string();
-        let line = err.span().map(|s| text[..s.start].lines().count().max(1));
-        let message = match line {
-            Some(l) => format!("{message} (line {l})"),
-            None => message,
-        };
-        InputError { file: file.to_string(), field, message }
-    }
-}
+pub use crate::input::InputError;
+use crate::input::TableKinds;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -417,9 +381,13 @@ pub const DEFAULT_SCENARIO: &str = "gto-bias-10mg";
 pub const RATE_RANGE_HZ: std::ops::RangeInclusive<u32> = 10..=20_000;
 
 impl Scenario {
+    /// The tables of a scenario file and the arrays of tables.
+    pub const TABLES: TableKinds =
+        TableKinds { tables: &["scheme", "sensors", "fdi", "calibration"], arrays: &["fault", "process_fault", "command"] };
+
     /// Parses and validates a scenario text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Scenario, Vec<InputError>> {
-        let scenario: Scenario = toml::from_str(text).map_err(|e| vec![InputError::from_toml(origin, text, &e)])?;
+        let scenario: Scenario = crate::input::from_toml(text, origin, Scenario::TABLES).map_err(|e| vec![e])?;
         let errors = scenario.validate(origin);
         if errors.is_empty() { Ok(scenario) } else { Err(errors) }
     }
@@ -696,16 +664,70 @@ mod tests {
     #[test]
     fn unknown_key_in_a_table_is_named() {
         let e = errors_of("name = \"x\"\nprofile = \"gto\"\n[sensors]\naccel_noise = 3.0\n");
-        assert_eq!(e[0].field, "accel_noise");
+        assert_eq!(e[0].field, "sensors.accel_noise");
     }
 
     #[test]
     fn wrong_kind_is_an_error() {
         let e = errors_of("name = \"x\"\nprofile = \"gto\"\nrate_hz = \"fast\"\n");
-        assert!(e[0].message.contains("invalid type"), "{}", e[0].message);
+        assert_eq!(e[0].field, "rate_hz");
+        assert!(e[0].message.contains("\"fast\"") && e[0].message.contains("want a whole number"), "{}", e[0].message);
+        // IC-3: the field is the key, not the bad value; the message lists what is allowed.
         let e = errors_of("name = \"x\"\nprofile = \"moon\"\n");
-        assert_eq!(e[0].field, "moon");
-        assert!(e[0].message.contains("gto"), "{}", e[0].message);
+        assert_eq!(e[0].field, "profile");
+        assert!(e[0].message.contains("moon") && e[0].message.contains("gto") && e[0].message.contains("static"), "{}", e[0].message);
+    }
+
+    /// One case per kind of error (issue 11): the error names the file and the field path,
+    /// and says what is allowed.
+    #[test]
+    fn every_kind_of_error_names_the_field_path_and_what_is_allowed() {
+        let base = "name = \"x\"\nprofile = \"gto\"\n";
+        let fault = |extra: &str| format!("[[fault]]\nsensor = 1\nkind = \"bias\"\nstart_s = 1.0\nmagnitude = 1.0\n{extra}");
+        for (what, text, field, says) in [
+            ("unknown key", format!("{base}rat_hz = 400\n"), "rat_hz", "rate_hz"),
+            ("unknown key in a table", format!("{base}[sensors]\naccel_noise = 3.0\n"), "sensors.accel_noise", "accel_noise_ug_rthz"),
+            ("unknown key in an entry", format!("{base}{}{}", fault(""), fault("colour = 1\n")), "fault[2].colour", "unknown field"),
+            ("wrong type", format!("{base}rate_hz = \"fast\"\n"), "rate_hz", "whole number"),
+            (
+                "wrong type in an entry",
+                format!("{base}{}[[fault]]\nsensor = 2\nkind = \"bias\"\nstart_s = 1.0\nmagnitude = \"ten\"\n", fault("")),
+                "fault[2].magnitude",
+                "want a number",
+            ),
+            ("negative count", format!("name = \"x\"\nprofile = \"gto\"\nrate_hz = -5\n"), "rate_hz", "-5"),
+            ("out of range", format!("{base}rate_hz = 3\n"), "rate_hz", "10..=20000"),
+            (
+                "out of range in an entry",
+                format!("{base}{}[[fault]]\nsensor = 9\nkind = \"bias\"\nstart_s = 1.0\nmagnitude = 1.0\n", fault("")),
+                "fault[2].sensor",
+                "1..6",
+            ),
+            ("missing key", "profile = \"gto\"\n".to_string(), "name", "missing"),
+            ("missing key in an entry", format!("{base}[[fault]]\nsensor = 1\nstart_s = 1.0\n"), "fault[1].kind", "missing"),
+            ("duplicate key", format!("{base}seed = 1\nseed = 2\n"), "seed", "twice"),
+            (
+                "duplicate key in a table",
+                format!("{base}[sensors]\ngyro_bias_deg_h = 0.1\ngyro_bias_deg_h = 0.2\n"),
+                "sensors.gyro_bias_deg_h",
+                "twice",
+            ),
+            ("NaN", format!("{base}duration_s = nan\n"), "duration_s", "NaN"),
+            ("infinity in a table", format!("{base}[fdi]\nclassical_isolation_mg = inf\n"), "fdi.classical_isolation_mg", "inf"),
+            (
+                "NaN in an entry",
+                format!("{base}[[fault]]\nsensor = 1\nkind = \"bias\"\nstart_s = 1.0\nmagnitude = nan\n"),
+                "fault[1].magnitude",
+                "NaN",
+            ),
+            ("wrong table kind", format!("{base}[[sensors]]\naccel_noise_ug_rthz = 3.0\n"), "sensors", "want one table [sensors]"),
+            ("wrong table kind for entries", format!("{base}[fault]\nsensor = 1\n"), "fault", "[[fault]]"),
+        ] {
+            let e = errors_of(&text);
+            assert_eq!(e[0].file, "t.toml", "{what}");
+            assert_eq!(e[0].field, field, "{what}: {}", e[0]);
+            assert!(e[0].message.contains(says), "{what}: {}", e[0]);
+        }
     }
 
     #[test]

@@ -400,10 +400,28 @@ impl Drop for Progress {
 
 /// Flies a plan through the process graph.
 pub fn fly(plan: &FlightPlan, opts: &GraphOptions) -> Result<Report, FlightError> {
+    match fly_to_end(plan, opts) {
+        (report, None) => Ok(report),
+        (_, Some(e)) => Err(e),
+    }
+}
+
+/// The transport named in the reports of the graph.
+pub const TRANSPORT: &str = "process graph (iceoryx2)";
+
+/// Flies a plan through the process graph and reports, whatever happens: a flight that
+/// ends early (not launched, stalled, stopped by the restart policy, interrupted) still
+/// gives its report, with what flew until then, `completed: false` and the reason; the
+/// error says why as well.
+pub fn fly_to_end(plan: &FlightPlan, opts: &GraphOptions) -> (Report, Option<FlightError>) {
     let run = &plan.run;
+    let not_launched = |e: FlightError| {
+        let report = FlightRecorder::new(run, plan.injection_s).report(&[], TRANSPORT, plan.notes.clone()).ended_early(e.to_string());
+        (report, Some(e))
+    };
     let root = runs_root();
     if root.as_os_str().len() > crate::plan::MAX_RUNS_ROOT_LEN {
-        return Err(FlightError::Launch(format!(
+        return not_launched(FlightError::Launch(format!(
             "runs folder {} is longer than {} bytes (iceoryx2's socket paths live under it): set HEXAD_RUNS_DIR to a shorter path",
             root.display(),
             crate::plan::MAX_RUNS_ROOT_LEN
@@ -412,17 +430,29 @@ pub fn fly(plan: &FlightPlan, opts: &GraphOptions) -> Result<Report, FlightError
     for stale in clean_stale_runs() {
         tracing::info!(run = %stale, "removed the files of a crashed earlier run");
     }
-    let files = RunFiles::create(&run.run_id, &run.run_dir).map_err(|e| FlightError::Launch(format!("{}: {e}", run.run_dir.display())))?;
-    let run_json = run.write().map_err(|e| FlightError::Launch(format!("writing run.json: {e}")))?;
+    let files = match RunFiles::create(&run.run_id, &run.run_dir) {
+        Ok(f) => f,
+        Err(e) => return not_launched(FlightError::Launch(format!("{}: {e}", run.run_dir.display()))),
+    };
+    let run_json = match run.write() {
+        Ok(p) => p,
+        Err(e) => return not_launched(FlightError::Launch(format!("writing run.json: {e}"))),
+    };
     if let Some(d) = &opts.log_dir {
-        std::fs::create_dir_all(d).map_err(|e| FlightError::Launch(format!("{}: {e}", d.display())))?;
+        if let Err(e) = std::fs::create_dir_all(d) {
+            return not_launched(FlightError::Launch(format!("{}: {e}", d.display())));
+        }
     }
-    let result = {
-        let bus = Bus::open(&run.run_id, &run.run_dir, Stage::Supervisor.name())?;
+    let result = match Bus::open(&run.run_id, &run.run_dir, Stage::Supervisor.name()).and_then(|bus| {
         let services = bus.create_graph_services()?;
-        let outcome = supervise(plan, opts, &bus, &run_json);
-        drop(services);
-        outcome
+        Ok((bus, services))
+    }) {
+        Ok((bus, services)) => {
+            let outcome = supervise(plan, opts, &bus, &run_json);
+            drop(services);
+            outcome
+        }
+        Err(e) => not_launched(e.into()),
     };
     drop(files);
     result
@@ -475,44 +505,62 @@ struct Flight<'a> {
     started: Instant,
 }
 
-fn supervise(plan: &FlightPlan, opts: &GraphOptions, bus: &Bus, run_json: &Path) -> Result<Report, FlightError> {
-    let run = &plan.run;
-    let mut process_faults = run.scenario.process_faults.clone();
-    process_faults.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
-    let mut f = Flight {
-        plan,
-        opts,
-        bus,
-        run_json,
-        truth_in: SeqInbox::new(bus.inbox::<TruthFrame>(&TRUTH)?, 0),
-        nav_in: SeqInbox::new(bus.inbox::<NavFrame>(&NAV)?, 0),
-        hb_in: bus.inbox::<Heartbeat>(&HEARTBEAT)?,
-        ev_in: bus.inbox::<EventFrame>(&EVENTS)?,
-        coeff_in: bus.inbox::<CoeffUpdate>(&COEFF)?,
-        control: bus.outbox::<ControlFrame>(&CONTROL, 4)?,
-        waker: bus.waker(Stage::Supervisor)?,
-        recorder: FlightRecorder::new(run, plan.injection_s),
-        health: Health::default(),
-        children: Children::spawn(run_json, opts, run.pace)?,
-        tracker: RestartTracker::new(opts.restart),
-        live: Stage::GRAPH.to_vec(),
-        watermark: 0,
-        hung: BTreeMap::new(),
-        attach_generation: 0,
-        injected: BTreeMap::new(),
-        process_faults,
-        slow: BTreeSet::new(),
-        slow_quiet_until: Instant::now(),
-        cpu_at_go: (Instant::now(), BTreeMap::new(), 0.0),
-        started: Instant::now(),
+fn supervise(plan: &FlightPlan, opts: &GraphOptions, bus: &Bus, run_json: &Path) -> (Report, Option<FlightError>) {
+    let mut f = match Flight::launch(plan, opts, bus, run_json) {
+        Ok(f) => f,
+        Err(e) => {
+            let report = FlightRecorder::new(&plan.run, plan.injection_s).report(&[], TRANSPORT, plan.notes.clone());
+            return (report.ended_early(e.to_string()), Some(e));
+        }
     };
-    f.wait_attached(&Stage::GRAPH, true)?;
-    f.control.send(&[ControlFrame::command(ControlKind::Go, None, 0)])?;
-    f.cpu_at_go = (Instant::now(), f.children.cpu_s(), bench::cpu::thread_cpu_s());
-    f.send_operator_commands()?;
-    tracing::debug!(run = %run.run_id, scenario = %run.scenario.name, "go");
-    f.fly()?;
-    f.finish()
+    let flown = f.start().and_then(|()| f.fly());
+    f.finish(flown.err())
+}
+
+impl<'a> Flight<'a> {
+    /// Creates the supervisor's ports and spawns the stages.
+    fn launch(plan: &'a FlightPlan, opts: &'a GraphOptions, bus: &'a Bus, run_json: &'a Path) -> Result<Flight<'a>, FlightError> {
+        let run = &plan.run;
+        let mut process_faults = run.scenario.process_faults.clone();
+        process_faults.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+        Ok(Flight {
+            plan,
+            opts,
+            bus,
+            run_json,
+            truth_in: SeqInbox::new(bus.inbox::<TruthFrame>(&TRUTH)?, 0),
+            nav_in: SeqInbox::new(bus.inbox::<NavFrame>(&NAV)?, 0),
+            hb_in: bus.inbox::<Heartbeat>(&HEARTBEAT)?,
+            ev_in: bus.inbox::<EventFrame>(&EVENTS)?,
+            coeff_in: bus.inbox::<CoeffUpdate>(&COEFF)?,
+            control: bus.outbox::<ControlFrame>(&CONTROL, 4)?,
+            waker: bus.waker(Stage::Supervisor)?,
+            recorder: FlightRecorder::new(run, plan.injection_s),
+            health: Health::default(),
+            children: Children::spawn(run_json, opts, run.pace)?,
+            tracker: RestartTracker::new(opts.restart),
+            live: Stage::GRAPH.to_vec(),
+            watermark: 0,
+            hung: BTreeMap::new(),
+            attach_generation: 0,
+            injected: BTreeMap::new(),
+            process_faults,
+            slow: BTreeSet::new(),
+            slow_quiet_until: Instant::now(),
+            cpu_at_go: (Instant::now(), BTreeMap::new(), 0.0),
+            started: Instant::now(),
+        })
+    }
+
+    /// Waits until every stage has attached, then starts the flight.
+    fn start(&mut self) -> Result<(), FlightError> {
+        self.wait_attached(&Stage::GRAPH, true)?;
+        self.control.send(&[ControlFrame::command(ControlKind::Go, None, 0)])?;
+        self.cpu_at_go = (Instant::now(), self.children.cpu_s(), bench::cpu::thread_cpu_s());
+        self.send_operator_commands()?;
+        tracing::debug!(run = %self.plan.run.run_id, scenario = %self.plan.run.scenario.name, "go");
+        Ok(())
+    }
 }
 
 impl Flight<'_> {
@@ -644,7 +692,9 @@ impl Flight<'_> {
         }
     }
 
-    fn finish(mut self) -> Result<Report, FlightError> {
+    /// Stops the graph and reports: the whole flight, or (with the error that ended it
+    /// early) what flew until then.
+    fn finish(mut self, ended_by: Option<FlightError>) -> (Report, Option<FlightError>) {
         // CPU over the flight, before the stages exit: each stage's current process from
         // Go (or from its restart), and the supervisor's own thread.
         let (go_at, at_go, supervisor_at_go) = &self.cpu_at_go;
@@ -659,10 +709,20 @@ impl Flight<'_> {
             })
             .collect();
         self.recorder.set_supervisor_cpu_percent((bench::cpu::thread_cpu_s() - supervisor_at_go) / flown_s * 100.0);
-        self.control.send(&[ControlFrame::command(ControlKind::Shutdown, None, 0)])?;
-        self.children.stop(Duration::from_secs(5));
-        self.ev_in.drain(|e| self.recorder.on_event(e))?;
-        self.coeff_in.drain(|u| self.recorder.on_coeff(u))?;
+        let mut error = ended_by;
+        if let Err(e) = self.control.send(&[ControlFrame::command(ControlKind::Shutdown, None, 0)]) {
+            tracing::warn!("the shutdown command could not be sent ({e}): the stages are stopped by signal");
+        }
+        // A flight that ended early does not wait for its stages to finish their frames.
+        self.children.stop(if error.is_none() { Duration::from_secs(5) } else { Duration::from_millis(200) });
+        let late = (|| -> Result<(), BusError> {
+            self.ev_in.drain(|e| self.recorder.on_event(e))?;
+            self.coeff_in.drain(|u| self.recorder.on_coeff(u))?;
+            Ok(())
+        })();
+        if let Err(e) = late {
+            error.get_or_insert(e.into());
+        }
         for p in &self.children.procs {
             if let Some(status) = p.exit.filter(|s| !s.success()) {
                 tracing::warn!(stage = %p.stage, %status, "stage exited with an error after the flight");
@@ -673,7 +733,11 @@ impl Flight<'_> {
         for (stage, c) in &mut counters {
             c.cpu_percent = cpu_of_stage.iter().find(|(s, _)| s == stage).map_or(0.0, |(_, p)| *p);
         }
-        Ok(self.recorder.report(&counters, "process graph (iceoryx2)", self.plan.notes.clone()))
+        let report = self.recorder.report(&counters, TRANSPORT, self.plan.notes.clone());
+        match error {
+            None => (report, None),
+            Some(e) => (report.ended_early(e.to_string()), Some(e)),
+        }
     }
 }
 

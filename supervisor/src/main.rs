@@ -119,30 +119,38 @@ impl Common {
     }
 }
 
-/// Flies a plan by the chosen transport; stage logs go to `log_dir`.
-fn fly(plan: &FlightPlan, transport: TransportArg, log_dir: PathBuf, quiet: bool) -> Result<Report, String> {
+/// Flies a plan by the chosen transport; stage logs go to `log_dir`. A flight that ended
+/// early still gives its report (what flew, `completed: false`), with the reason.
+fn fly(plan: &FlightPlan, transport: TransportArg, log_dir: PathBuf, quiet: bool) -> (Report, Option<String>) {
     match transport {
-        TransportArg::Inproc => Ok(supervisor::fly_inproc(plan)),
+        TransportArg::Inproc => (supervisor::fly_inproc(plan), None),
         TransportArg::Graph => {
             let mut opts = GraphOptions::new(graph::default_bin_dir());
             opts.log_dir = Some(log_dir);
             opts.progress = !quiet;
-            graph::fly(plan, &opts).map_err(|e| format!("flight {} not completed: {e}", plan.run.scenario.name))
+            let (report, error) = graph::fly_to_end(plan, &opts);
+            (report, error.map(|e| format!("flight {} not completed: {e}", plan.run.scenario.name)))
         }
     }
 }
 
-/// Flies a scenario under both schemes.
+/// Flies a scenario under both schemes. A flight that ends early is reported in
+/// `<out>/report-<scenario>-<side>.json` before the command gives up (exit 1).
 fn compare(s: &Scenario, dir: Option<&std::path::Path>, c: &Common, out: &std::path::Path) -> Result<Comparison, ExitCode> {
     let (without, with) = compare::pair(s);
     let mut reports = Vec::new();
     for (side, scn) in [("without", without), ("with", with)] {
         let plan = FlightPlan::new(scn, dir, c.pace()).map_err(|e| bad_input(&e))?;
-        let r = fly(&plan, c.transport, out.join("logs").join(format!("{}-{side}", s.name)), c.quiet).map_err(|e| {
+        let (report, error) = fly(&plan, c.transport, out.join("logs").join(format!("{}-{side}", s.name)), c.quiet);
+        if let Some(e) = error {
             eprintln!("error: {e}");
-            ExitCode::from(1)
-        })?;
-        reports.push(r);
+            let path = out.join(format!("report-{}-{side}.json", s.name));
+            if write_json(&path, &serde_json::to_value(&report).unwrap_or_default()).is_ok() {
+                eprintln!("  what flew: {}", path.display());
+            }
+            return Err(ExitCode::from(1));
+        }
+        reports.push(report);
     }
     let with = reports.pop().expect("two flights");
     let without = reports.pop().expect("two flights");
@@ -188,7 +196,10 @@ fn drill_command(names: &[String], list: bool, out: Option<PathBuf>, pace: Pace)
     if names.is_empty() {
         chosen = catalogue;
     }
-    let out = out.unwrap_or_else(|| default_out("drills"));
+    let out = match prepare_out(out.unwrap_or_else(|| default_out("drills"))) {
+        Ok(o) => o,
+        Err(code) => return code,
+    };
     bus::signals::install();
     let opts = {
         let mut o = GraphOptions::new(graph::default_bin_dir());
@@ -240,7 +251,10 @@ fn drill_command(names: &[String], list: bool, out: Option<PathBuf>, pace: Pace)
 
 fn bench_command(out: Option<PathBuf>, quick: bool) -> ExitCode {
     use supervisor::benchmark::{self, BenchOptions};
-    let out = out.unwrap_or_else(|| default_out("bench"));
+    let out = match prepare_out(out.unwrap_or_else(|| default_out("bench"))) {
+        Ok(o) => o,
+        Err(code) => return code,
+    };
     bus::signals::install();
     let bin_dir = graph::default_bin_dir();
     let opts = if quick { BenchOptions::quick(bin_dir) } else { BenchOptions::full(bin_dir) };
@@ -292,6 +306,20 @@ fn load(scenario: &str, seed: Option<u64>) -> Result<(Scenario, Option<PathBuf>)
     Ok((s, dir))
 }
 
+/// The output folder, created before anything flies: one that cannot be made or written
+/// to is bad input (exit 2), not a flight that failed.
+fn prepare_out(out: PathBuf) -> Result<PathBuf, ExitCode> {
+    let probe = out.join(".hexad-write-probe");
+    let made = std::fs::create_dir_all(&out).and_then(|()| std::fs::write(&probe, b"")).and_then(|()| std::fs::remove_file(&probe));
+    match made {
+        Ok(()) => Ok(out),
+        Err(e) => {
+            eprintln!("error: --out {}: cannot create or write to it ({e}): want a folder you may write in", out.display());
+            Err(ExitCode::from(2))
+        }
+    }
+}
+
 fn default_out(name: &str) -> PathBuf {
     let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
     PathBuf::from("runs").join(format!("{t}-{name}"))
@@ -313,7 +341,10 @@ fn main() -> ExitCode {
                 Ok(x) => x,
                 Err(e) => return bad_input(&e),
             };
-            let out = common.out.clone().unwrap_or_else(|| default_out(&format!("compare-{}", s.name)));
+            let out = match prepare_out(common.out.clone().unwrap_or_else(|| default_out(&format!("compare-{}", s.name)))) {
+                Ok(o) => o,
+                Err(code) => return code,
+            };
             bus::signals::install();
             let cmp = match compare(&s, dir.as_deref(), &common, &out) {
                 Ok(c) => c,
@@ -332,7 +363,10 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Command::Paper { common } => {
-            let out = common.out.clone().unwrap_or_else(|| default_out("paper"));
+            let out = match prepare_out(common.out.clone().unwrap_or_else(|| default_out("paper"))) {
+                Ok(o) => o,
+                Err(code) => return code,
+            };
             bus::signals::install();
             let mut md = String::from(
                 "# hexad against the paper\n\nEach case flown twice, without in-flight calibration (classical scheme) and with it (proposed scheme), same seed. Our trajectories are not the paper's: compare the shape — how much in-flight calibration reduces the error.\n\n",
@@ -395,17 +429,20 @@ fn main() -> ExitCode {
                 Ok(p) => p,
                 Err(e) => return bad_input(&e),
             };
-            let out = common.out.clone().unwrap_or_else(|| default_out(&plan.run.scenario.name));
-            bus::signals::install();
-            let report = match fly(&plan, common.transport, out.join("logs"), common.quiet) {
-                Ok(r) => r,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return ExitCode::from(1);
-                }
+            let out = match prepare_out(common.out.clone().unwrap_or_else(|| default_out(&plan.run.scenario.name))) {
+                Ok(o) => o,
+                Err(code) => return code,
             };
+            bus::signals::install();
+            let (report, error) = fly(&plan, common.transport, out.join("logs"), common.quiet);
+            // Every flight writes its report, also one that ended early.
             if let Err(e) = write_report(&out, &report) {
                 eprintln!("error: {}: cannot write the report: {e}", out.display());
+                return ExitCode::from(1);
+            }
+            if let Some(e) = error {
+                eprintln!("error: {e}");
+                eprintln!("  report of what flew: {}", out.join("report.json").display());
                 return ExitCode::from(1);
             }
             print!("{}", report.summary());

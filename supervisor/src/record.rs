@@ -378,6 +378,8 @@ impl FlightRecorder {
             seed: s.seed,
             in_flight_calibration: s.scheme.in_flight_calibration,
             weighted_lse: s.scheme.weighted_lse,
+            completed: true,
+            end_reason: None,
             frames: Frames { emitted, navigated: self.nav_count, dropped: emitted.saturating_sub(self.nav_count) },
             injection,
             final_nav_error,

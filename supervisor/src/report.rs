@@ -5,6 +5,10 @@ use serde::Serialize;
 
 pub const SCHEMA: &str = "hexad.report.v1";
 
+/// Event kinds the supervisor raises itself (the stages raise `icd::frames::EventKind`):
+/// `restart` and `deadline_miss` as DESIGN §7 names them, and hexad's additions.
+pub const SUPERVISOR_EVENT_KINDS: [&str; 4] = ["restart", "deadline_miss", "slow_stage", "foreign_port"];
+
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Frames {
     pub emitted: u64,
@@ -153,6 +157,11 @@ pub struct Report {
     pub seed: u64,
     pub in_flight_calibration: bool,
     pub weighted_lse: bool,
+    /// Whether the flight flew to its end; a flight that ended early (stalled, stopped by
+    /// the restart policy, interrupted, not launched) still reports what flew.
+    pub completed: bool,
+    /// Why it ended early (null when it completed).
+    pub end_reason: Option<String>,
     pub frames: Frames,
     pub injection: Option<Injection>,
     pub final_nav_error: NavError,
@@ -217,8 +226,23 @@ impl Report {
         s
     }
 
+    /// Marks a flight that ended early, and why.
+    pub fn ended_early(mut self, reason: impl Into<String>) -> Report {
+        self.completed = false;
+        self.end_reason = Some(reason.into());
+        self
+    }
+
     pub fn summary(&self) -> String {
-        let mut s = self.injection_table();
+        let mut s = String::new();
+        if let Some(why) = &self.end_reason {
+            s += &format!(
+                "INCOMPLETE flight ({} of {} frames navigated): {why}\n",
+                self.frames.navigated,
+                (self.duration_s * self.rate_hz as f64).round()
+            );
+        }
+        s += &self.injection_table();
         s += &format!(
             "  frames: {} emitted, {} navigated, {} dropped; {:.2} s wall for {:.0} s of flight\n",
             self.frames.emitted, self.frames.navigated, self.frames.dropped, self.wall_s, self.duration_s
@@ -241,6 +265,9 @@ impl Report {
 
     pub fn markdown(&self) -> String {
         let mut s = format!("# hexad flight report: {}\n\n", self.scenario);
+        if let Some(why) = &self.end_reason {
+            s += &format!("**Incomplete flight**: {why}. What flew until then is below.\n\n");
+        }
         s += &format!(
             "Profile `{}`, {} s at {} Hz, seed {}, pace `{}`, transport {}. In-flight calibration: {}; weighted LSE: {}.\n\n",
             self.profile,

@@ -4,6 +4,7 @@ mod common;
 
 use common::*;
 use icd::stage::Stage;
+use tests::Contract;
 
 #[test]
 fn a_malformed_scenario_exits_2_naming_the_file_and_the_field() {
@@ -12,7 +13,13 @@ fn a_malformed_scenario_exits_2_naming_the_file_and_the_field() {
     for (text, field) in [
         ("name = \"x\"\nprofile = \"gto\"\nrate_hz = 400\nsede = 3\n", "sede"),
         ("name = \"x\"\nprofile = \"gto\"\n[[fault]]\nsensor = 9\nkind = \"bias\"\nstart_s = 1.0\nmagnitude = 1.0\n", "fault[1].sensor"),
-        ("name = \"x\"\nprofile = \"venus\"\n", "venus"),
+        // The field is the key, not the bad value (IC-3, SU-5).
+        ("name = \"x\"\nprofile = \"venus\"\n", "profile"),
+        ("name = \"x\"\nprofile = \"gto\"\nrate_hz = -5\n", "rate_hz"),
+        (
+            "name = \"x\"\nprofile = \"gto\"\n[[fault]]\nsensor = 1\nkind = \"bias\"\nstart_s = 1.0\nmagnitude = 1.0\n[[fault]]\nsensor = 2\nkind = \"bias\"\nstart_s = 1.0\nmagnitude = \"big\"\n",
+            "fault[2].magnitude",
+        ),
         ("name = \"x\"\nprofile = \"gto\"\n[sensors]\naccel_noise_ug_rthz = -1.0\n", "sensors.accel_noise_ug_rthz"),
     ] {
         std::fs::write(&file, text).unwrap();
@@ -25,6 +32,24 @@ fn a_malformed_scenario_exits_2_naming_the_file_and_the_field() {
             assert_eq!(out.status.code(), Some(2), "{cmd} {text}: {err}");
             assert!(err.contains("bad.toml") && err.contains(field), "{cmd}: message must name the file and {field}: {err}");
         }
+    }
+}
+
+/// An output folder that cannot be made is bad input (exit 2 naming it), found before
+/// anything flies — not a flight that failed (exit 1).
+#[test]
+fn an_output_folder_that_cannot_be_made_is_bad_input() {
+    let tmp = TempDir::new("out");
+    for args in [
+        &["run", "gto-nominal", "--quiet", "--out"][..],
+        &["compare", "sine-bias-3mg", "--quiet", "--out"],
+        &["drill", "second-publisher", "--out"],
+        &["bench", "--quick", "--out"],
+    ] {
+        let out = supervisor_cmd(tmp.path()).args(args).arg("/proc/hexad-out").output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains("/proc/hexad-out") && err.contains("--out"), "{args:?}: {err}");
     }
 }
 
@@ -70,12 +95,10 @@ fn run_writes_a_report_that_keeps_the_contract() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("frames: 60000 emitted, 60000 navigated, 0 dropped"), "{stdout}");
-    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap()).unwrap();
+    let json = Contract::Report.assert_file_kept(&out_dir.join("report.json"));
     assert_eq!(json["schema"], "hexad.report.v1");
     assert_eq!(json["injection"], serde_json::Value::Null, "150 s is before injection");
     assert!(out_dir.join("report.md").exists());
-    let check = std::process::Command::new("python3").arg(check_report_tool()).arg(out_dir.join("report.json")).output().unwrap();
-    assert!(check.status.success(), "check-report: {}", String::from_utf8_lossy(&check.stdout));
     assert!(out_dir.join("logs/navigator.log").exists(), "stage logs are kept with the report");
 }
 
@@ -105,7 +128,7 @@ fn compare_flies_both_schemes_and_keeps_the_contract() {
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
-    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("compare.json")).unwrap()).unwrap();
+    let json = Contract::Compare.assert_file_kept(&out_dir.join("compare.json"));
     assert_eq!(
         (json["without"]["in_flight_calibration"].as_bool(), json["with"]["in_flight_calibration"].as_bool()),
         (Some(false), Some(true))
@@ -121,8 +144,6 @@ fn compare_flies_both_schemes_and_keeps_the_contract() {
     assert!(!out_dir.join("coeff-short-sensor2.png").exists());
     let truth = json["with"]["coefficient_truth"].as_array().unwrap();
     assert_eq!(truth.len(), 2, "fault-free start, then the step at 100 s: {truth:?}");
-    let check = std::process::Command::new("python3").arg(check_report_tool()).arg(out_dir.join("compare.json")).output().unwrap();
-    assert!(check.status.success(), "check-report: {}", String::from_utf8_lossy(&check.stdout));
 }
 
 /// `supervisor drill`: named drills run with a verdict each, drills.json keeps the shared
@@ -140,13 +161,11 @@ fn drill_runs_named_drills_and_user_scenarios() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("3 of 3 drills passed"), "{stdout}");
-    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("drills.json")).unwrap()).unwrap();
+    let json = Contract::Drills.assert_file_kept(&out_dir.join("drills.json"));
     let names: Vec<_> = json.as_array().unwrap().iter().map(|d| d["name"].as_str().unwrap().to_string()).collect();
     assert_eq!(names[..2], ["kill-compensator-mid", "second-publisher"]);
     assert_eq!(json[0]["evidence"]["frames_lost"], 0);
     assert!(json[0]["evidence"]["detection_ms"].as_f64().unwrap() < 100.0);
-    let check = std::process::Command::new("python3").arg(check_report_tool()).arg(out_dir.join("drills.json")).output().unwrap();
-    assert!(check.status.success(), "check-report: {}", String::from_utf8_lossy(&check.stdout));
     let bad = supervisor_cmd(tmp.path()).args(["drill", "no-such-drill"]).output().unwrap();
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--list"));
@@ -164,10 +183,14 @@ fn bench_measures_every_figure_and_keeps_the_contract() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("graph / in-process") && stdout.contains("targets"), "{stdout}");
-    let path = out_dir.join("bench.json");
-    let check = std::process::Command::new("python3").arg(check_report_tool()).arg(&path).output().unwrap();
-    assert!(check.status.success(), "check-report: {}", String::from_utf8_lossy(&check.stdout));
-    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let j = Contract::Bench.assert_file_kept(&out_dir.join("bench.json"));
+    // … and a broken copy of it is not one: a string where a number belongs, a row missing.
+    let mut broken = j.clone();
+    broken["throughput_fps"]["graph"] = serde_json::json!("fast");
+    assert!(!Contract::Bench.violations(&broken).is_empty());
+    let mut broken = j.clone();
+    broken["latency"][0].as_object_mut().unwrap().remove("graph_us");
+    assert!(!Contract::Bench.violations(&broken).is_empty());
     let t = &j["throughput_fps"];
     assert_eq!(t["dropped"], 0);
     for k in ["graph", "inproc", "bare"] {

@@ -54,6 +54,15 @@ fn start_long_flight(tmp: &TempDir) -> (std::process::Child, String, std::path::
     (child, run_id, run_dir)
 }
 
+/// The report a flight that ended early leaves in `<tmp>/out`: the contract kept,
+/// `completed: false`, and `end_reason` saying `why`.
+fn assert_incomplete_report(tmp: &TempDir, why: &str) -> serde_json::Value {
+    let report = tests::Contract::Report.assert_file_kept(&tmp.path().join("out/report.json"));
+    assert_eq!(report["completed"], false);
+    assert!(report["end_reason"].as_str().is_some_and(|r| r.contains(why)), "{}", report["end_reason"]);
+    report
+}
+
 #[test]
 fn ctrl_c_stops_the_flight_and_leaves_nothing_behind() {
     let tmp = TempDir::new("sigint");
@@ -66,6 +75,9 @@ fn ctrl_c_stops_the_flight_and_leaves_nothing_behind() {
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
     assert_eq!(status.code(), Some(1), "{err}");
     assert!(err.contains("interrupted"), "{err}");
+    // The flight that ended early still leaves its report, with what flew and why it ended.
+    let report = assert_incomplete_report(&tmp, "interrupted");
+    assert!(report["frames"]["navigated"].as_u64().unwrap() > 0, "half a second of a 100 Hz flight flew");
     assert!(processes_mentioning(&run_id).is_empty(), "stages outlived the supervisor");
     assert!(!run_dir.exists());
     assert!(supervisor::graph::leftover_shm_files(&run_id).is_empty());
@@ -123,6 +135,9 @@ fn a_stage_that_keeps_dying_stops_the_flight_by_the_restart_policy() {
     std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
     assert_eq!(status.code(), Some(1), "{err}");
     assert!(err.contains("navigator") && err.contains("restart policy exceeded"), "{err}");
+    let report = assert_incomplete_report(&tmp, "restart policy exceeded");
+    // The three restarts before the stop are in it.
+    assert_eq!(report["restarts"].as_array().unwrap().len(), 3, "{}", report["restarts"]);
     assert!(wait_until(Duration::from_secs(5), || processes_mentioning(&run_id).is_empty()));
     assert!(!run_dir.exists());
     assert!(supervisor::graph::leftover_shm_files(&run_id).is_empty());

@@ -80,11 +80,3 @@ pub fn wait_for_run_dir(tmp: &Path, timeout: std::time::Duration) -> (String, Pa
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
 }
-
-/// The shared contract checker beside the repository (`../shared/tools/check-report`).
-pub fn check_report_tool() -> PathBuf {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
-    let tool = std::env::var_os("HEXAD_CHECK_REPORT").map(PathBuf::from).unwrap_or_else(|| root.join("../shared/tools/check-report"));
-    assert!(tool.exists(), "{} not found: set HEXAD_CHECK_REPORT to the shared check-report tool", tool.display());
-    tool
-}
