@@ -16,6 +16,7 @@
 //!
 //! No algorithm lives here; stage libraries never see this crate.
 
+pub mod admission;
 pub mod ports;
 pub mod signals;
 pub mod stage_loop;

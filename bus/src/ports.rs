@@ -1,5 +1,6 @@
 //! Ports of the graph over iceoryx2.
 
+use crate::admission::{Admission, Membership, Verdict};
 use crate::signals;
 use icd::frames::Sequenced;
 use icd::services::{self, LazyWake, ServiceSpec};
@@ -15,9 +16,37 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use std::cell::Cell;
 use std::fmt::Debug;
+use std::sync::Arc;
 use std::time::Duration;
 
 type Svc = ipc::Service;
+type PubSubFactory<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, [T], ()>;
+
+/// The process holding subscriber `port_id` of a service (None: no such port now).
+fn subscriber_pid<T: ZeroCopySend + Debug + Copy + 'static>(factory: &PubSubFactory<T>, port_id: u128) -> Option<u32> {
+    let mut pid = None;
+    factory.dynamic_config().list_subscribers(|d| {
+        if d.subscriber_id.value() != port_id {
+            return CallbackProgression::Continue;
+        }
+        pid = d.node_id.pid::<Svc>().ok().map(|p| p.value() as u32);
+        CallbackProgression::Stop
+    });
+    pid
+}
+
+/// The process holding publisher `port_id` of a service (None: no such port now).
+fn publisher_pid<T: ZeroCopySend + Debug + Copy + 'static>(factory: &PubSubFactory<T>, port_id: u128) -> Option<u32> {
+    let mut pid = None;
+    factory.dynamic_config().list_publishers(|d| {
+        if d.publisher_id.value() != port_id {
+            return CallbackProgression::Continue;
+        }
+        pid = d.node_id.pid::<Svc>().ok().map(|p| p.value() as u32);
+        CallbackProgression::Stop
+    });
+    pid
+}
 
 /// A transport failure, with what was being done.
 #[derive(Debug, Clone, PartialEq)]
@@ -71,14 +100,22 @@ pub fn iox_prefix(run_id: &str) -> String {
 pub struct Bus {
     node: Node<Svc>,
     run_id: String,
+    /// Verdicts on the ports this process's ports meet (see [`crate::admission`]).
+    admission: Arc<Admission>,
 }
 
 impl Bus {
     pub fn open(run_id: &str, run_dir: &std::path::Path, node_name: &str) -> Result<Bus, BusError> {
         let config = run_config(run_id, run_dir)?;
+        let membership = Membership::of_run(run_dir).map_err(|e| BusError(format!("the run's supervisor: {e}")))?;
         let name = NodeName::new(node_name).map_err(ctx("node name"))?;
         let node = NodeBuilder::new().name(&name).config(&config).create::<Svc>().map_err(ctx(format!("creating node {node_name}")))?;
-        Ok(Bus { node, run_id: run_id.to_string() })
+        Ok(Bus { node, run_id: run_id.to_string(), admission: Arc::new(Admission::new(membership)) })
+    }
+
+    /// The graph this process belongs to.
+    pub fn membership(&self) -> Membership {
+        self.admission.membership()
     }
 
     pub fn node(&self) -> &Node<Svc> {
@@ -139,6 +176,10 @@ impl Bus {
     /// Publisher of a stream; `max_frames` is the largest slice sent at once.
     pub fn outbox<T: ZeroCopySend + Debug + Copy + 'static>(&self, spec: &ServiceSpec, max_frames: usize) -> Result<Outbox<T>, BusError> {
         let strategy = if spec.safe_overflow { BackpressureStrategy::DiscardData } else { BackpressureStrategy::RetryUntilDelivered };
+        // The handler tells the graph's consumers from a foreign one by the process that
+        // holds the full receiver: its own handle on the service to look that up.
+        let (factory, admission) = (self.pubsub::<T>(spec)?, self.admission.clone());
+        let topic = spec.topic;
         let publisher = self
             .pubsub::<T>(spec)?
             .publisher_builder()
@@ -148,10 +189,17 @@ impl Bus {
             .backpressure_strategy(strategy)
             // A full consumer makes us wait (adaptive: yield, then sleep) — unless we are
             // asked to terminate, which must never hang on a consumer that is gone.
-            .set_backpressure_handler(move |_| {
+            .set_backpressure_handler(move |info| {
                 if signals::terminated() {
                     BackpressureAction::DiscardDataAndFail
                 } else if strategy == BackpressureStrategy::DiscardData || signals::consumer_lost() {
+                    BackpressureAction::DiscardData
+                } else if let Verdict::Foreign { pid } =
+                    admission.verdict(info.receiver_port_id, || subscriber_pid(&factory, info.receiver_port_id))
+                {
+                    // Never wait for a process outside the graph (BU-8): to it the stream
+                    // is safe-overflow.
+                    tracing::trace!(topic, pid, "a full foreign subscriber: the frame is not delivered to it");
                     BackpressureAction::DiscardData
                 } else {
                     // Still alive while waiting: the supervisor must not take a stage held
@@ -175,13 +223,17 @@ impl Bus {
     }
 
     pub fn inbox<T: ZeroCopySend + Debug + Copy + 'static>(&self, spec: &ServiceSpec) -> Result<Inbox<T>, BusError> {
-        let subscriber = self
-            .pubsub::<T>(spec)?
-            .subscriber_builder()
-            .buffer_size(spec.buffer_samples)
-            .create()
-            .map_err(ctx(format!("subscriber on {}", spec.topic)))?;
-        Ok(Inbox { subscriber, topic: spec.topic })
+        let factory = self.pubsub::<T>(spec)?;
+        let subscriber =
+            factory.subscriber_builder().buffer_size(spec.buffer_samples).create().map_err(ctx(format!("subscriber on {}", spec.topic)))?;
+        Ok(Inbox {
+            subscriber,
+            factory,
+            admission: self.admission.clone(),
+            last_admitted: Cell::new(None),
+            refused: Cell::new(0),
+            topic: spec.topic,
+        })
     }
 
     /// The stage's own wake event.
@@ -195,26 +247,91 @@ impl Bus {
     pub fn create_graph_services(&self) -> Result<GraphServices, BusError> {
         use icd::frames::*;
         use icd::services::*;
-        let mut held: Vec<Box<dyn std::any::Any>> = Vec::new();
-        held.push(Box::new(self.pubsub::<RawFrame>(&RAW)?));
-        held.push(Box::new(self.pubsub::<TruthFrame>(&TRUTH)?));
-        held.push(Box::new(self.pubsub::<CompFrame>(&COMP)?));
-        held.push(Box::new(self.pubsub::<EstFrame>(&EST)?));
-        held.push(Box::new(self.pubsub::<NavFrame>(&NAV)?));
-        held.push(Box::new(self.pubsub::<CoeffUpdate>(&COEFF)?));
-        held.push(Box::new(self.pubsub::<ControlFrame>(&CONTROL)?));
-        held.push(Box::new(self.pubsub::<Heartbeat>(&HEARTBEAT)?));
-        held.push(Box::new(self.pubsub::<EventFrame>(&EVENTS)?));
+        let mut held: Vec<Box<dyn ListPorts>> = Vec::new();
+        held.push(Box::new((RAW.topic, self.pubsub::<RawFrame>(&RAW)?)));
+        held.push(Box::new((TRUTH.topic, self.pubsub::<TruthFrame>(&TRUTH)?)));
+        held.push(Box::new((COMP.topic, self.pubsub::<CompFrame>(&COMP)?)));
+        held.push(Box::new((EST.topic, self.pubsub::<EstFrame>(&EST)?)));
+        held.push(Box::new((NAV.topic, self.pubsub::<NavFrame>(&NAV)?)));
+        held.push(Box::new((COEFF.topic, self.pubsub::<CoeffUpdate>(&COEFF)?)));
+        held.push(Box::new((CONTROL.topic, self.pubsub::<ControlFrame>(&CONTROL)?)));
+        held.push(Box::new((HEARTBEAT.topic, self.pubsub::<Heartbeat>(&HEARTBEAT)?)));
+        held.push(Box::new((EVENTS.topic, self.pubsub::<EventFrame>(&EVENTS)?)));
         for s in Stage::GRAPH.into_iter().chain([Stage::Supervisor]) {
-            held.push(Box::new(self.wake_event(s)?));
+            held.push(Box::new((s.name(), self.wake_event(s)?)));
         }
-        Ok(GraphServices { _held: held })
+        Ok(GraphServices { held, admission: self.admission.clone() })
+    }
+}
+
+/// A port of one of the run's services and the process holding it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PortHolder {
+    /// The topic, or `wake/<stage>` for a stage's wake event.
+    pub service: String,
+    /// publisher | subscriber | notifier | listener
+    pub kind: &'static str,
+    pub port_id: u128,
+    pub pid: u32,
+}
+
+/// A service whose ports can be listed with the processes holding them.
+trait ListPorts {
+    fn ports(&self, out: &mut Vec<PortHolder>);
+}
+
+fn holder(service: &str, kind: &'static str, port_id: u128, node: &iceoryx2::identifiers::UniqueNodeId) -> Option<PortHolder> {
+    let pid = node.pid::<Svc>().ok()?.value() as u32;
+    Some(PortHolder { service: service.to_string(), kind, port_id, pid })
+}
+
+impl<T: ZeroCopySend + Debug + Copy + 'static> ListPorts for (&'static str, PubSubFactory<T>) {
+    fn ports(&self, out: &mut Vec<PortHolder>) {
+        let (topic, factory) = self;
+        let config = factory.dynamic_config();
+        config.list_publishers(|d| {
+            out.extend(holder(topic, "publisher", d.publisher_id.value(), &d.node_id));
+            CallbackProgression::Continue
+        });
+        config.list_subscribers(|d| {
+            out.extend(holder(topic, "subscriber", d.subscriber_id.value(), &d.node_id));
+            CallbackProgression::Continue
+        });
+    }
+}
+
+impl ListPorts for (&'static str, iceoryx2::service::port_factory::event::PortFactory<Svc>) {
+    fn ports(&self, out: &mut Vec<PortHolder>) {
+        let (stage, factory) = self;
+        let config = factory.dynamic_config();
+        let service = format!("wake/{stage}");
+        config.list_notifiers(|d| {
+            out.extend(holder(&service, "notifier", d.notifier_id.value(), &d.node_id));
+            CallbackProgression::Continue
+        });
+        config.list_listeners(|d| {
+            out.extend(holder(&service, "listener", d.listener_id.value(), &d.node_id));
+            CallbackProgression::Continue
+        });
     }
 }
 
 /// Every service of a run, held open.
 pub struct GraphServices {
-    _held: Vec<Box<dyn std::any::Any>>,
+    held: Vec<Box<dyn ListPorts>>,
+    admission: Arc<Admission>,
+}
+
+impl GraphServices {
+    /// Every port of the run held by a process outside its graph (see [`crate::admission`]).
+    pub fn foreign_ports(&self) -> Vec<PortHolder> {
+        let mut ports = Vec::new();
+        for service in &self.held {
+            service.ports(&mut ports);
+        }
+        ports.retain(|p| matches!(self.admission.verdict(p.port_id, || Some(p.pid)), Verdict::Foreign { .. }));
+        ports
+    }
 }
 
 /// The wake event of one consumer of a stream.
@@ -347,17 +464,53 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Connect for Inbox<T> {
     }
 }
 
-/// Receiving side of a frame stream.
+/// Receiving side of a frame stream. What a publisher outside the graph sends is dropped
+/// here and counted, never handed on (see [`crate::admission`]).
 pub struct Inbox<T: ZeroCopySend + Debug + Copy + 'static> {
     subscriber: Subscriber<Svc, [T], ()>,
+    /// The service, to find which process a sample's publisher belongs to.
+    factory: PubSubFactory<T>,
+    admission: Arc<Admission>,
+    /// The publisher of the last sample admitted (the one almost every sample comes from).
+    last_admitted: Cell<Option<u128>>,
+    /// Samples from foreign publishers dropped so far.
+    refused: Cell<u64>,
     topic: &'static str,
 }
 
 impl<T: ZeroCopySend + Debug + Copy + 'static> Inbox<T> {
+    /// Whether a sample from publisher `from` is the graph's own.
+    fn admits(&self, from: u128) -> bool {
+        if self.last_admitted.get() == Some(from) {
+            return true;
+        }
+        match self.admission.verdict(from, || publisher_pid(&self.factory, from)) {
+            Verdict::Member => {
+                self.last_admitted.set(Some(from));
+                true
+            }
+            Verdict::Foreign { pid } => {
+                // Logged once per port with the verdict; per sample only counted (a forger
+                // can send thousands a second).
+                self.refused.set(self.refused.get() + 1);
+                tracing::trace!(topic = self.topic, pid, "a sample from a publisher outside the graph: dropped, not used");
+                false
+            }
+        }
+    }
+
+    /// Samples from publishers outside the graph dropped so far.
+    pub fn refused(&self) -> u64 {
+        self.refused.get()
+    }
+
     /// Hands every frame waiting, in order, to `f`; returns how many.
     pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, BusError> {
         let mut n = 0;
         while let Some(sample) = self.subscriber.receive().map_err(on_topic("receive on", self.topic))? {
+            if !self.admits(sample.header().publisher_id().value()) {
+                continue;
+            }
             for frame in sample.payload() {
                 f(frame);
                 n += 1;
@@ -371,6 +524,9 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Inbox<T> {
     pub fn drain_while(&self, mut f: impl FnMut(&T) -> bool) -> Result<usize, BusError> {
         let mut n = 0;
         while let Some(sample) = self.subscriber.receive().map_err(on_topic("receive on", self.topic))? {
+            if !self.admits(sample.header().publisher_id().value()) {
+                continue;
+            }
             let mut go_on = true;
             for frame in sample.payload() {
                 go_on &= f(frame);

@@ -16,6 +16,7 @@ use crate::plan::{FlightPlan, runs_root};
 use crate::record::FlightRecorder;
 use crate::report::{Event, Report, RestartReport, SlowReport};
 use crate::restart::{Decision, Degraded, RestartPolicy, RestartTracker};
+use bus::ports::GraphServices;
 use bus::ports::iox_prefix;
 use bus::{Bus, BusError, Connect, Inbox, Outbox, SeqInbox, signals};
 use icd::frames::{CoeffUpdate, ControlFrame, ControlKind, EventFrame, Heartbeat, NavFrame, StageState, TruthFrame};
@@ -190,6 +191,9 @@ pub fn clean_stale_runs() -> Vec<String> {
     }
     cleaned
 }
+
+/// How often the flight loop looks over the run's ports for foreign ones.
+const FOREIGN_SCAN: Duration = Duration::from_millis(200);
 
 /// How often the flight loop looks for exited children.
 const EXIT_POLL: Duration = Duration::from_millis(2);
@@ -448,7 +452,7 @@ pub fn fly_to_end(plan: &FlightPlan, opts: &GraphOptions) -> (Report, Option<Fli
         Ok((bus, services))
     }) {
         Ok((bus, services)) => {
-            let outcome = supervise(plan, opts, &bus, &run_json);
+            let outcome = supervise(plan, opts, &bus, &services, &run_json);
             drop(services);
             outcome
         }
@@ -472,6 +476,11 @@ struct Flight<'a> {
     plan: &'a FlightPlan,
     opts: &'a GraphOptions,
     bus: &'a Bus,
+    /// Every service of the run, whose ports are looked over for foreign ones.
+    services: &'a GraphServices,
+    /// Foreign ports already named in an event.
+    foreign_seen: BTreeSet<u128>,
+    last_foreign_scan: Instant,
     run_json: &'a Path,
     truth_in: SeqInbox<TruthFrame>,
     nav_in: SeqInbox<NavFrame>,
@@ -505,8 +514,14 @@ struct Flight<'a> {
     started: Instant,
 }
 
-fn supervise(plan: &FlightPlan, opts: &GraphOptions, bus: &Bus, run_json: &Path) -> (Report, Option<FlightError>) {
-    let mut f = match Flight::launch(plan, opts, bus, run_json) {
+fn supervise(
+    plan: &FlightPlan,
+    opts: &GraphOptions,
+    bus: &Bus,
+    services: &GraphServices,
+    run_json: &Path,
+) -> (Report, Option<FlightError>) {
+    let mut f = match Flight::launch(plan, opts, bus, services, run_json) {
         Ok(f) => f,
         Err(e) => {
             let report = FlightRecorder::new(&plan.run, plan.injection_s).report(&[], TRANSPORT, plan.notes.clone());
@@ -519,7 +534,13 @@ fn supervise(plan: &FlightPlan, opts: &GraphOptions, bus: &Bus, run_json: &Path)
 
 impl<'a> Flight<'a> {
     /// Creates the supervisor's ports and spawns the stages.
-    fn launch(plan: &'a FlightPlan, opts: &'a GraphOptions, bus: &'a Bus, run_json: &'a Path) -> Result<Flight<'a>, FlightError> {
+    fn launch(
+        plan: &'a FlightPlan,
+        opts: &'a GraphOptions,
+        bus: &'a Bus,
+        services: &'a GraphServices,
+        run_json: &'a Path,
+    ) -> Result<Flight<'a>, FlightError> {
         let run = &plan.run;
         let mut process_faults = run.scenario.process_faults.clone();
         process_faults.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
@@ -527,6 +548,9 @@ impl<'a> Flight<'a> {
             plan,
             opts,
             bus,
+            services,
+            foreign_seen: BTreeSet::new(),
+            last_foreign_scan: Instant::now(),
             run_json,
             truth_in: SeqInbox::new(bus.inbox::<TruthFrame>(&TRUTH)?, 0),
             nav_in: SeqInbox::new(bus.inbox::<NavFrame>(&NAV)?, 0),
@@ -634,6 +658,37 @@ impl Flight<'_> {
         }
     }
 
+    /// Names, once each, the ports of the run held by processes outside the graph (a
+    /// look over every service every [`FOREIGN_SCAN`]). They cannot stall the flight nor
+    /// feed it (`bus::admission`); the event says they were there.
+    fn note_foreign_ports(&mut self) {
+        if self.last_foreign_scan.elapsed() < FOREIGN_SCAN {
+            return;
+        }
+        self.last_foreign_scan = Instant::now();
+        for p in self.services.foreign_ports() {
+            if !self.foreign_seen.insert(p.port_id) {
+                continue;
+            }
+            let command = bus::admission::command_of(p.pid);
+            let what = match p.kind {
+                "subscriber" => "it is given frames only while it keeps up; the flight never waits for it",
+                "publisher" => "what it sends is dropped on receipt, never used",
+                _ => "its wake-ups are not the graph's; no frame depends on them",
+            };
+            tracing::warn!(service = %p.service, kind = p.kind, pid = p.pid, %command, "a foreign port on the run's services");
+            let seq = self.recorder.navigated();
+            self.recorder.on_supervision(Event {
+                t_s: self.t_ns(seq) as f64 * 1e-9,
+                kind: "foreign_port".into(),
+                sensor: None,
+                process: Some(format!("{command} (pid {})", p.pid)),
+                detail: format!("a {} on {} held by a process outside the graph (pid {}, {command}): {what}", p.kind, p.service, p.pid),
+                seq,
+            });
+        }
+    }
+
     /// Flight time of a frame (end of its interval), for events.
     fn t_ns(&self, seq: u64) -> u64 {
         seq * self.plan.run.scenario.dt_ns()
@@ -652,6 +707,7 @@ impl Flight<'_> {
             self.drain()?;
             self.inject_process_faults();
             self.watch_for_hangs();
+            self.note_foreign_ports();
             // A wait4 per child costs more than a frame's work: at most every EXIT_POLL
             // (the loop itself wakes for every navigation output in realtime pace).
             let exited = if last_exit_poll.elapsed() >= EXIT_POLL {
