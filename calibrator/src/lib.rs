@@ -19,9 +19,11 @@ pub mod lms;
 
 use fdi_weigher::attribution::{Hypothesis, ResidualWindow, chi2_quantiles, select};
 use fit::{MemoryFit, WindowFit};
-use icd::frames::{CoeffUpdate, CompFrame, EstFrame, SensorMask};
+use icd::frames::{CoeffUpdate, CompFrame, EstFrame, EventFrame, SensorMask};
 use icd::geometry::hexad_h;
+use icd::guard::{BadFrameCause, MAX_FLIGHT_FRAMES, plausible_accel_mps2};
 use icd::scenario::Scenario;
+use icd::stage::Stage;
 use icd::{ACCELS, MG_MPS2, UG_MPS2};
 use lms::Nlms;
 use nalgebra::SMatrix;
@@ -114,6 +116,8 @@ pub struct Calibrator {
     next_seq: u64,
     /// The watermark last sent on its own (without an update).
     watermark_sent: u64,
+    /// The last pair was refused (one `bad_frame` event per episode).
+    pair_bad: bool,
     tracks: Vec<SensorTrack>,
     totals: Corrections,
     version: u32,
@@ -155,6 +159,7 @@ impl Calibrator {
             paired: 0,
             next_seq: 0,
             watermark_sent: 0,
+            pair_bad: false,
             tracks,
             totals: Corrections::default(),
             version: 0,
@@ -208,9 +213,47 @@ impl Calibrator {
         self.est.push_back(*e);
     }
 
+    /// What of a pair of frames may be used: `None` for a pair not to be worked on at all
+    /// (a repeat, a seq outside any flight), else the comp frame with every sample that is
+    /// not finite or out of range taken out of `valid`, and whether the pair may feed the
+    /// fits (an estimate that is not finite or out of range may not: it would stay in the
+    /// windows for good). Each refusal raises a `bad_frame` event, once per episode.
+    fn admit(&mut self, c: &CompFrame, e: &EstFrame, events: &mut Vec<EventFrame>) -> Option<(CompFrame, bool)> {
+        let cause = if c.seq >= MAX_FLIGHT_FRAMES {
+            Some((BadFrameCause::OutsideAnyFlight, c.seq as f64))
+        } else if c.seq < self.next_seq {
+            Some((BadFrameCause::Repeat, c.seq as f64))
+        } else {
+            None
+        };
+        if let Some((cause, value)) = cause {
+            events.push(cause.event(Stage::Calibrator, c.seq, c.t_ns, value));
+            return None;
+        }
+        let mut admitted = *c;
+        for i in 0..ACCELS {
+            if c.valid & (1 << i) != 0 && !plausible_accel_mps2(c.accel_mps2[i]) {
+                admitted.valid &= !(1 << i);
+            }
+        }
+        let bad = e.f_body_mps2.iter().chain(&e.fault_estimate_mps2).copied().find(|x| !plausible_accel_mps2(*x));
+        let bad = bad.or_else(|| (admitted.valid != c.valid).then(|| c.accel_mps2[(c.valid & !admitted.valid).trailing_zeros() as usize]));
+        match bad {
+            Some(x) if !std::mem::replace(&mut self.pair_bad, true) => {
+                let cause = if admitted.valid != c.valid { BadFrameCause::AccelSample } else { BadFrameCause::SpecificForce };
+                events.push(cause.event(Stage::Calibrator, c.seq, c.t_ns, x));
+            }
+            Some(_) => {}
+            None => self.pair_bad = false,
+        }
+        let usable_estimate = e.f_body_mps2.iter().chain(&e.fault_estimate_mps2).all(|x| plausible_accel_mps2(*x));
+        Some((admitted, usable_estimate))
+    }
+
     /// Works on every frame seen on both inputs; appends the messages to send: updates as
-    /// they are decided, then one watermark if any frame was worked on.
-    pub fn drain(&mut self, out: &mut Vec<CoeffUpdate>) {
+    /// they are decided, then one watermark if any frame was worked on. A pair it cannot
+    /// use raises a `bad_frame` event in `events` (see [`Calibrator::admit`]).
+    pub fn drain(&mut self, out: &mut Vec<CoeffUpdate>, events: &mut Vec<EventFrame>) {
         let mut last_seq = None;
         while let (Some(c), Some(e)) = (self.comp.front(), self.est.front()) {
             if c.seq < e.seq {
@@ -223,10 +266,11 @@ impl Calibrator {
                 continue;
             }
             let (c, e) = (self.comp.pop_front().expect("front"), self.est.pop_front().expect("front"));
+            let Some((c, usable)) = self.admit(&c, &e, events) else { continue };
             self.paired += 1;
             self.next_seq = c.seq + 1;
             last_seq = Some(c.seq);
-            if self.cfg.enabled {
+            if self.cfg.enabled && usable {
                 if let Some(u) = self.step(&c, &e) {
                     out.push(u);
                 }
@@ -523,13 +567,13 @@ mod tests {
         for s in 0..5 {
             cal.push_comp(&CompFrame { seq: s, ..Default::default() });
         }
-        cal.drain(&mut up);
+        cal.drain(&mut up, &mut Vec::new());
         assert_eq!(cal.frames_done(), 0);
         assert!(up.is_empty(), "no watermark before any work");
         for s in [0, 1, 3, 4] {
             cal.push_est(&EstFrame { seq: s, ..Default::default() });
         }
-        cal.drain(&mut up);
+        cal.drain(&mut up, &mut Vec::new());
         assert_eq!(cal.frames_done(), 4);
         assert_eq!(up, [CoeffUpdate { watermark_seq: 5, ..Default::default() }]);
     }
@@ -544,7 +588,7 @@ mod tests {
             cal.push_comp(&CompFrame { seq: s, ..Default::default() });
             cal.push_est(&EstFrame { seq: s, ..Default::default() });
             let mut up = Vec::new();
-            cal.drain(&mut up);
+            cal.drain(&mut up, &mut Vec::new());
             sent.extend(up.iter().map(|u| u.watermark_seq));
         }
         assert_eq!(sent, [32, 64, 96, 128, 160, 192]);
@@ -579,7 +623,7 @@ mod tests {
             cal.push_comp(&c);
             cal.push_est(&e);
         }
-        cal.drain(&mut out);
+        cal.drain(&mut out, &mut Vec::new());
         let updates: Vec<_> = out.iter().filter(|u| u.sensors != 0).collect();
         assert_eq!(updates.len(), 1, "{out:?}");
         let u = *updates[0];
@@ -596,7 +640,7 @@ mod tests {
             cal.push_comp(&c);
             cal.push_est(&e);
         }
-        cal.drain(&mut out);
+        cal.drain(&mut out, &mut Vec::new());
         assert!(out.iter().all(|u| u.sensors == 0 && u.condemn == 0), "{out:?}");
     }
 
@@ -626,7 +670,7 @@ mod tests {
             }
             cal.push_comp(&c);
             cal.push_est(&e);
-            cal.drain(&mut out);
+            cal.drain(&mut out, &mut Vec::new());
             // The compensator's part, at once: the newest set from its effective frame.
             for u in out.drain(..) {
                 if u.version <= version {
@@ -650,7 +694,7 @@ mod tests {
             cal.push_comp(&c);
             cal.push_est(&e);
         }
-        cal.drain(&mut out);
+        cal.drain(&mut out, &mut Vec::new());
         let u = out.iter().find(|u| u.condemn != 0).expect("condemned");
         assert_eq!((u.condemn, u.sensors), (1 << 4, 0));
         assert_eq!(cal.corrections().dc0_mps2[4], 0.0, "no correction for a condemned sensor");
@@ -665,7 +709,7 @@ mod tests {
             cal.push_comp(&c);
             cal.push_est(&e);
         }
-        cal.drain(&mut out);
+        cal.drain(&mut out, &mut Vec::new());
         assert_eq!(out, [CoeffUpdate { watermark_seq: 400, ..Default::default() }]);
     }
 }

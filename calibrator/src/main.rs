@@ -42,8 +42,10 @@ fn main() -> ExitCode {
         let c = &mut *tick.counters;
         let n = comp_in.drain(|f| cal.push_comp(f))? + est_in.drain(|f| cal.push_est(f))?;
         c.frames_in += n as u64;
-        cal.drain(&mut updates);
+        let mut events = Vec::new();
+        cal.drain(&mut updates, &mut events);
         coeff_out.send(&updates)?;
+        tick.events.send(&events)?;
         issued.extend(updates.iter().filter(|u| u.sensors != 0 || u.condemn != 0));
         c.frames_out += updates.iter().filter(|u| u.sensors != 0 || u.condemn != 0).count() as u64;
         updates.clear();

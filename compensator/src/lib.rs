@@ -6,14 +6,15 @@
 //!
 //! The requirements this stage meets and the tests that prove them: `DESIGN.md` of this crate.
 
+use icd::ACCELS;
 use icd::calibration::{GroundCalibration, MAX_C0_MPS2, MAX_C1, MAX_C2_PER_MPS2};
-use icd::frames::{CoeffUpdate, CompFrame, EventFrame, EventKind, RawFrame, SensorMask, SeqGuard};
+use icd::frames::{ALL_ACCELS, CoeffUpdate, CompFrame, EventFrame, EventKind, RawFrame, SensorMask};
+use icd::guard::{BadFrameCause, FrameGuard, MAX_FLIGHT_FRAMES};
 use icd::stage::Stage;
-use icd::{ACCELS, G0_MPS2};
 use std::collections::VecDeque;
 
 /// Outputs beyond this are outside any accelerometer's range: the sample is unusable.
-pub const ACCEL_RANGE_MPS2: f64 = 50.0 * G0_MPS2;
+pub use icd::guard::ACCEL_RANGE_MPS2;
 
 /// Why an update was refused.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -30,6 +31,14 @@ pub enum Rejection {
     /// Takes effect at a frame already compensated.
     TooLate {
         next_seq: u64,
+    },
+    /// Names sensors the hexad does not have (bits past the sixth).
+    UnknownSensors {
+        mask: SensorMask,
+    },
+    /// Names a frame (its watermark or its effective frame) no flight can have.
+    OutsideAnyFlight {
+        seq: u64,
     },
 }
 
@@ -88,7 +97,7 @@ pub struct Compensator {
     newest_version: u32,
     /// Every update accepted, so that a repeat is known for one.
     accepted: Vec<CoeffUpdate>,
-    seq: SeqGuard,
+    guard: FrameGuard,
     /// The calibrator has worked on every frame before this one.
     watermark: u64,
     /// With the feedback loop closed: frames of slack between the calibrator and us.
@@ -105,7 +114,7 @@ impl Compensator {
             pending: VecDeque::new(),
             newest_version: 0,
             accepted: Vec::new(),
-            seq: SeqGuard::default(),
+            guard: FrameGuard::default(),
             watermark: 0,
             loop_latency: None,
             was_invalid: 0,
@@ -130,14 +139,21 @@ impl Compensator {
                 tracing::warn!(version = u.version, "an update recorded before the restart is refused again: {e:?}");
             }
         }
-        self.seq = SeqGuard::starting_at(from_seq);
-        self.watermark = self.watermark.max(watermark_seq);
+        self.guard.seq = icd::guard::SeqGuard::starting_at(from_seq);
+        self.watermark = self.watermark.max(watermark_seq.min(MAX_FLIGHT_FRAMES));
+        self
+    }
+
+    /// Holds every raw frame's sample interval to the flight's own (`dt_ns`): the
+    /// compensator is the graph's front door for sensor data.
+    pub fn with_sample_interval_ns(mut self, dt_ns: u64) -> Compensator {
+        self.guard = self.guard.with_nominal_dt_ns(dt_ns);
         self
     }
 
     /// Whether frame `seq` may be compensated now.
     pub fn ready_for(&self, seq: u64) -> bool {
-        self.loop_latency.is_none_or(|l| seq < self.watermark + l)
+        self.loop_latency.is_none_or(|l| seq < self.watermark.saturating_add(l))
     }
 
     /// Opens the loop (the calibrator is gone for good): compensate with what is in hand.
@@ -163,9 +179,19 @@ impl Compensator {
     /// Takes the calibrator's watermark, and validates an in-flight update (if it carries
     /// one) and queues it for its effective frame.
     pub fn offer(&mut self, u: &CoeffUpdate) -> Result<(), Rejection> {
+        if u.watermark_seq > MAX_FLIGHT_FRAMES {
+            return Err(Rejection::OutsideAnyFlight { seq: u.watermark_seq });
+        }
         self.watermark = self.watermark.max(u.watermark_seq);
         if u.sensors == 0 && u.condemn == 0 {
             return Ok(());
+        }
+        let unknown = (u.sensors | u.condemn) & !ALL_ACCELS;
+        if unknown != 0 {
+            return Err(Rejection::UnknownSensors { mask: unknown });
+        }
+        if u.effective_seq >= MAX_FLIGHT_FRAMES {
+            return Err(Rejection::OutsideAnyFlight { seq: u.effective_seq });
         }
         let all = u.dc0_mps2.iter().chain(&u.dc1).chain(&u.dc2_per_mps2);
         if !all.clone().all(|x| x.is_finite()) {
@@ -178,8 +204,8 @@ impl Compensator {
         if u.version <= self.newest_version {
             return Err(Rejection::Stale { have: self.newest_version });
         }
-        if u.effective_seq < self.seq.next() {
-            return Err(Rejection::TooLate { next_seq: self.seq.next() });
+        if u.effective_seq < self.guard.seq.next() {
+            return Err(Rejection::TooLate { next_seq: self.guard.seq.next() });
         }
         let total = CoeffSet::with_correction(&self.ground, u);
         for i in 0..ACCELS {
@@ -209,11 +235,12 @@ impl Compensator {
         }
     }
 
-    /// Compensates one raw frame; `None` for a repeated frame (already compensated).
+    /// Compensates one raw frame; `None` for a frame not to be used (a repeat, a seq
+    /// outside any flight). A bad interval or bad gyro increments are replaced (see
+    /// [`FrameGuard`]), an unusable accelerometer sample leaves its sensor out of the frame;
+    /// each with a `bad_frame` event.
     pub fn step(&mut self, raw: &RawFrame, events: &mut Vec<EventFrame>) -> Option<CompFrame> {
-        if !self.seq.admit(raw.seq, raw.t_ns, Stage::Compensator, events) {
-            return None;
-        }
+        let admitted = self.guard.admit(raw.seq, raw.t_ns, raw.dt_ns, &raw.gyro_rad, Stage::Compensator, events)?;
         while self.pending.front().is_some_and(|u| u.effective_seq <= raw.seq) {
             let u = self.pending.pop_front().expect("front exists");
             self.current = CoeffSet::with_correction(&self.ground, &u);
@@ -237,21 +264,16 @@ impl Compensator {
         let invalid = !valid & icd::frames::ALL_ACCELS;
         let newly = invalid & !self.was_invalid;
         for i in (0..ACCELS).filter(|i| newly & (1 << i) != 0) {
-            events.push(
-                EventFrame::new(EventKind::BadFrame, Stage::Compensator, raw.seq, raw.t_ns)
-                    .with_sensor(i)
-                    .with_values(raw.accel_mps2[i], 0.0),
-            );
+            events.push(BadFrameCause::AccelSample.event(Stage::Compensator, raw.seq, raw.t_ns, raw.accel_mps2[i]).with_sensor(i));
         }
         self.was_invalid = invalid;
-        let gyro_ok = raw.gyro_rad.iter().all(|g| g.is_finite());
         Some(CompFrame {
             seq: raw.seq,
             t_ns: raw.t_ns,
             t_emit_ns: raw.t_emit_ns,
-            dt_ns: raw.dt_ns,
+            dt_ns: admitted.dt_ns,
             accel_mps2: accel,
-            gyro_rad: if gyro_ok { raw.gyro_rad } else { [0.0; 3] },
+            gyro_rad: admitted.gyro_rad,
             coeff_version: self.current.version,
             valid,
             condemned: self.current.condemned,
@@ -356,6 +378,40 @@ mod tests {
         );
         comp.offer_logged(&huge, &mut ev);
         assert_eq!(ev.last().unwrap().kind, EventKind::CoeffRejected as u32);
+    }
+
+    #[test]
+    fn updates_for_sensors_it_does_not_have_or_frames_no_flight_has_are_rejected() {
+        let mut comp = Compensator::in_loop(&GroundCalibration::builtin(), 4);
+        let unknown = CoeffUpdate { effective_seq: 10, version: 1, sensors: 0b100_0001, ..Default::default() };
+        assert_eq!(comp.offer(&unknown), Err(Rejection::UnknownSensors { mask: 0b100_0000 }));
+        let condemn_unknown = CoeffUpdate { effective_seq: 10, version: 1, condemn: 0x80, ..Default::default() };
+        assert_eq!(comp.offer(&condemn_unknown), Err(Rejection::UnknownSensors { mask: 0x80 }));
+        let far = CoeffUpdate { effective_seq: u64::MAX, version: 1, sensors: 1, ..Default::default() };
+        assert_eq!(comp.offer(&far), Err(Rejection::OutsideAnyFlight { seq: u64::MAX }));
+        // A watermark past any flight would wrap `watermark + latency` and stop the loop for
+        // good: refused, and the loop keeps its watermark.
+        let wm = CoeffUpdate { watermark_seq: u64::MAX, ..Default::default() };
+        assert_eq!(comp.offer(&wm), Err(Rejection::OutsideAnyFlight { seq: u64::MAX }));
+        assert!(comp.ready_for(3) && !comp.ready_for(4));
+        assert_eq!(comp.coefficients().version, 0, "nothing refused took effect");
+    }
+
+    #[test]
+    fn a_bad_interval_or_gyro_increment_is_replaced_with_an_event() {
+        let mut comp = Compensator::new(&GroundCalibration::builtin()).with_sample_interval_ns(2_500_000);
+        let mut ev = Vec::new();
+        let mut r = raw(0, [1.0; 6]);
+        r.dt_ns = 0;
+        r.gyro_rad = [f64::INFINITY, 0.0, 0.0];
+        let c = comp.step(&r, &mut ev).unwrap();
+        assert_eq!((c.dt_ns, c.gyro_rad), (2_500_000, [0.0; 3]));
+        let causes: Vec<_> = ev.iter().map(|e| (e.kind, icd::guard::BadFrameCause::from_code(e.value2))).collect();
+        let bad = EventKind::BadFrame as u32;
+        assert_eq!(causes, [(bad, Some(BadFrameCause::SampleInterval)), (bad, Some(BadFrameCause::Gyro))]);
+        // A seq no flight has is not compensated and does not move the flight on.
+        assert!(comp.step(&raw(u64::MAX, [1.0; 6]), &mut ev).is_none());
+        assert!(comp.step(&raw(1, [1.0; 6]), &mut ev).is_some());
     }
 
     #[test]

@@ -35,6 +35,7 @@ fn main() -> ExitCode {
     } else {
         Compensator::new(&ctx.run.ground)
     };
+    comp = comp.with_sample_interval_ns(ctx.run.scenario.dt_ns());
     if let Some(r) = &ctx.resume {
         comp = comp.resumed(first, &r.coeff_updates, r.watermark_seq);
     }

@@ -28,8 +28,9 @@ pub mod lse;
 pub mod proposed;
 pub mod weight_rule;
 
-use icd::frames::{ALL_ACCELS, CompFrame, EstFrame, EventFrame, EventKind, FdiMode, OperatorCommand, SensorMask, SeqGuard};
+use icd::frames::{ALL_ACCELS, CompFrame, EstFrame, EventFrame, EventKind, FdiMode, OperatorCommand, SensorMask};
 use icd::geometry::hexad_h;
+use icd::guard::{BadFrameCause, FrameGuard, plausible_accel_mps2};
 use icd::scenario::{Scenario, Scheme};
 use icd::stage::Stage;
 use icd::{ACCELS, MG_MPS2, UG_MPS2};
@@ -78,7 +79,10 @@ pub struct Weigher {
     isolated: SensorMask,
     persistence: [u32; ACCELS],
     last_detection_seq: Option<u64>,
-    seq: SeqGuard,
+    guard: FrameGuard,
+    /// Sensors flagged valid whose sample was not usable in the previous frame (one event
+    /// per episode).
+    was_implausible: SensorMask,
     weigh: Weigh,
     condemned: SensorMask,
     projector: Option<(SensorMask, SMatrix<f64, ACCELS, ACCELS>)>,
@@ -98,7 +102,8 @@ impl Weigher {
             isolated: 0,
             persistence: [0; ACCELS],
             last_detection_seq: None,
-            seq: SeqGuard::default(),
+            guard: FrameGuard::default(),
+            was_implausible: 0,
             weigh: Weigh::new(cfg.weighing),
             condemned: 0,
             projector: None,
@@ -143,7 +148,7 @@ impl Weigher {
 
     /// A restarted weigher takes up the flight at `from_seq` (its windows fill again).
     pub fn resumed(mut self, from_seq: u64) -> Weigher {
-        self.seq = SeqGuard::starting_at(from_seq);
+        self.guard = FrameGuard::starting_at(from_seq);
         self
     }
 
@@ -167,11 +172,29 @@ impl Weigher {
         Some(p)
     }
 
-    /// One frame; `None` for a repeated frame.
-    pub fn step(&mut self, c: &CompFrame, events: &mut Vec<EventFrame>) -> Option<EstFrame> {
-        if !self.seq.admit(c.seq, c.t_ns, Stage::FdiWeigher, events) {
-            return None;
+    /// Admits a comp frame (see [`FrameGuard`]): a sample flagged valid that is not finite
+    /// or out of range is not used (the compensator never sends one; a `bad_frame` event if
+    /// it does).
+    fn admit(&mut self, c: &CompFrame, events: &mut Vec<EventFrame>) -> Option<CompFrame> {
+        let a = self.guard.admit(c.seq, c.t_ns, c.dt_ns, &c.gyro_rad, Stage::FdiWeigher, events)?;
+        let implausible: SensorMask =
+            (0..ACCELS).filter(|&i| c.valid & (1 << i) != 0 && !plausible_accel_mps2(c.accel_mps2[i])).map(|i| 1 << i).sum();
+        for i in (0..ACCELS).filter(|i| implausible & !self.was_implausible & (1 << i) != 0) {
+            events.push(BadFrameCause::AccelSample.event(Stage::FdiWeigher, c.seq, c.t_ns, c.accel_mps2[i]).with_sensor(i));
         }
+        self.was_implausible = implausible;
+        let mut accel_mps2 = c.accel_mps2;
+        for (i, a) in accel_mps2.iter_mut().enumerate() {
+            if implausible & (1 << i) != 0 {
+                *a = 0.0;
+            }
+        }
+        Some(CompFrame { dt_ns: a.dt_ns, gyro_rad: a.gyro_rad, accel_mps2, valid: c.valid & !implausible, ..*c })
+    }
+
+    /// One frame; `None` for a frame not to be used (a repeat, a seq outside any flight).
+    pub fn step(&mut self, c: &CompFrame, events: &mut Vec<EventFrame>) -> Option<EstFrame> {
+        let c = &self.admit(c, events)?;
         let newly_condemned = c.condemned & !self.condemned & ALL_ACCELS;
         for i in (0..ACCELS).filter(|i| newly_condemned & (1 << i) != 0) {
             events.push(

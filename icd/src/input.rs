@@ -173,7 +173,11 @@ fn toml_syntax_error(text: &str, origin: &str, err: &toml::de::Error) -> InputEr
 }
 
 /// Parses a JSON file strictly into `T`: every error names the file and the field path.
+/// Every file of ours is one object (serde would also read a struct from an array).
 pub fn from_json<T: DeserializeOwned>(text: &str, origin: &str) -> Result<T, InputError> {
+    if !text.trim_start().starts_with('{') {
+        return Err(InputError::new(origin, "(file)", "want one JSON object { … }"));
+    }
     let mut de = serde_json::Deserializer::from_str(text);
     let value: T = serde_path_to_error::deserialize(&mut de).map_err(|e| {
         let path = render_path(e.path());

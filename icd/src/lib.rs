@@ -4,6 +4,7 @@
 //! * [`services`] — service names under a per-run prefix, and their quality of service.
 //! * [`scenario`] — the scenario file (DESIGN §7), parsed strictly.
 //! * [`calibration`] — the ground calibration (initialization) file.
+//! * [`guard`] — what a stage admits of its input frames (seq, interval, finite values).
 //! * [`input`] — strict parsing of every input file: errors name file, field path, what is allowed.
 //! * [`run`] — what the supervisor hands every stage at launch.
 //! * [`geometry`] — the skewed hexad of accelerometers and the gyro triad.
@@ -14,6 +15,7 @@ pub mod calibration;
 pub mod earth;
 pub mod frames;
 pub mod geometry;
+pub mod guard;
 pub mod input;
 pub mod run;
 pub mod scenario;

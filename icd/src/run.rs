@@ -109,10 +109,14 @@ impl Resume {
     /// Reads and checks a resume file: it must name a frame of the flight (`frames_total`)
     /// and updates the compensator can take in order.
     pub fn read(path: &Path, frames_total: u64) -> Result<Resume, InputError> {
-        let origin = path.display().to_string();
         let text = crate::input::read_file(path, "resume file")?;
-        let resume: Resume = crate::input::from_json(&text, &origin)?;
-        resume.check(&origin, frames_total)?;
+        Resume::parse(&text, &path.display().to_string(), frames_total)
+    }
+
+    /// Parses and checks the text of a resume file; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str, frames_total: u64) -> Result<Resume, InputError> {
+        let resume: Resume = crate::input::from_json(text, origin)?;
+        resume.check(origin, frames_total)?;
         Ok(resume)
     }
 

@@ -377,6 +377,9 @@ pub const BUILTIN: &[(&str, &str)] = &[
 /// The scenario `supervisor run` flies when given none.
 pub const DEFAULT_SCENARIO: &str = "gto-bias-10mg";
 
+/// Longest flight a scenario may ask for (s): a day.
+pub const MAX_DURATION_S: f64 = 86_400.0;
+
 /// Accepted sample rates (Hz).
 pub const RATE_RANGE_HZ: std::ops::RangeInclusive<u32> = 10..=20_000;
 
@@ -435,8 +438,8 @@ impl Scenario {
             bad("name", format!("{:?}: want 1 to 64 characters of A-Z a-z 0-9 - _ .", self.name));
         }
         if let Some(d) = self.duration_s {
-            if !(d.is_finite() && d > 0.0 && d <= 86_400.0) {
-                bad("duration_s", format!("{d}: want a duration in seconds, > 0 and ≤ 86400"));
+            if !(d.is_finite() && d > 0.0 && d <= MAX_DURATION_S) {
+                bad("duration_s", format!("{d}: want a duration in seconds, > 0 and ≤ {MAX_DURATION_S}"));
             }
         }
         if !RATE_RANGE_HZ.contains(&self.rate_hz) || 1_000_000_000 % self.rate_hz as u64 != 0 {

@@ -15,8 +15,9 @@
 //! The requirements this stage meets and the tests that prove them: `DESIGN.md` of this crate.
 
 use icd::earth::{OrbitElements, gravity_j2, orbit_elements};
-use icd::frames::{EstFrame, EventFrame, FdiMode, NavFrame, SeqGuard};
+use icd::frames::{EstFrame, EventFrame, FdiMode, NavFrame};
 use icd::geometry::gyro_triad;
+use icd::guard::{BadFrameCause, FrameGuard, plausible_accel_mps2};
 use icd::run::Alignment;
 use icd::stage::Stage;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
@@ -27,7 +28,9 @@ pub struct Navigator {
     q: UnitQuaternion<f64>,
     g: Vector3<f64>,
     gyro_to_body: Matrix3<f64>,
-    seq: SeqGuard,
+    guard: FrameGuard,
+    /// The last frame's specific force was refused (one event per episode).
+    force_bad: bool,
 }
 
 fn quat(q: &[f64; 4]) -> UnitQuaternion<f64> {
@@ -36,7 +39,7 @@ fn quat(q: &[f64; 4]) -> UnitQuaternion<f64> {
 
 impl Navigator {
     pub fn new(a: &Alignment) -> Navigator {
-        Navigator::at(Vector3::from(a.r_eci_m), Vector3::from(a.v_eci_mps), quat(&a.q_body_to_eci), SeqGuard::default())
+        Navigator::at(Vector3::from(a.r_eci_m), Vector3::from(a.v_eci_mps), quat(&a.q_body_to_eci), FrameGuard::default())
     }
 
     /// Resumes from the last nav frame published (after a restart). The attitude is taken
@@ -48,12 +51,12 @@ impl Navigator {
             Vector3::from(last.r_eci_m),
             Vector3::from(last.v_eci_mps),
             UnitQuaternion::new_unchecked(Quaternion::new(q[0], q[1], q[2], q[3])),
-            SeqGuard::starting_at(last.seq + 1),
+            FrameGuard::starting_at(last.seq + 1),
         )
     }
 
-    fn at(r: Vector3<f64>, v: Vector3<f64>, q: UnitQuaternion<f64>, seq: SeqGuard) -> Navigator {
-        Navigator { r, v, q, g: gravity_j2(&r), gyro_to_body: gyro_triad().transpose(), seq }
+    fn at(r: Vector3<f64>, v: Vector3<f64>, q: UnitQuaternion<f64>, guard: FrameGuard) -> Navigator {
+        Navigator { r, v, q, g: gravity_j2(&r), gyro_to_body: gyro_triad().transpose(), guard, force_bad: false }
     }
 
     pub fn position(&self) -> Vector3<f64> {
@@ -68,14 +71,28 @@ impl Navigator {
         orbit_elements(&self.r, &self.v)
     }
 
-    /// One frame; `None` for a repeated frame.
+    /// One frame; `None` for a frame not to be used (a repeat, a seq outside any flight).
+    /// A bad interval or bad gyros are replaced (see [`FrameGuard`]); a specific force that
+    /// is not finite or past any accelerometer's range is not integrated: the navigator
+    /// coasts on gravity for that frame and says so (`coasting`, a `bad_frame` event).
     pub fn step(&mut self, e: &EstFrame, events: &mut Vec<EventFrame>) -> Option<NavFrame> {
-        if !self.seq.admit(e.seq, e.t_ns, Stage::Navigator, events) {
-            return None;
+        let admitted = self.guard.admit(e.seq, e.t_ns, e.dt_ns, &e.gyro_rad, Stage::Navigator, events)?;
+        let dt = admitted.dt_ns as f64 * 1e-9;
+        let alpha = self.gyro_to_body * Vector3::from(admitted.gyro_rad);
+        let solved = FdiMode::from_code(e.mode) != FdiMode::NoSolution;
+        let bad_force = e.f_body_mps2.iter().find(|f| !plausible_accel_mps2(**f)).filter(|_| solved);
+        match bad_force {
+            Some(f) if !std::mem::replace(&mut self.force_bad, true) => {
+                events.push(BadFrameCause::SpecificForce.event(Stage::Navigator, e.seq, e.t_ns, *f));
+            }
+            Some(_) => {}
+            None => self.force_bad = false,
         }
-        let dt = e.dt_ns as f64 * 1e-9;
-        let alpha = self.gyro_to_body * Vector3::from(e.gyro_rad);
-        let coasting = FdiMode::from_code(e.mode) == FdiMode::NoSolution;
+        let bad_weight = e.weights.iter().find(|w| !(0.0..=1.0).contains(*w));
+        if let Some(w) = bad_weight {
+            events.push(BadFrameCause::Weights.event(Stage::Navigator, e.seq, e.t_ns, *w));
+        }
+        let coasting = !solved || bad_force.is_some();
         let dv_body = if coasting { Vector3::zeros() } else { Vector3::from(e.f_body_mps2) * dt };
         let dv_eci = self.q * (dv_body + alpha.cross(&dv_body) * 0.5);
         let r_next = self.r + (self.v + dv_eci * 0.5 + self.g * (0.5 * dt)) * dt;
@@ -89,11 +106,11 @@ impl Navigator {
             seq: e.seq,
             t_ns: e.t_ns,
             t_emit_ns: e.t_emit_ns,
-            dt_ns: e.dt_ns,
+            dt_ns: admitted.dt_ns,
             r_eci_m: self.r.into(),
             v_eci_mps: self.v.into(),
             q_body_to_eci: [q.w, q.i, q.j, q.k],
-            weights: e.weights,
+            weights: if bad_weight.is_some() { e.weights.map(|w| if (0.0..=1.0).contains(&w) { w } else { 0.0 }) } else { e.weights },
             isolated: e.isolated,
             fdi_mode: e.mode,
             coasting: coasting as u8,

@@ -77,13 +77,15 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
     });
 
     let ground = run.ground.clone();
+    let dt_ns = run.scenario.dt_ns();
     let latency = run.scenario.scheme.in_flight_calibration.then_some(run.scenario.calibration.update_latency_frames as u64);
     let ev = ev_tx.clone();
     let compensator = stage_thread(move || {
         let mut comp = match latency {
             Some(l) => Compensator::in_loop(&ground, l),
             None => Compensator::new(&ground),
-        };
+        }
+        .with_sample_interval_ns(dt_ns);
         let mut c = ProcessCounters::default();
         let mut waiting = VecDeque::new();
         let mut raw_open = true;
@@ -138,7 +140,8 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
 
     let cal_cfg = CalibratorConfig::from_scenario(&run.scenario);
     let (coeff_rec_tx, coeff_rec_rx) = crossbeam_channel::unbounded::<Vec<CoeffUpdate>>();
-    let calibrator = stage_thread(move || calibrate(cal_cfg, comp_cal_rx, est_cal_rx, coeff_tx, coeff_rec_tx));
+    let ev = ev_tx.clone();
+    let calibrator = stage_thread(move || calibrate(cal_cfg, comp_cal_rx, est_cal_rx, coeff_tx, coeff_rec_tx, ev));
 
     let mut nav = Navigator::new(&run.alignment);
     let navigator = stage_thread(move || relay(Stage::Navigator, est_nav_rx, &[nav_tx], ev_tx, |e, events| nav.step(e, events)));
@@ -187,6 +190,7 @@ fn calibrate(
     est_rx: Receiver<Vec<EstFrame>>,
     coeff_tx: Sender<Vec<CoeffUpdate>>,
     recorder_tx: Sender<Vec<CoeffUpdate>>,
+    events_tx: Sender<Vec<EventFrame>>,
 ) -> Counts {
     let mut cal = Calibrator::new(cfg);
     let mut c = ProcessCounters::default();
@@ -203,7 +207,11 @@ fn calibrate(
                 Err(_) => est_open = false,
             },
         }
-        cal.drain(&mut updates);
+        let mut events = Vec::new();
+        cal.drain(&mut updates, &mut events);
+        if !events.is_empty() {
+            let _ = events_tx.send(events);
+        }
         if !updates.is_empty() {
             c.frames_out += updates.iter().filter(|u| u.sensors != 0 || u.condemn != 0).count() as u64;
             let real: Vec<_> = updates.iter().filter(|u| u.sensors != 0 || u.condemn != 0).copied().collect();

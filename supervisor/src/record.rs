@@ -5,7 +5,7 @@
 
 use crate::report::*;
 use icd::earth::orbit_elements;
-use icd::frames::{CoeffUpdate, EventFrame, EventKind, NavFrame, TruthFrame, monotonic_ns};
+use icd::frames::{ALL_ACCELS, CoeffUpdate, EventFrame, EventKind, NavFrame, TruthFrame, monotonic_ns};
 use icd::run::{Pace, RunConfig};
 use icd::stage::Stage;
 use icd::{ACCELS, MG_MPS2};
@@ -44,6 +44,8 @@ pub struct FlightRecorder {
     /// The supervisor's (or the pipeline's caller's) own CPU use, % of one core.
     supervisor_cpu_percent: f64,
     digest: u64,
+    /// The streams a frame with numbers that are not finite came on (said once each).
+    not_finite_said: std::collections::BTreeSet<&'static str>,
     started: std::time::Instant,
 }
 
@@ -109,6 +111,7 @@ impl FlightRecorder {
             last_nav_at: None,
             supervisor_cpu_percent: 0.0,
             digest: FNV_OFFSET,
+            not_finite_said: Default::default(),
             started: std::time::Instant::now(),
         }
     }
@@ -121,10 +124,32 @@ impl FlightRecorder {
         self.truth_count
     }
 
+    /// A frame whose numbers are not all finite: counted (the flight's end is counted in
+    /// frames) but kept out of the report's figures, and said once per stream.
+    fn refuse_not_finite(&mut self, from: Stage, what: &'static str, seq: u64, t_ns: u64) {
+        if self.not_finite_said.insert(what) {
+            self.supervision.push(Event {
+                t_s: t_ns as f64 * 1e-9,
+                kind: "bad_frame".into(),
+                sensor: None,
+                process: Some(from.name().into()),
+                detail: format!(
+                    "{what} {seq} with numbers that are not finite: not used for the report's figures (nor any later one like it)"
+                ),
+                seq,
+            });
+        }
+    }
+
     pub fn on_truth(&mut self, t: &TruthFrame) {
         self.truth_count += 1;
+        let numbers = t.r_eci_m.iter().chain(&t.v_eci_mps).chain(&t.q_body_to_eci).chain(&t.f_body_mps2);
+        if !numbers.chain(&t.c0_err_mps2).chain(&t.c1_err).chain(&t.c2_err_per_mps2).chain([&t.mass_kg]).all(|x| x.is_finite()) {
+            self.refuse_not_finite(Stage::SensorEmulator, "truth frame", t.seq, t.t_ns);
+            return;
+        }
         if self.run.pace == Pace::Realtime && t.t_emit_ns > 0 {
-            let t0 = t.t_emit_ns.saturating_sub((t.seq + 1) * self.run.scenario.dt_ns());
+            let t0 = t.t_emit_ns.saturating_sub(t.seq.saturating_add(1).saturating_mul(self.run.scenario.dt_ns()));
             let first = *self.schedule_t0_ns.get_or_insert(t0);
             self.schedule_t0_ns = Some(first.min(t0));
             // How late the emitter's timer woke for this sample (against the earliest start).
@@ -153,12 +178,20 @@ impl FlightRecorder {
             let _ = self.latency_ns.record(lat.min(60_000_000_000));
             if self.run.pace == Pace::Realtime {
                 // Against the sample's due time: a late emitter stamps its frames late.
-                let due_ns = self.schedule_t0_ns.map_or(n.t_emit_ns, |t0| t0 + (n.seq + 1) * self.run.scenario.dt_ns());
+                let due_ns = self
+                    .schedule_t0_ns
+                    .map_or(n.t_emit_ns, |t0| t0.saturating_add(n.seq.saturating_add(1).saturating_mul(self.run.scenario.dt_ns())));
                 self.note_lateness(now_ns.saturating_sub(due_ns));
             }
         }
         for x in n.r_eci_m.iter().chain(&n.v_eci_mps).chain(&n.q_body_to_eci) {
             self.digest = fnv(self.digest, *x);
+        }
+        let finite = n.r_eci_m.iter().chain(&n.v_eci_mps).chain(&n.q_body_to_eci).chain(&n.weights).all(|x| x.is_finite());
+        if !finite {
+            // The navigator never sends one (it refuses what would make its state so).
+            self.refuse_not_finite(Stage::Navigator, "navigation output", n.seq, n.t_ns);
+            return;
         }
         if self.injection.is_some_and(|(seq, _)| seq == n.seq) {
             self.nav_at_injection = Some(*n);
@@ -168,9 +201,15 @@ impl FlightRecorder {
 
     /// A calibrator message; only those that carry a correction are kept.
     pub fn on_coeff(&mut self, u: &CoeffUpdate) {
-        if u.sensors != 0 || u.condemn != 0 {
-            self.coeff_updates.push(*u);
+        if u.sensors == 0 && u.condemn == 0 {
+            return;
         }
+        if !u.dc0_mps2.iter().chain(&u.dc1).chain(&u.dc2_per_mps2).all(|x| x.is_finite()) {
+            // The compensator refuses it too (coeff_rejected): it is never in force.
+            self.refuse_not_finite(Stage::Calibrator, "coefficient update", u.effective_seq, 0);
+            return;
+        }
+        self.coeff_updates.push(CoeffUpdate { sensors: u.sensors & ALL_ACCELS, condemn: u.condemn & ALL_ACCELS, ..*u });
     }
 
     pub fn on_event(&mut self, e: &EventFrame) {
@@ -302,14 +341,26 @@ impl FlightRecorder {
             Some(EventKind::FrameGap) => {
                 format!("{} frame(s) missing before frame {}", e.value as u64, e.seq)
             }
-            Some(EventKind::BadFrame) if e.sensor > 0 => format!("unusable sample {}", e.value),
-            Some(EventKind::BadFrame) => format!("repeated frame {} dropped", e.value as u64),
+            Some(EventKind::BadFrame) => icd::guard::BadFrameCause::from_code(e.value2)
+                .map_or_else(|| format!("bad frame (cause code {}, value {})", e.value2, e.value), |c| c.describe(e.value)),
             Some(EventKind::DeadlineMiss) => {
                 format!("emitted {:.0} µs after its deadline", e.value)
             }
             Some(k) => k.name().to_string(),
             None => format!("unknown event code {}", e.kind),
         };
+        if kind.is_none() || e.sensor > icd::ACCELS as u32 {
+            // Not an event the contract knows: a bad frame on the events stream, said as such.
+            let code = if kind.is_none() { e.kind } else { e.sensor };
+            return Event {
+                t_s: e.t_ns as f64 * 1e-9,
+                kind: EventKind::BadFrame.name().to_string(),
+                sensor: None,
+                process: Stage::from_code(e.stage).map(|s| s.name().to_string()),
+                detail: icd::guard::BadFrameCause::UnknownEvent.describe(code as f64),
+                seq: e.seq,
+            };
+        }
         Event {
             t_s: e.t_ns as f64 * 1e-9,
             kind: kind.map_or("unknown", |k| k.name()).to_string(),
@@ -419,7 +470,7 @@ impl FlightRecorder {
                     let ids = |m: u8| (0..ACCELS).filter(|i| m & (1 << i) != 0).map(|i| i as u32 + 1).collect();
                     CoefficientUpdate {
                         decided_t_s: u.watermark_seq as f64 * dt,
-                        effective_t_s: (u.effective_seq + 1) as f64 * dt,
+                        effective_t_s: (u.effective_seq as f64 + 1.0) * dt,
                         effective_seq: u.effective_seq,
                         version: u.version,
                         sensors: ids(u.sensors),

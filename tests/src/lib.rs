@@ -7,6 +7,7 @@
 //! its own contracts: nothing here reads anything outside the repository.
 
 use serde_json::Value;
+use std::sync::OnceLock;
 
 /// An output file kind of the CLI and its schema (`schemas/<name>.schema.json`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -53,20 +54,29 @@ impl Contract {
         serde_json::from_str(text).unwrap_or_else(|e| panic!("schemas/{}.schema.json is not JSON: {e}", self.name()))
     }
 
+    /// The validator of this contract, built once per process (building one resolves every
+    /// schema of the project: most of a millisecond).
+    fn validator(self) -> &'static jsonschema::Validator {
+        static BUILT: [OnceLock<jsonschema::Validator>; 6] = [const { OnceLock::new() }; 6];
+        let slot = Contract::ALL.iter().position(|c| *c == self).expect("a contract of ALL");
+        BUILT[slot].get_or_init(|| {
+            let mut registry = jsonschema::Registry::new();
+            for c in Contract::ALL {
+                let uri = format!("{SCHEMA_BASE}{}.schema.json", c.name());
+                registry = registry.add(uri.as_str(), c.schema()).unwrap_or_else(|e| panic!("schema {}: {e}", c.name()));
+            }
+            let registry = registry.prepare().expect("the schemas form a registry");
+            jsonschema::options()
+                .with_draft(jsonschema::Draft::Draft202012)
+                .with_registry(&registry)
+                .build(&self.schema())
+                .unwrap_or_else(|e| panic!("schemas/{}.schema.json is not a valid schema: {e}", self.name()))
+        })
+    }
+
     /// Every way `instance` breaks the contract (empty: it keeps it).
     pub fn violations(self, instance: &Value) -> Vec<String> {
-        let mut registry = jsonschema::Registry::new();
-        for c in Contract::ALL {
-            let uri = format!("{SCHEMA_BASE}{}.schema.json", c.name());
-            registry = registry.add(uri.as_str(), c.schema()).unwrap_or_else(|e| panic!("schema {}: {e}", c.name()));
-        }
-        let registry = registry.prepare().expect("the schemas form a registry");
-        let validator = jsonschema::options()
-            .with_draft(jsonschema::Draft::Draft202012)
-            .with_registry(&registry)
-            .build(&self.schema())
-            .unwrap_or_else(|e| panic!("schemas/{}.schema.json is not a valid schema: {e}", self.name()));
-        validator.iter_errors(instance).map(|e| format!("{}: {e}", e.instance_path())).collect()
+        self.validator().iter_errors(instance).map(|e| format!("{}: {e}", e.instance_path())).collect()
     }
 
     /// Panics with every violation when `instance` breaks the contract.
