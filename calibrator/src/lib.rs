@@ -532,7 +532,7 @@ impl Calibrator {
         self.condemned |= condemn;
         self.version += 1;
         self.history.push((self.version, self.totals));
-        tracing::info!(version = self.version, seq = c.seq, sensors = changed, condemn, "coefficient update");
+        tracing::debug!(version = self.version, seq = c.seq, sensors = changed, condemn, "coefficient update");
         Some(CoeffUpdate {
             watermark_seq: c.seq + 1,
             effective_seq: c.seq + self.cfg.latency_frames,

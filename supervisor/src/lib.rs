@@ -35,14 +35,31 @@ pub enum Transport {
     Graph,
     /// One thread per stage in this process, frames over crossbeam channels.
     InProcess,
+    /// The stages called in sequence on one thread.
+    Lockstep,
 }
 
-/// Flies a plan in process and reports.
-pub fn fly_inproc(plan: &FlightPlan) -> Report {
-    let (recorder, counts) = inproc::fly(&plan.run);
+/// Flies a plan with the stages called in sequence on one thread (`lockstep`) and reports.
+pub fn fly_lockstep(plan: &FlightPlan) -> Report {
+    let mut recorder = record::FlightRecorder::new(&plan.run, plan.injection_s);
+    let counts = lockstep::fly(&plan.run, &mut recorder);
+    recorder.report(&record::lockstep_counters(&counts), LOCKSTEP, in_process_notes(plan))
+}
+
+/// What a flight in this process does not do that the scenario may ask.
+fn in_process_notes(plan: &FlightPlan) -> Vec<String> {
     let mut notes = plan.notes.clone();
     if !plan.run.scenario.process_faults.is_empty() {
         notes.push("process faults are injected only into the process graph, not the in-process pipeline".to_string());
     }
-    recorder.report(&counts, "in-process (crossbeam)", notes)
+    notes
+}
+
+/// The transport named in the reports of [`fly_lockstep`].
+pub const LOCKSTEP: &str = "in-process, one thread (lockstep)";
+
+/// Flies a plan in process and reports.
+pub fn fly_inproc(plan: &FlightPlan) -> Report {
+    let (recorder, counts) = inproc::fly(&plan.run);
+    recorder.report(&counts, "in-process (crossbeam)", in_process_notes(plan))
 }

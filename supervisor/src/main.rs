@@ -31,6 +31,8 @@ enum TransportArg {
     Graph,
     /// The in-process reference pipeline (threads over crossbeam).
     Inproc,
+    /// The stages called in sequence on one thread (what a campaign flies).
+    Lockstep,
 }
 
 #[derive(Subcommand)]
@@ -124,6 +126,7 @@ impl Common {
 fn fly(plan: &FlightPlan, transport: TransportArg, log_dir: PathBuf, quiet: bool) -> (Report, Option<String>) {
     match transport {
         TransportArg::Inproc => (supervisor::fly_inproc(plan), None),
+        TransportArg::Lockstep => (supervisor::fly_lockstep(plan), None),
         TransportArg::Graph => {
             let mut opts = GraphOptions::new(graph::default_bin_dir());
             opts.log_dir = Some(log_dir);

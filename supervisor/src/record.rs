@@ -495,3 +495,32 @@ impl FlightRecorder {
         }
     }
 }
+
+/// The recorder takes a flight flown in lockstep as it takes the graph's.
+impl lockstep::FlightSink for FlightRecorder {
+    fn on_truth(&mut self, t: &TruthFrame) {
+        FlightRecorder::on_truth(self, t)
+    }
+    fn on_nav(&mut self, n: &NavFrame) {
+        FlightRecorder::on_nav(self, n)
+    }
+    fn on_event(&mut self, e: &EventFrame) {
+        FlightRecorder::on_event(self, e)
+    }
+    fn on_coeff(&mut self, u: &CoeffUpdate) {
+        FlightRecorder::on_coeff(self, u)
+    }
+}
+
+/// A lockstep flight's counts as the report's processes.
+pub fn lockstep_counters(c: &lockstep::Counts) -> Vec<(Stage, ProcessCounters)> {
+    let each =
+        |s: &lockstep::StageCounts| ProcessCounters { frames_in: s.frames_in, frames_out: s.frames_out, ..ProcessCounters::default() };
+    vec![
+        (Stage::SensorEmulator, each(&c.emulator)),
+        (Stage::Compensator, each(&c.compensator)),
+        (Stage::FdiWeigher, each(&c.weigher)),
+        (Stage::Calibrator, each(&c.calibrator)),
+        (Stage::Navigator, each(&c.navigator)),
+    ]
+}

@@ -9,7 +9,7 @@ use icd::stage::Stage;
 /// The strongest test of the project: six OS processes over iceoryx2 and one process over
 /// crossbeam, same scenario and seed in fast pace, give bit-identical navigation.
 #[test]
-fn graph_and_in_process_pipeline_navigate_bit_identically() {
+fn graph_in_process_pipeline_and_lockstep_navigate_bit_identically() {
     for (calibration, weighted) in [(false, false), (false, true), (true, true)] {
         fly_both_ways(calibration, weighted);
     }
@@ -25,14 +25,19 @@ fn fly_both_ways(calibration: bool, weighted: bool) {
     );
     let p = plan(&text, Pace::Fast);
     let graph = fly_graph(&p);
-    let inproc = supervisor::fly_inproc(&p);
     assert_eq!(graph.frames.navigated, 120_000);
     assert_eq!(graph.frames.dropped, 0);
-    assert_eq!(graph.nav_digest, inproc.nav_digest, "navigation differs between transports");
-    assert_eq!(graph.final_nav_error, inproc.final_nav_error);
-    assert_eq!(graph.events, inproc.events);
-    assert_eq!(graph.sensors, inproc.sensors);
-    assert_eq!(graph.coefficient_updates, inproc.coefficient_updates);
+    // The threaded in-process pipeline, and the stages called in sequence on one thread
+    // (what a campaign flies): the same flight, bit for bit.
+    for other in [supervisor::fly_inproc(&p), supervisor::fly_lockstep(&p)] {
+        let how = &other.transport;
+        assert_eq!(graph.nav_digest, other.nav_digest, "navigation differs: graph vs {how}");
+        assert_eq!(graph.final_nav_error, other.final_nav_error, "{how}");
+        assert_eq!(graph.events, other.events, "{how}");
+        assert_eq!(graph.sensors, other.sensors, "{how}");
+        assert_eq!(graph.coefficient_updates, other.coefficient_updates, "{how}");
+        assert_eq!(graph.frames, other.frames, "{how}");
+    }
     assert_eq!(calibration, !graph.coefficient_updates.is_empty(), "the loop corrects the 10 mg bias");
     // The run did something worth comparing: a detection and an isolation.
     let kinds: Vec<_> = graph.events.iter().map(|e| e.kind.as_str()).collect();
