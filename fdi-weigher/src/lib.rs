@@ -86,6 +86,8 @@ pub struct Weigher {
     weigh: Weigh,
     condemned: SensorMask,
     projector: Option<(SensorMask, SMatrix<f64, ACCELS, ACCELS>)>,
+    /// The subsets solved on lately (their normal matrices inverted once).
+    subsets: lse::Subsets,
     /// Operator commands not yet in effect, by the frame they take effect at.
     commands: Vec<(u64, OperatorCommand)>,
     /// Sensors an operator took out.
@@ -107,6 +109,7 @@ impl Weigher {
             weigh: Weigh::new(cfg.weighing),
             condemned: 0,
             projector: None,
+            subsets: lse::Subsets::default(),
             commands: Vec::new(),
             commanded_out: 0,
         }
@@ -246,7 +249,7 @@ impl Weigher {
         loop {
             let used = c.valid & !self.isolated & !self.condemned & !self.commanded_out & ALL_ACCELS;
             let mut est = self.frame(c, used, self.isolated | self.condemned | self.commanded_out);
-            let Some(sol) = lse::solve(&self.h, &c.accel_mps2, used, &[1.0; ACCELS]) else {
+            let Some(sol) = self.subsets.get(&self.h, used).and_then(|s| lse::solve_on(&self.h, &c.accel_mps2, &s, &[1.0; ACCELS])) else {
                 est.mode = FdiMode::NoSolution as u8;
                 est.used = 0;
                 return est;
@@ -278,9 +281,10 @@ impl Weigher {
     fn step_proposed(&mut self, c: &CompFrame, events: &mut Vec<EventFrame>) -> EstFrame {
         let usable = c.valid & !self.condemned & !self.commanded_out & ALL_ACCELS;
         let mut est = self.frame(c, usable, self.condemned | self.commanded_out);
-        let (Some(unweighted), Some(projector)) =
-            (lse::solve(&self.h, &c.accel_mps2, usable, &[1.0; ACCELS]), self.residual_projector(usable))
-        else {
+        let (Some(unweighted), Some(projector)) = (
+            self.subsets.get(&self.h, usable).and_then(|s| lse::solve_on(&self.h, &c.accel_mps2, &s, &[1.0; ACCELS])),
+            self.residual_projector(usable),
+        ) else {
             est.mode = FdiMode::NoSolution as u8;
             est.used = 0;
             return est;
@@ -308,7 +312,7 @@ impl Weigher {
         est.fault_estimate_mps2 = w.fault_estimate_mps2;
         est.suspects = w.suspects;
         est.mode = FdiMode::for_sensor_count(used.count_ones()) as u8;
-        match lse::solve(&self.h, &c.accel_mps2, used, &w.weights) {
+        match self.subsets.get(&self.h, used).and_then(|s| lse::solve_on(&self.h, &c.accel_mps2, &s, &w.weights)) {
             Some(sol) => est.f_body_mps2 = sol.x.into(),
             None => {
                 est.mode = FdiMode::NoSolution as u8;

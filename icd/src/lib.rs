@@ -4,6 +4,7 @@
 //! * [`services`] — service names under a per-run prefix, and their quality of service.
 //! * [`scenario`] — the scenario file (DESIGN §7), parsed strictly.
 //! * [`calibration`] — the ground calibration (initialization) file.
+//! * [`campaign`] — the Monte Carlo campaign file (DESIGN §10).
 //! * [`guard`] — what a stage admits of its input frames (seq, interval, finite values).
 //! * [`input`] — strict parsing of every input file: errors name file, field path, what is allowed.
 //! * [`run`] — what the supervisor hands every stage at launch.
@@ -12,6 +13,7 @@
 //! * [`stage`] — the names of the processes of the graph.
 
 pub mod calibration;
+pub mod campaign;
 pub mod earth;
 pub mod frames;
 pub mod geometry;

@@ -15,7 +15,7 @@ use icd::frames::{RawFrame, TruthFrame};
 use icd::run::Alignment;
 use icd::scenario::{Profile, Scenario};
 use imu::Imu;
-use motion::Trajectory;
+use motion::{Motion, Trajectory};
 
 /// The truth of a profile at a sample rate.
 pub fn trajectory(profile: Profile, rate_hz: u32) -> Box<dyn Trajectory> {
@@ -38,15 +38,72 @@ pub struct Emulator {
     dt_ns: u64,
 }
 
+/// The flight interval of sample `seq`: [t0, t1] in seconds, exactly as every flight
+/// computes it (so a recorded trajectory replays bit for bit).
+fn interval_s(seq: u64, dt_ns: u64) -> (f64, f64) {
+    ((seq * dt_ns) as f64 * 1e-9, ((seq + 1) * dt_ns) as f64 * 1e-9)
+}
+
+/// A profile's truth over a whole flight, computed once: it depends on the profile and the
+/// sample rate alone (no seed, no sensor fault moves the vehicle), so the many flights of a
+/// campaign replay it instead of integrating it again ([`Emulator::with_trajectory`]).
+#[derive(Debug, Clone)]
+pub struct Recorded {
+    initial: (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>, nalgebra::UnitQuaternion<f64>),
+    injection_s: Option<f64>,
+    motions: std::sync::Arc<[Motion]>,
+    next: usize,
+}
+
+impl Recorded {
+    /// Integrates the truth of `scenario`'s profile over all its samples.
+    pub fn of(scenario: &Scenario) -> Recorded {
+        let mut truth = trajectory(scenario.profile, scenario.rate_hz);
+        let dt_ns = scenario.dt_ns();
+        let motions: Vec<Motion> = (0..scenario.frame_count())
+            .map(|seq| {
+                let (t0, t1) = interval_s(seq, dt_ns);
+                truth.advance(t0, t1)
+            })
+            .collect();
+        Recorded { initial: truth.initial(), injection_s: truth.injection_s(), motions: motions.into(), next: 0 }
+    }
+
+    /// A replay from the first sample (the samples are shared, not copied).
+    pub fn replay(&self) -> Recorded {
+        Recorded { next: 0, ..self.clone() }
+    }
+
+    pub fn samples(&self) -> usize {
+        self.motions.len()
+    }
+}
+
+impl Trajectory for Recorded {
+    fn initial(&self) -> (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>, nalgebra::UnitQuaternion<f64>) {
+        self.initial
+    }
+
+    fn advance(&mut self, _t0: f64, _t1: f64) -> Motion {
+        let m = self.motions[self.next];
+        self.next += 1;
+        m
+    }
+
+    fn injection_s(&self) -> Option<f64> {
+        self.injection_s
+    }
+}
+
 impl Emulator {
     pub fn new(scenario: &Scenario, ground: &GroundCalibration) -> Emulator {
-        Emulator {
-            truth: trajectory(scenario.profile, scenario.rate_hz),
-            imu: Imu::new(scenario, ground),
-            seq: 0,
-            frames: scenario.frame_count(),
-            dt_ns: scenario.dt_ns(),
-        }
+        Emulator::with_trajectory(scenario, ground, trajectory(scenario.profile, scenario.rate_hz))
+    }
+
+    /// An emulator whose truth is `truth` (a [`Recorded`] replay of the same profile and
+    /// rate gives the very samples [`Emulator::new`] would).
+    pub fn with_trajectory(scenario: &Scenario, ground: &GroundCalibration, truth: Box<dyn Trajectory>) -> Emulator {
+        Emulator { truth, imu: Imu::new(scenario, ground), seq: 0, frames: scenario.frame_count(), dt_ns: scenario.dt_ns() }
     }
 
     /// The pre-launch alignment handed to the navigator: the exact initial truth.
@@ -72,7 +129,7 @@ impl Emulator {
         }
         let seq = self.seq;
         let t_ns = (seq + 1) * self.dt_ns;
-        let (t0, t1) = ((seq * self.dt_ns) as f64 * 1e-9, t_ns as f64 * 1e-9);
+        let (t0, t1) = interval_s(seq, self.dt_ns);
         let m = self.truth.advance(t0, t1);
         let s = self.imu.measure(t1, t1 - t0, &m.f_body_mean_mps2, &m.dtheta_body_rad);
         self.seq += 1;
@@ -112,6 +169,29 @@ mod tests {
         assert_eq!(t0.t_ns, r0.t_ns);
         assert_eq!(e.frames_total(), 480_000);
         assert_eq!(e.injection_s(), Some(1200.0));
+    }
+
+    /// A recorded truth replays the very samples the profile gives — whatever the seed and
+    /// the faults of the flight that replays it (the truth depends on neither).
+    #[test]
+    fn a_recorded_trajectory_replays_bit_for_bit_for_any_seed_and_fault() {
+        let (mut s, _) = Scenario::load("gto-bias-10mg").unwrap();
+        s.duration_s = Some(50.0);
+        let g = GroundCalibration::builtin();
+        let recorded = Recorded::of(&s);
+        assert_eq!(recorded.samples() as u64, s.frame_count());
+        for seed in [1, 99] {
+            let mut flown = s.clone();
+            flown.seed = seed;
+            let mut a = Emulator::new(&flown, &g);
+            let mut b = Emulator::with_trajectory(&flown, &g, Box::new(recorded.replay()));
+            assert_eq!(a.alignment(), b.alignment());
+            assert_eq!(a.injection_s(), b.injection_s());
+            while let Some(x) = a.step() {
+                assert_eq!(Some(x), b.step());
+            }
+            assert_eq!(b.step(), None);
+        }
     }
 
     #[test]

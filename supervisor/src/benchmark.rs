@@ -19,7 +19,7 @@ use serde::Serialize;
 use std::path::PathBuf;
 
 pub use bare::{BareRun, fly_bare};
-pub use table::render;
+pub use table::{machine, render};
 
 /// Hops from the emitter to the navigator's output at the supervisor: raw, comp, est, nav.
 pub const HOPS: usize = 4;

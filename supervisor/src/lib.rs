@@ -7,6 +7,8 @@
 //! * [`health`] — heartbeats: states, silence, deadline misses.
 //! * [`record`] — the flight recorder both feed; [`report`] — report.json and its tables.
 //! * [`drill`] — fault-injection drills and their verdicts.
+//! * [`campaign`] — Monte Carlo campaigns: runs drawn from a file, three flights each, figures
+//!   of merit with confidence intervals, shards and merge.
 //! * [`compare`] — without and with in-flight calibration, beside the paper's tables.
 //! * [`plot`] — estimated against true coefficients over time (PNG).
 //! * [`restart`] — the restart policy (pure state machine).
@@ -14,6 +16,7 @@
 //!   bare iceoryx2 chain.
 
 pub mod benchmark;
+pub mod campaign;
 pub mod compare;
 pub mod drill;
 pub mod graph;

@@ -87,6 +87,43 @@ enum Command {
     },
     /// Validate a scenario file and say what it would fly.
     Check { scenario: String },
+    /// Monte Carlo campaign (DESIGN §10): runs drawn from FILE, each flown without, with and
+    /// as a fault-free twin; runs.jsonl, summary.json/.md, plots, timing.json. Or `merge` the
+    /// folders of its shards.
+    #[command(args_conflicts_with_subcommands = true)]
+    Campaign {
+        #[command(subcommand)]
+        merge: Option<CampaignCommand>,
+        /// The campaign file (TOML).
+        file: Option<PathBuf>,
+        /// Where the outputs go (default: a new folder under runs/).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Fly only the runs r with r mod N = I (default: from SLURM_ARRAY_TASK_ID /
+        /// SLURM_ARRAY_TASK_COUNT or JOB_COMPLETION_INDEX / HEXAD_SHARDS when set).
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+        /// Flights in parallel (default: one per core).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Fly run R alone: its comparison, and its scenario as a file.
+        #[arg(long, value_name = "R")]
+        run: Option<u32>,
+        /// No progress.
+        #[arg(long)]
+        quiet: bool,
+    },
+}
+
+#[derive(Subcommand)]
+enum CampaignCommand {
+    /// Join the shards of one campaign: every run once; runs.jsonl and summary.json as the
+    /// unsharded campaign's, byte for byte.
+    Merge {
+        dirs: Vec<PathBuf>,
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 #[derive(clap::Args)]
@@ -283,6 +320,49 @@ fn bench_command(out: Option<PathBuf>, quick: bool) -> ExitCode {
     ExitCode::SUCCESS
 }
 
+fn campaign_command(
+    merge: Option<CampaignCommand>,
+    file: Option<PathBuf>,
+    out: Option<PathBuf>,
+    shard: Option<String>,
+    jobs: Option<usize>,
+    run: Option<u32>,
+    quiet: bool,
+) -> ExitCode {
+    use supervisor::campaign::command::{self, Failure};
+    bus::signals::install();
+    let result = match (merge, file) {
+        (Some(CampaignCommand::Merge { dirs, out }), _) => match prepare_out(out.unwrap_or_else(|| default_out("campaign-merged"))) {
+            Ok(out) => command::merge(&dirs, &out),
+            Err(code) => return code,
+        },
+        (None, Some(file)) => {
+            let stem = file.file_stem().map_or("campaign".into(), |s| s.to_string_lossy().to_string());
+            match prepare_out(out.unwrap_or_else(|| default_out(&format!("campaign-{stem}")))) {
+                Ok(out) => command::run(&command::Options { file, out, shard, jobs, run, quiet }),
+                Err(code) => return code,
+            }
+        }
+        (None, None) => Err(Failure::BadInput(vec!["supervisor campaign: want a campaign FILE.toml, or `merge DIR… --out DIR`".into()])),
+    };
+    match result {
+        Ok(text) => {
+            print!("{text}");
+            ExitCode::SUCCESS
+        }
+        Err(Failure::BadInput(errors)) => {
+            for e in errors {
+                eprintln!("error: {e}");
+            }
+            ExitCode::from(2)
+        }
+        Err(Failure::NotFlown(why)) => {
+            eprintln!("error: {why}");
+            ExitCode::from(1)
+        }
+    }
+}
+
 fn write_json(path: &std::path::Path, value: &serde_json::Value) -> Result<(), ExitCode> {
     let write = || -> std::io::Result<()> {
         std::fs::create_dir_all(path.parent().unwrap_or(std::path::Path::new(".")))?;
@@ -409,6 +489,7 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Command::Drill { drills, list, out, pace } => drill_command(&drills, list, out, pace.into()),
+        Command::Campaign { merge, file, out, shard, jobs, run, quiet } => campaign_command(merge, file, out, shard, jobs, run, quiet),
         Command::Bench { out, quick } => bench_command(out, quick),
         Command::Check { scenario } => match load(&scenario, None) {
             Ok((s, dir)) => match FlightPlan::new(s, dir.as_deref(), Pace::Fast) {

@@ -22,7 +22,7 @@ const FONT_PATHS: [&str; 4] = [
 ];
 
 /// Registers the plot font once; the error says what was looked for.
-fn font() -> Result<(), String> {
+pub(crate) fn font() -> Result<(), String> {
     static FONT: OnceLock<Result<(), String>> = OnceLock::new();
     FONT.get_or_init(|| {
         let candidates: Vec<PathBuf> =

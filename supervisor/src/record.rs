@@ -40,10 +40,12 @@ pub struct FlightRecorder {
     first_nav_at: Option<(std::time::Instant, u64)>,
     /// Realtime pace: the latest the emitter sent a sample after it was due.
     emitter_late_max_ns: u64,
-    last_nav_at: Option<std::time::Instant>,
+    last_nav_at: Option<(std::time::Instant, u64)>,
     /// The supervisor's (or the pipeline's caller's) own CPU use, % of one core.
     supervisor_cpu_percent: f64,
     digest: u64,
+    /// Whether the navigation outputs are digested (a campaign's bulk flights are not).
+    digesting: bool,
     /// The streams a frame with numbers that are not finite came on (said once each).
     not_finite_said: std::collections::BTreeSet<&'static str>,
     started: std::time::Instant,
@@ -57,6 +59,9 @@ struct Outage {
     /// The stage is back (its restart report is the last one).
     restarted: bool,
 }
+
+/// Navigation outputs between two readings of the flow's clock.
+const NAV_CLOCK_EVERY: u64 = 64;
 
 const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
 const FNV_PRIME: u64 = 0x0000_0100_0000_01b3;
@@ -111,9 +116,18 @@ impl FlightRecorder {
             last_nav_at: None,
             supervisor_cpu_percent: 0.0,
             digest: FNV_OFFSET,
+            digesting: true,
             not_finite_said: Default::default(),
             started: std::time::Instant::now(),
         }
+    }
+
+    /// No digest of the navigation outputs (`nav_digest` stays the digest of nothing): for
+    /// flights whose reports only feed figures and are never written, such as a campaign's
+    /// bulk flights (the digest is a tenth of a lockstep flight's time).
+    pub fn without_digest(mut self) -> FlightRecorder {
+        self.digesting = false;
+        self
     }
 
     pub fn navigated(&self) -> u64 {
@@ -169,9 +183,13 @@ impl FlightRecorder {
 
     pub fn on_nav(&mut self, n: &NavFrame) {
         self.nav_count += 1;
-        let now = std::time::Instant::now();
-        self.first_nav_at.get_or_insert((now, self.nav_count));
-        self.last_nav_at = Some(now);
+        // The flow's clock, read on the first output and every 64th: a clock reading per
+        // output was a tenth of a lockstep flight's time, for a figure that needs none.
+        if self.first_nav_at.is_none() || self.nav_count % NAV_CLOCK_EVERY == 0 {
+            let now = std::time::Instant::now();
+            self.first_nav_at.get_or_insert((now, self.nav_count));
+            self.last_nav_at = Some((now, self.nav_count));
+        }
         if n.t_emit_ns > 0 {
             let now_ns = monotonic_ns();
             let lat = now_ns.saturating_sub(n.t_emit_ns).max(1);
@@ -184,8 +202,10 @@ impl FlightRecorder {
                 self.note_lateness(now_ns.saturating_sub(due_ns));
             }
         }
-        for x in n.r_eci_m.iter().chain(&n.v_eci_mps).chain(&n.q_body_to_eci) {
-            self.digest = fnv(self.digest, *x);
+        if self.digesting {
+            for x in n.r_eci_m.iter().chain(&n.v_eci_mps).chain(&n.q_body_to_eci) {
+                self.digest = fnv(self.digest, *x);
+            }
         }
         let finite = n.r_eci_m.iter().chain(&n.v_eci_mps).chain(&n.q_body_to_eci).chain(&n.weights).all(|x| x.is_finite());
         if !finite {
@@ -267,7 +287,7 @@ impl FlightRecorder {
     /// Outputs per second from the first output to the last (the flow, without start-up).
     fn sustained_fps(&self) -> f64 {
         match (self.first_nav_at, self.last_nav_at) {
-            (Some((t0, n0)), Some(t1)) if t1 > t0 => (self.nav_count - n0) as f64 / (t1 - t0).as_secs_f64(),
+            (Some((t0, n0)), Some((t1, n1))) if t1 > t0 => (n1 - n0) as f64 / (t1 - t0).as_secs_f64(),
             _ => 0.0,
         }
     }

@@ -360,6 +360,78 @@ fn fuzz_resume_files(cases: u32) {
     report("resume file", cases, started);
 }
 
+const CAMPAIGN_TOP: &[&str] = &["name", "runs", "seed", "scenario"];
+const FAMILY: &[&str] = &["name", "weight", "faults", "kinds", "bias_mg", "scale_ppm", "start_s", "geometry"];
+
+/// A generated campaign document: every known key with values of every kind, ranges of any
+/// shape, families of the wrong table kind.
+fn campaign_document() -> impl Strategy<Value = String> {
+    let range = prop_oneof![
+        (0.01..20.0f64, 0.01..20.0f64).prop_map(|(a, b)| format!("[{a:?}, {b:?}]")),
+        Just("[0.3, 10.0]".to_string()),
+        Just("[10.0, 0.3]".to_string()),
+        Just("[nan, 1.0]".to_string()),
+        Just("[1.0]".to_string()),
+        toml_value(),
+    ];
+    let family = (
+        "[a-z-]{1,8}",
+        prop_oneof![Just(0u32), Just(1), Just(2), Just(3)],
+        proptest::sample::subsequence(&["\"bias\"", "\"scale\"", "\"stuck\""][..], 0..3),
+        range.clone(),
+        range.clone(),
+        range,
+        proptest::sample::select(&["adjacent", "120", "opposite", "any", "90"][..]),
+        lines(FAMILY),
+        prop_oneof![8 => Just(false), 1 => Just(true)],
+    )
+        .prop_map(|(name, faults, kinds, bias, scale, start, geometry, extra, wrong)| {
+            let head = if wrong { "[family]" } else { "[[family]]" };
+            format!("{head}\nname = \"{name}\"\nfaults = {faults}\nkinds = [{}]\nbias_mg = {bias}\nscale_ppm = {scale}\nstart_s = {start}\ngeometry = \"{geometry}\"\n{extra}", kinds.join(", "))
+        });
+    (lines(CAMPAIGN_TOP), proptest::collection::vec(family, 0..4), 0u32..2_000).prop_map(|(top, families, runs)| {
+        format!("name = \"c\"\nruns = {runs}\nseed = 3\nscenario = \"gto-nominal\"\n{top}{}", families.concat())
+    })
+}
+
+fn campaign_property(text: String) -> Result<(), TestCaseError> {
+    took(1);
+    match icd::campaign::CampaignFile::parse(&text, "campaign.toml") {
+        Err(errors) => errors_name_their_field(&text, "campaign.toml", &errors),
+        Ok(c) => {
+            // What a taken file draws keeps its families' ranges (the first runs of it).
+            for r in 0..c.runs.min(4) {
+                let d = supervisor::campaign::draw::draw(&c, r);
+                let f = &c.families[d.family];
+                prop_assert_eq!(d.faults.len(), f.faults as usize);
+                for fault in &d.faults {
+                    let m = fault.magnitude.unwrap_or(f64::NAN);
+                    prop_assert!(m.is_finite() && m > 0.0 && (1..=6).contains(&fault.sensor) && fault.start_s.is_finite(), "{:?}", d);
+                }
+            }
+            Ok(())
+        }
+    }
+}
+
+fn fuzz_campaign_files(cases: u32) {
+    let started = Instant::now();
+    let mc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/mc-1000.toml")).unwrap();
+    check(cases, prop_oneof![campaign_document(), edited(vec![mc])], campaign_property);
+    report("campaign file", cases, started);
+}
+
+#[test]
+fn campaign_file() {
+    fuzz_campaign_files(cases(SHORT));
+}
+
+#[test]
+#[ignore = "the full pass"]
+fn full_campaign_file() {
+    fuzz_campaign_files(cases(FULL));
+}
+
 #[test]
 fn scenario_parser() {
     fuzz_scenarios(cases(SHORT));
