@@ -83,8 +83,8 @@ pub struct RunRecord {
     /// sensor was suspended or weighed down, or a correction decided); when, from the onset (s).
     pub detected: bool,
     pub detection_latency_s: Option<f64>,
-    /// Sensors the proposed scheme corrected or condemned, and when the first true one was
-    /// (the update's effective time, from the onset, s).
+    /// Sensors the proposed flight's final coefficient set corrects, or that it condemned;
+    /// and when a correction of a faulty sensor first took effect (from the onset, s).
     pub attributed: Vec<u32>,
     pub isolation_latency_s: Option<f64>,
     /// Parity tests of the classical flight after the onset, and those that fired (its
@@ -204,7 +204,12 @@ pub fn fly(base: &Base, d: &Draw, family: &str, rerun: String, digest: bool) -> 
         .map(|e| e.t_s);
     let decided = with.coefficient_updates.iter().map(|u| u.decided_t_s).filter(|t| *t >= onset_s);
     let detection = noticed.chain(decided).reduce(f64::min);
-    let mut attributed: Vec<u32> = with.coefficient_updates.iter().flat_map(|u| u.sensors.iter().chain(&u.condemned).copied()).collect();
+    // What the flight ended with: the sensors its final coefficient set corrects, and any
+    // condemned (a correction undone along the way is not an attribution).
+    let corrected = with.coefficient_updates.last().map_or(Vec::new(), |u| {
+        (0..6).filter(|&i| u.c0_mps2[i] != 0.0 || u.c1[i] != 0.0 || u.c2_per_mps2[i] != 0.0).map(|i| i as u32 + 1).collect()
+    });
+    let mut attributed: Vec<u32> = corrected.into_iter().chain(with.coefficient_updates.iter().flat_map(|u| u.condemned.iter().copied())).collect();
     attributed.sort();
     attributed.dedup();
     let isolation = with.coefficient_updates.iter().find(|u| u.sensors.iter().chain(&u.condemned).any(|s| truly.contains(s)));
