@@ -11,7 +11,7 @@ use calibrator::lms::Nlms;
 use calibrator::{Calibrator, CalibratorConfig};
 use compensator::Compensator;
 use criterion::{Criterion, criterion_group, criterion_main};
-use fdi_weigher::{Weigher, WeigherConfig, attribution, lse, weight_rule};
+use fdi_weigher::{Weigher, WeigherConfig, lse, weight_rule};
 use icd::ACCELS;
 use icd::calibration::GroundCalibration;
 use icd::frames::{CompFrame, EstFrame, RawFrame};
@@ -129,7 +129,8 @@ fn kernels(c: &mut Criterion) {
             cal.push_comp(&CompFrame { seq, ..inp.comp[k] });
             cal.push_est(&EstFrame { seq, ..inp.est[k] });
             updates.clear();
-            cal.drain(&mut updates);
+            events.clear();
+            cal.drain(&mut updates, &mut events);
         })
     });
     // A flight ends (step gives None): a fresh one is started, its set-up not timed.

@@ -17,7 +17,7 @@
 pub mod fit;
 pub mod lms;
 
-use fdi_weigher::attribution::{Hypothesis, ResidualWindow, chi2_quantiles, select};
+use attribution::{Hypothesis, ResidualWindow, chi2_quantiles, select};
 use fit::{MemoryFit, WindowFit};
 use icd::frames::{CoeffUpdate, CompFrame, EstFrame, EventFrame, SensorMask};
 use icd::geometry::hexad_h;
@@ -118,6 +118,8 @@ pub struct Calibrator {
     watermark_sent: u64,
     /// The last pair was refused (one `bad_frame` event per episode).
     pair_bad: bool,
+    /// Events raised while working on a frame, handed out by the next drain.
+    raised: Vec<EventFrame>,
     tracks: Vec<SensorTrack>,
     totals: Corrections,
     version: u32,
@@ -132,8 +134,15 @@ pub struct Calibrator {
     /// whole window's precision (see `attribute`).
     evidence: ResidualWindow,
     evidence_set: SensorMask,
-    /// The same residuals over the last quiet window before there was something to explain.
+    /// The same residuals over the last quiet window before there was something to explain,
+    /// ending where `recent` begins (frames enter it as they leave `recent`).
     baseline: ResidualWindow,
+    /// The last `window_frames` residuals while nothing is to be explained: the calibrator's
+    /// own detector tests their change from the baseline (see `attribute`).
+    recent: ResidualWindow,
+    /// The calibrator's own detector fired: something is to be explained, whatever the
+    /// weigher says, until the evidence has been judged.
+    alarm: bool,
     baseline_set: SensorMask,
     /// The calibrator's own attribution on that evidence, once there is enough of it.
     hypothesis: Option<Hypothesis>,
@@ -160,6 +169,7 @@ impl Calibrator {
             next_seq: 0,
             watermark_sent: 0,
             pair_bad: false,
+            raised: Vec::new(),
             tracks,
             totals: Corrections::default(),
             version: 0,
@@ -169,10 +179,12 @@ impl Calibrator {
             evidence: ResidualWindow::new(cfg.attribution_frames),
             evidence_set: 0,
             baseline: ResidualWindow::new(cfg.attribution_frames),
+            recent: ResidualWindow::new(cfg.window_frames),
+            alarm: false,
             baseline_set: 0,
             hypothesis: None,
             detection: chi2_quantiles(cfg.false_alarm_probability),
-            selection: chi2_quantiles(fdi_weigher::proposed::SELECTION_PROBABILITY),
+            selection: chi2_quantiles(attribution::SELECTION_PROBABILITY),
         }
     }
 
@@ -276,6 +288,7 @@ impl Calibrator {
                 }
             }
         }
+        events.append(&mut self.raised);
         // The watermark lets the compensator run up to `latency_frames` ahead of it: a
         // quarter of that between two keeps it going with a wake-up per 32 frames, not
         // per frame (the compensator and the supervisor each wake for one).
@@ -341,11 +354,24 @@ impl Calibrator {
         if !something_to_explain {
             if valid != self.baseline_set {
                 self.baseline.clear();
+                self.recent.clear();
                 self.baseline_set = valid;
             }
-            self.baseline.push(r);
+            if let Some(older) = self.recent.push_evicting(r) {
+                self.baseline.push(&older);
+            }
             self.evidence.clear();
             self.hypothesis = None;
+            if seq % self.cfg.fit_every == 0 && self.slow_detection(valid) {
+                // The evidence starts with the window that showed it.
+                tracing::debug!(seq, "the calibrator's own detector: something to explain");
+                self.alarm = true;
+                self.evidence_set = valid;
+                for f in self.recent.frames() {
+                    self.evidence.push(f);
+                }
+                self.recent.clear();
+            }
             return;
         }
         if valid != self.evidence_set {
@@ -355,7 +381,11 @@ impl Calibrator {
             self.evidence_set = valid;
         }
         if self.evidence.len() >= self.cfg.attribution_frames {
-            // The attribution is made; the evidence has done its work.
+            // The attribution is made; the evidence has done its work. Had the calibrator's
+            // own detector raised it and nothing is found, it was a false alarm: quiet again.
+            if self.alarm && self.hypothesis.as_ref().is_none_or(|h| h.suspects == 0 && h.ambiguity.is_none()) {
+                self.alarm = false;
+            }
             return;
         }
         self.evidence.push(r);
@@ -384,16 +414,59 @@ impl Calibrator {
             // No stickiness while the evidence grows: near-equivalent pairs (measured: the
             // table-5 adjacent pair and sensors 3 + 5 stay within 3 χ² of each other after
             // 10 s) must be free to swap until the choice is final at the window's end.
-            let h = select(ip, valid, &change, sigma_mean, &self.detection, &self.selection, &Hypothesis::none());
+            // A judgement made on part of the evidence must beat its rivals by more: its noise
+            // model is least sure when there is least data (measured: a wrong pair led the
+            // true one by more than the plain margin 7 s into its evidence, and was acted on).
+            let young = (self.cfg.attribution_frames as f64 / n).max(1.0);
+            let h = select(
+                ip,
+                valid,
+                &change,
+                sigma_mean,
+                &self.detection,
+                &self.selection,
+                &Hypothesis::none(),
+                attribution::AMBIGUITY_CHI2 * young,
+            );
             if tracing::enabled!(tracing::Level::TRACE) {
-                let top: Vec<_> = fdi_weigher::attribution::ranking(ip, valid, &change, sigma_mean, 2).into_iter().take(3).collect();
+                let top: Vec<_> = attribution::ranking(ip, valid, &change, sigma_mean, 2).into_iter().take(3).collect();
                 tracing::trace!(seq, ?top, sigma_mean_ug = sigma_mean / UG_MPS2, "pairs");
             }
             if h.suspects != current.suspects {
                 tracing::debug!(seq, suspects = h.suspects, was = current.suspects, with_baseline, "attribution on the evidence");
             }
+            if let Some((a, b)) = h.ambiguity.filter(|now| current.ambiguity.is_none_or(|w| (w.0 | w.1) != (now.0 | now.1))) {
+                // Said once per episode: until the explanations in question change.
+                self.raised
+                    .push(EventFrame::new(icd::frames::EventKind::Ambiguous, Stage::Calibrator, seq, 0).with_values(a as f64, b as f64));
+            }
             self.hypothesis = Some(h);
         }
+    }
+
+    /// The calibrator's own detector, slower and finer than the weigher's two-second test: the
+    /// change of the mean residual over the last `window_frames` from the baseline before it,
+    /// tested against the detection threshold (χ² with n − 3 degrees of freedom, at the
+    /// flight's false-alarm probability) with the σ of that change: white noise averaged over
+    /// both windows, and the bias instability's drift from one to the other. A small fault the
+    /// weigher cannot see for minutes — a scale error in a coast, or early in a burn whose
+    /// thrust grows — is seen here within seconds of showing above that σ, and a pair of
+    /// faults the weigher rightly holds as ambiguous is still given to the evidence.
+    fn slow_detection(&self, valid: SensorMask) -> bool {
+        let n = valid.count_ones() as usize;
+        if n < 5 || !self.recent.is_full() || self.baseline.len() < self.cfg.min_fit_frames || self.baseline_set != valid {
+            return false;
+        }
+        let (w, b) = (self.recent.len() as f64, self.baseline.len() as f64);
+        let white2 = self.cfg.sigma_white_mps2.powi(2);
+        // A Gauss–Markov bias moves by σ·√(2·Δt/τ) over Δt ≪ τ; Δt between the windows'
+        // centres.
+        let gap = (w + b) / 2.0;
+        let drift2 = self.cfg.sigma_bias_mps2.powi(2) * (2.0 * gap / self.cfg.bias_correlation_frames).min(1.0);
+        let sigma2 = white2 / w + white2 / b + drift2;
+        let (recent, base) = (self.recent.mean(), self.baseline.mean());
+        let change: f64 = (0..ACCELS).filter(|i| valid & (1 << i) != 0).map(|i| (recent[i] - base[i]).powi(2)).sum();
+        change / sigma2 > self.detection[n - 4]
     }
 
     /// Errors of the sensors of `tracked` (at most two: three unknowns would fit the
@@ -436,8 +509,11 @@ impl Calibrator {
                 // While the evidence names sensors at fault, it goes on even when the weigher
                 // is quiet for a moment (a correction was just undone, say): restarting
                 // would take post-onset data into the baseline.
-                let attributed = self.hypothesis.as_ref().map_or(0, |h| h.suspects);
-                self.attribute(c.seq, valid, &ip, &r, e.suspects | calibrated | attributed != 0);
+                // An ambiguity in force is something to explain too: the evidence must grow
+                // until it tells the two apart, not be forgotten into the baseline.
+                let attributed = self.hypothesis.as_ref().map_or(0, |h| h.suspects | h.ambiguity.map_or(0, |(a, b)| a | b));
+                let alarm = self.alarm;
+                self.attribute(c.seq, valid, &ip, &r, alarm || e.suspects | calibrated | attributed != 0);
                 // The calibrator's own attribution once it has one; until then the
                 // weigher's suspects and the sensors already corrected.
                 let wanted = match &self.hypothesis {
@@ -644,34 +720,32 @@ mod tests {
         assert!(out.iter().all(|u| u.sensors == 0 && u.condemn == 0), "{out:?}");
     }
 
-    /// The table-5 trap, fed as the weigher might in its first second: it suspects healthy
-    /// sensor 3 (the largest plain residual) while sensors 1 and 2 carry 250 and 400 µg. The
-    /// calibrator's own attribution on the evidence corrects the right two, and sensor 3
-    /// ends uncorrected.
-    #[test]
-    fn the_evidence_overrules_a_wrong_suspect() {
-        let cfg = config(true);
-        let mut cal = Calibrator::new(cfg);
+    /// Two biases fed with the weigher wrongly suspecting a healthy sensor (the largest plain
+    /// residual) for its first two seconds; the compensator's part played at once. Returns
+    /// the corrections in force at the end and the events raised.
+    fn pair_with_a_wrong_suspect(j: usize, k: usize, wrong: usize) -> (Corrections, Vec<EventFrame>) {
+        let mut cal = Calibrator::new(config(true));
         let h = hexad_h();
         let ug = UG_MPS2;
-        let mut out = Vec::new();
+        let (mut out, mut events) = (Vec::new(), Vec::new());
         let mut version = 0;
         let mut in_force = Corrections::default();
-        for seq in 0..3000u64 {
-            let mut accel: [f64; 6] = std::array::from_fn(|i| h[(i, 0)] * 20.0);
-            accel[0] += 250.0 * ug - in_force.dc0_mps2[0];
-            accel[1] += 400.0 * ug - in_force.dc0_mps2[1];
-            accel[2] -= in_force.dc0_mps2[2];
+        // Beyond the 30-s evidence window: a judgement on part of it must beat its rivals
+        // by more (see `attribute`), the full window by AMBIGUITY_CHI2.
+        let frames = cal.cfg.attribution_frames as u64 + 2000;
+        for seq in 0..frames {
+            let mut accel: [f64; 6] = std::array::from_fn(|i| h[(i, 0)] * 20.0 - in_force.dc0_mps2[i]);
+            accel[j] += 250.0 * ug;
+            accel[k] += 400.0 * ug;
             let c = CompFrame { seq, coeff_version: version, valid: icd::frames::ALL_ACCELS, accel_mps2: accel, ..Default::default() };
             let mut e = EstFrame { seq, f_body_mps2: [20.0, 0.0, 0.0], ..Default::default() };
             if seq < 800 {
-                e.suspects = 1 << 2;
-                e.fault_estimate_mps2[2] = -266.0 * ug;
+                e.suspects = 1 << wrong;
+                e.fault_estimate_mps2[wrong] = -266.0 * ug;
             }
             cal.push_comp(&c);
             cal.push_est(&e);
-            cal.drain(&mut out, &mut Vec::new());
-            // The compensator's part, at once: the newest set from its effective frame.
+            cal.drain(&mut out, &mut events);
             for u in out.drain(..) {
                 if u.version <= version {
                     continue;
@@ -680,9 +754,32 @@ mod tests {
                 in_force = Corrections { dc0_mps2: u.dc0_mps2, dc1: u.dc1, dc2_per_mps2: u.dc2_per_mps2 };
             }
         }
-        let t = cal.corrections();
-        assert!((t.dc0_mps2[0] - 250.0 * ug).abs() < 5.0 * ug && (t.dc0_mps2[1] - 400.0 * ug).abs() < 5.0 * ug, "{t:?}");
-        assert_eq!(t.dc0_mps2[2], 0.0, "{t:?}");
+        (*cal.corrections(), events)
+    }
+
+    /// A pair the evidence tells apart once it has grown (sensors 1 and 4, opposite: its
+    /// nearest rival is 47 µg away, ~3.8σ of a full window without baseline): ambiguous for
+    /// its first seconds, held — the evidence is kept, not forgotten when the weigher stops
+    /// suspecting — then the calibrator's own
+    /// attribution corrects the right two, and the healthy suspect ends uncorrected.
+    #[test]
+    fn the_evidence_overrules_a_wrong_suspect() {
+        let ug = UG_MPS2;
+        let (t, _) = pair_with_a_wrong_suspect(0, 3, 1);
+        assert!((t.dc0_mps2[0] - 250.0 * ug).abs() < 5.0 * ug && (t.dc0_mps2[3] - 400.0 * ug).abs() < 5.0 * ug, "{t:?}");
+        assert_eq!(t.dc0_mps2[1], 0.0, "{t:?}");
+    }
+
+    /// The table-5 pair (sensors 1 and 2, adjacent, 400/250 = 1.6): it has a twin 11.8 µg
+    /// away, within the evidence's noise — the calibrator says so (an `ambiguous` event
+    /// naming the pair and its twin) and corrects neither, nor the wrong suspect.
+    #[test]
+    fn a_pair_within_noise_of_its_twin_is_ambiguous_and_left_alone() {
+        let (t, events) = pair_with_a_wrong_suspect(0, 1, 2);
+        assert_eq!(t, Corrections::default(), "{t:?}");
+        let said: Vec<_> = events.iter().filter(|e| e.kind == icd::frames::EventKind::Ambiguous as u32).collect();
+        assert!(!said.is_empty());
+        assert!(said.iter().any(|e| e.value as u8 == 0b11 || e.value2 as u8 == 0b11), "the true pair is one of the two: {said:?}");
     }
 
     #[test]

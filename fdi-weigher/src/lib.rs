@@ -12,7 +12,7 @@
 //! the frame says so (the navigator coasts).
 //!
 //! The proposed scheme ([`Scheme::weighted_lse`]) weighs instead of isolating: every tenth
-//! of a second the fault attribution ([`attribution`]) finds the sensors at fault on the
+//! of a second the fault attribution (the `attribution` crate) finds the sensors at fault on the
 //! mean residual of the last two seconds and their errors, and the weight rule of the
 //! paper's table 4 ([`weight_rule`]) turns each sensor's error into its weight in the
 //! weighted LSE. Because a large fault would do damage for the seconds the window takes to
@@ -23,7 +23,6 @@
 //!
 //! The requirements this stage meets and the tests that prove them: `DESIGN.md` of this crate.
 
-pub mod attribution;
 pub mod lse;
 pub mod proposed;
 pub mod weight_rule;
@@ -96,7 +95,7 @@ pub struct Weigher {
 
 impl Weigher {
     pub fn new(cfg: WeigherConfig) -> Weigher {
-        let threshold = attribution::chi2_quantiles(cfg.false_alarm_probability);
+        let threshold = ::attribution::chi2_quantiles(cfg.false_alarm_probability);
         Weigher {
             cfg,
             h: hexad_h(),

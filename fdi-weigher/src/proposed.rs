@@ -1,8 +1,8 @@
 //! The proposed scheme's weighing: fault attribution on a two-second window, the weight
 //! rule, fast suspension on per-sample detection, and reinstatement.
 
-use crate::attribution::{Hypothesis, ResidualWindow, select};
 use crate::weight_rule::{Verdict, weight_for};
+use attribution::{Hypothesis, ResidualWindow, select};
 use icd::ACCELS;
 use icd::frames::{EventFrame, EventKind, SensorMask};
 use icd::stage::Stage;
@@ -69,9 +69,6 @@ pub struct Weighing {
     pub out: SensorMask,
 }
 
-/// False-alarm probability of the model selection between one and two suspects.
-pub const SELECTION_PROBABILITY: f64 = 1e-3;
-
 pub struct Weigh {
     cfg: WeighingConfig,
     selection: [f64; 3],
@@ -90,7 +87,7 @@ pub struct Weigh {
 
 impl Weigh {
     pub fn new(cfg: WeighingConfig) -> Self {
-        let selection = crate::attribution::chi2_quantiles(SELECTION_PROBABILITY);
+        let selection = attribution::chi2_quantiles(attribution::SELECTION_PROBABILITY);
         Weigh {
             cfg,
             selection,
@@ -132,7 +129,21 @@ impl Weigh {
         if seq % self.cfg.evaluate_every == 0 && self.window.len() >= self.cfg.min_frames {
             let n = self.window.len() as f64;
             let sigma_mean = (self.cfg.sigma_white_mps2.powi(2) / n + self.cfg.sigma_bias_mps2.powi(2)).sqrt();
-            self.hypothesis = select(projector, usable, &self.window.mean(), sigma_mean, thresholds, &self.selection, &self.hypothesis);
+            let was = self.hypothesis.ambiguity;
+            self.hypothesis = select(
+                projector,
+                usable,
+                &self.window.mean(),
+                sigma_mean,
+                thresholds,
+                &self.selection,
+                &self.hypothesis,
+                attribution::AMBIGUITY_CHI2,
+            );
+            if let Some((a, b)) = self.hypothesis.ambiguity.filter(|now| was.is_none_or(|w| (w.0 | w.1) != (now.0 | now.1))) {
+                // Said once per episode: until the explanations in question change.
+                events.push(EventFrame::new(EventKind::Ambiguous, Stage::FdiWeigher, seq, t_ns).with_values(a as f64, b as f64));
+            }
             self.window_error = self.hypothesis.errors(&self.window.mean());
             for i in 0..ACCELS {
                 let e = self.window_error[i];

@@ -398,10 +398,13 @@ pub enum EventKind {
     BadFrame = 10,
     /// The weigher switched scheme on an operator command (hexad addition).
     Reconfigured = 11,
+    /// Two explanations of the parity residual within noise of each other; neither is
+    /// acted on (hexad addition). `value` and `value2`: the two suspect masks.
+    Ambiguous = 12,
 }
 
 impl EventKind {
-    pub const ALL: [EventKind; 11] = [
+    pub const ALL: [EventKind; 12] = [
         EventKind::Detected,
         EventKind::Isolated,
         EventKind::Reinstated,
@@ -413,6 +416,7 @@ impl EventKind {
         EventKind::FrameGap,
         EventKind::BadFrame,
         EventKind::Reconfigured,
+        EventKind::Ambiguous,
     ];
 
     /// The name used in `report.json`.
@@ -429,6 +433,7 @@ impl EventKind {
             EventKind::FrameGap => "frame_gap",
             EventKind::BadFrame => "bad_frame",
             EventKind::Reconfigured => "reconfigured",
+            EventKind::Ambiguous => "ambiguous",
         }
     }
 
@@ -521,8 +526,9 @@ mod tests {
                 "deadline_miss",
                 "frame_gap",
                 "bad_frame",
-                // hexad addition: an operator's scheme switch.
-                "reconfigured"
+                // hexad additions: an operator's scheme switch, an ambiguous residual.
+                "reconfigured",
+                "ambiguous"
             ]
         );
     }

@@ -343,6 +343,11 @@ impl FlightRecorder {
                 3 => "condemned by the calibrator: beyond correction".to_string(),
                 _ => "by operator command".to_string(),
             },
+            Some(EventKind::Ambiguous) => format!(
+                "sensors {} or sensors {} explain the residual within noise: neither is acted on",
+                mask_text(e.value as u8),
+                mask_text(e.value2 as u8)
+            ),
             Some(EventKind::Reinstated) if e.value2 == -1.0 => "by operator command".to_string(),
             Some(EventKind::Reinstated) => format!("back in the solution at weight {:.2}", e.value2),
             Some(EventKind::Reconfigured) => {
@@ -543,4 +548,10 @@ pub fn lockstep_counters(c: &lockstep::Counts) -> Vec<(Stage, ProcessCounters)> 
         (Stage::Calibrator, each(&c.calibrator)),
         (Stage::Navigator, each(&c.navigator)),
     ]
+}
+
+/// A sensor mask as the sensors' numbers, "1+3".
+fn mask_text(mask: u8) -> String {
+    let ids: Vec<String> = (0..icd::ACCELS).filter(|i| mask & (1 << i) != 0).map(|i| (i + 1).to_string()).collect();
+    if ids.is_empty() { "none".into() } else { ids.join("+") }
 }

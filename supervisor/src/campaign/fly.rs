@@ -209,7 +209,8 @@ pub fn fly(base: &Base, d: &Draw, family: &str, rerun: String, digest: bool) -> 
     let corrected = with.coefficient_updates.last().map_or(Vec::new(), |u| {
         (0..6).filter(|&i| u.c0_mps2[i] != 0.0 || u.c1[i] != 0.0 || u.c2_per_mps2[i] != 0.0).map(|i| i as u32 + 1).collect()
     });
-    let mut attributed: Vec<u32> = corrected.into_iter().chain(with.coefficient_updates.iter().flat_map(|u| u.condemned.iter().copied())).collect();
+    let mut attributed: Vec<u32> =
+        corrected.into_iter().chain(with.coefficient_updates.iter().flat_map(|u| u.condemned.iter().copied())).collect();
     attributed.sort();
     attributed.dedup();
     let isolation = with.coefficient_updates.iter().find(|u| u.sensors.iter().chain(&u.condemned).any(|s| truly.contains(s)));

@@ -10,6 +10,9 @@
 //! same least squares; every other sensor's error is 0.
 
 use icd::ACCELS;
+
+/// False-alarm probability of the model selection between one and two suspects.
+pub const SELECTION_PROBABILITY: f64 = 1e-3;
 use icd::frames::SensorMask;
 use nalgebra::{DMatrix, DVector, SMatrix};
 use std::collections::VecDeque;
@@ -28,8 +31,13 @@ impl ResidualWindow {
     }
 
     pub fn push(&mut self, r: &[f64; ACCELS]) {
-        if self.frames.len() == self.capacity {
-            let old = self.frames.pop_front().expect("full window");
+        let _ = self.push_evicting(r);
+    }
+
+    /// Pushes a frame; returns the one it pushed out of a full window.
+    pub fn push_evicting(&mut self, r: &[f64; ACCELS]) -> Option<[f64; ACCELS]> {
+        let old = (self.frames.len() == self.capacity).then(|| self.frames.pop_front().expect("full window"));
+        if let Some(old) = &old {
             for i in 0..ACCELS {
                 self.sum[i] -= old[i];
             }
@@ -38,6 +46,16 @@ impl ResidualWindow {
             self.sum[i] += r[i];
         }
         self.frames.push_back(*r);
+        old
+    }
+
+    pub fn is_full(&self) -> bool {
+        self.frames.len() == self.capacity
+    }
+
+    /// The frames, oldest first.
+    pub fn frames(&self) -> impl Iterator<Item = &[f64; ACCELS]> {
+        self.frames.iter()
     }
 
     pub fn clear(&mut self) {
@@ -71,11 +89,22 @@ pub struct Hypothesis {
     pub suspects: SensorMask,
     /// Rows: one per suspect (in sensor order); b_S = estimator · r.
     estimator: DMatrix<f64>,
+    /// When two explanations of the residual are within noise of each other: both (the
+    /// better first). Nothing is then held at fault (`suspects` is empty): acting on either
+    /// is a coin flip, and acting on the wrong one can leave a larger error than acting on
+    /// none (a wrong pair corrected leaves its difference from the right one, which lies in
+    /// the range of H and shows in navigation, never in the parity space).
+    pub ambiguity: Option<(SensorMask, SensorMask)>,
 }
 
 impl Hypothesis {
     pub fn none() -> Self {
-        Hypothesis { suspects: 0, estimator: DMatrix::zeros(0, ACCELS) }
+        Hypothesis { suspects: 0, estimator: DMatrix::zeros(0, ACCELS), ambiguity: None }
+    }
+
+    /// The residual is explained as well, within noise, by `a` and by `b`.
+    pub fn ambiguous(a: SensorMask, b: SensorMask) -> Self {
+        Hypothesis { ambiguity: Some((a, b)), ..Hypothesis::none() }
     }
 
     /// Least-squares errors of the suspects for a residual, 0 for everyone else.
@@ -98,7 +127,7 @@ fn hypothesis(residual_projector: &SMatrix<f64, ACCELS, ACCELS>, suspects: Senso
     let a = DMatrix::from_fn(ACCELS, cols.len(), |r, c| residual_projector[(r, cols[c])]);
     let ata_inv = (a.transpose() * &a).try_inverse()?;
     let estimator = ata_inv * a.transpose();
-    Some((Hypothesis { suspects, estimator }, a))
+    Some((Hypothesis { suspects, estimator, ambiguity: None }, a))
 }
 
 /// Every suspect set of `size` sensors within `usable`, with the χ² it leaves unexplained
@@ -129,11 +158,20 @@ pub fn ranking(
 /// by another pair) must not make the weights flap.
 pub const STICKINESS_CHI2: f64 = 9.0;
 
+/// Two explanations of one size within this much χ² of each other are told apart by no
+/// better than three σ of the noise in the direction that separates them (the difference
+/// of two χ² of a Gaussian residual, each explaining it up to that noise): the residual is
+/// ambiguous between them.
+pub const AMBIGUITY_CHI2: f64 = 9.0;
+
 /// Chooses the smallest suspect set (at most two) that explains the mean residual.
 /// `sigma_mean` is the noise σ of one component of the mean residual; `thresholds[k]` the
 /// χ² quantile for k + 1 degrees of freedom at the detection false-alarm probability (is
 /// there a fault at all?) and `selection[k]` at a looser one (does one sensor explain it,
-/// or does it take two?); `current` the hypothesis in force.
+/// or does it take two?); `current` the hypothesis in force; `ambiguity_chi2` the χ² by
+/// which the best explanation must beat every rival to be acted on ([`AMBIGUITY_CHI2`], or
+/// more where the evidence is young).
+#[allow(clippy::too_many_arguments)]
 pub fn select(
     residual_projector: &SMatrix<f64, ACCELS, ACCELS>,
     usable: SensorMask,
@@ -142,6 +180,7 @@ pub fn select(
     thresholds: &[f64; 3],
     selection: &[f64; 3],
     current: &Hypothesis,
+    ambiguity_chi2: f64,
 ) -> Hypothesis {
     let r = DVector::from_row_slice(r_mean);
     let s2 = sigma_mean * sigma_mean;
@@ -149,33 +188,38 @@ pub fn select(
     if n < 5 || r.norm_squared() / s2 <= thresholds[n - 4] {
         return Hypothesis::none();
     }
+    // Every explanation of one or two sensors, with the χ² it leaves unexplained.
+    let mut all: Vec<(f64, Hypothesis)> = Vec::new();
+    for set in 1..(1u8 << ACCELS) {
+        if set.count_ones() > 2 || set & !usable != 0 {
+            continue;
+        }
+        let Some((h, a)) = hypothesis(residual_projector, set) else { continue };
+        let b = &h.estimator * &r;
+        all.push(((&r - &a * b).norm_squared() / s2, h));
+    }
+    all.sort_by(|x, y| x.0.total_cmp(&y.0));
     for size in 1..=2usize {
         let dof = n - 3 - size;
-        let mut best: Option<(f64, Hypothesis)> = None;
-        let mut in_force: Option<(f64, Hypothesis)> = None;
-        for set in 1..(1u8 << ACCELS) {
-            if set.count_ones() as usize != size || set & !usable != 0 {
-                continue;
-            }
-            let Some((h, a)) = hypothesis(residual_projector, set) else { continue };
-            let b = &h.estimator * &r;
-            let left = (&r - &a * b).norm_squared() / s2;
-            if set == current.suspects {
-                in_force = Some((left, h.clone()));
-            }
-            if best.as_ref().is_none_or(|(l, _)| left < *l) {
-                best = Some((left, h));
-            }
-        }
-        if let (Some((l_best, _)), Some((l_cur, _))) = (&best, &in_force) {
+        let ranked: Vec<&(f64, Hypothesis)> = all.iter().filter(|(_, h)| h.suspects.count_ones() as usize == size).collect();
+        let Some(&&(l_best, ref best)) = ranked.first() else { continue };
+        let mut chosen = (l_best, best);
+        if let Some((l_cur, cur)) = ranked.iter().copied().find(|(_, h)| h.suspects == current.suspects) {
             if *l_cur <= l_best + STICKINESS_CHI2 {
-                best = in_force;
+                chosen = (*l_cur, cur);
             }
         }
-        if let Some((left, h)) = best {
-            if dof == 0 || left <= selection[dof - 1] || size == 2 {
-                return h;
+        if dof == 0 || chosen.0 <= selection[dof - 1] || size == 2 {
+            // A rival within noise of the best: an explanation of one or two sensors that
+            // neither lies within the best nor holds it (those differ from it only by a
+            // sensor the data says little of). Say so, and act on neither.
+            let rival = all.iter().find(|(_, h)| h.suspects & best.suspects != h.suspects && h.suspects & best.suspects != best.suspects);
+            if let Some((l_rival, rival)) = rival {
+                if l_rival - l_best < ambiguity_chi2 {
+                    return Hypothesis::ambiguous(best.suspects, rival.suspects);
+                }
             }
+            return chosen.1.clone();
         }
     }
     Hypothesis::none()
@@ -208,22 +252,44 @@ mod tests {
         assert_eq!(largest, 2);
     }
 
+    /// With sharp evidence (σ 1 µg) every pair of every geometry is attributed right. At
+    /// σ 10 µg — a 10-s mean with 10 µg of bias instability — the table-5 adjacent pair has
+    /// a twin 11.8 µg away (Yang & Shim's near-equivalent ratio 3/2 beside 400/250 = 1.6):
+    /// a χ² gap of about 1.4, within noise, so the residual is ambiguous between them and
+    /// neither is acted on; any answer given is the right pair.
     #[test]
-    fn two_faults_are_attributed_to_the_right_pair_for_every_geometry() {
+    fn two_faults_are_attributed_to_the_right_pair_or_said_ambiguous_within_noise() {
         let ug = icd::UG_MPS2;
-        // Adjacent, 120° apart and opposite pairs, in every rotation of the hexad.
-        for offset in [1usize, 2, 3] {
-            for j in 0..ACCELS {
-                let k = (j + offset) % ACCELS;
-                let mut b = [0.0; ACCELS];
-                b[j] = 250.0 * ug;
-                b[k] = 400.0 * ug;
-                let h = select(&ip(), ALL_ACCELS, &residual(&b), 10.0 * ug, &TH, &SEL, &Hypothesis::none());
-                assert_eq!(h.suspects, (1 << j) | (1 << k), "pair {j},{k}");
-                let e = h.errors(&residual(&b));
-                assert!((e[j] - b[j]).abs() < 1e-9 && (e[k] - b[k]).abs() < 1e-9, "{e:?}");
+        let mut ambiguous = Vec::new();
+        for sigma_ug in [1.0, 10.0] {
+            // Adjacent, 120° apart and opposite pairs, in every rotation of the hexad.
+            for offset in [1usize, 2, 3] {
+                for j in 0..ACCELS {
+                    let k = (j + offset) % ACCELS;
+                    let mut b = [0.0; ACCELS];
+                    b[j] = 250.0 * ug;
+                    b[k] = 400.0 * ug;
+                    let truth = (1 << j) | (1 << k);
+                    let h = select(&ip(), ALL_ACCELS, &residual(&b), sigma_ug * ug, &TH, &SEL, &Hypothesis::none(), AMBIGUITY_CHI2);
+                    match h.ambiguity {
+                        None => {
+                            assert_eq!(h.suspects, truth, "pair {j},{k} at σ {sigma_ug} µg");
+                            let e = h.errors(&residual(&b));
+                            assert!((e[j] - b[j]).abs() < 1e-9 && (e[k] - b[k]).abs() < 1e-9, "{e:?}");
+                        }
+                        Some((first, second)) => {
+                            assert_eq!(h.suspects, 0, "nothing is held at fault when ambiguous");
+                            assert_eq!(first, truth, "the better explanation is the truth (no noise here)");
+                            assert_ne!(second, truth);
+                            assert_eq!(sigma_ug, 10.0, "sharp evidence separates every pair: {j},{k}");
+                            ambiguous.push(offset);
+                        }
+                    }
+                }
             }
         }
+        // The adjacent pairs are the ones six sensors cannot tell apart at that noise.
+        assert!(ambiguous.contains(&1), "{ambiguous:?}");
     }
 
     #[test]
@@ -231,11 +297,11 @@ mod tests {
         let ug = icd::UG_MPS2;
         let mut b = [0.0; ACCELS];
         b[4] = 3000.0 * ug;
-        let h = select(&ip(), ALL_ACCELS, &residual(&b), 10.0 * ug, &TH, &SEL, &Hypothesis::none());
+        let h = select(&ip(), ALL_ACCELS, &residual(&b), 10.0 * ug, &TH, &SEL, &Hypothesis::none(), AMBIGUITY_CHI2);
         assert_eq!(h.suspects, 1 << 4);
         assert!((h.errors(&residual(&b))[4] - b[4]).abs() < 1e-12);
         let quiet = [5.0 * ug, -3.0 * ug, 2.0 * ug, 0.0, 1.0 * ug, -4.0 * ug];
-        assert_eq!(select(&ip(), ALL_ACCELS, &quiet, 10.0 * ug, &TH, &SEL, &Hypothesis::none()).suspects, 0);
+        assert_eq!(select(&ip(), ALL_ACCELS, &quiet, 10.0 * ug, &TH, &SEL, &Hypothesis::none(), AMBIGUITY_CHI2).suspects, 0);
     }
 
     #[test]
