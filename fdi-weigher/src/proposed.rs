@@ -83,7 +83,13 @@ pub struct Weigh {
     last_weight: [f64; ACCELS],
     usable: SensorMask,
     coeff_version: u32,
+    /// The attribution of the previous evaluation, and for how many in a row it has stood.
+    last_suspects: SensorMask,
+    stable: u32,
 }
+
+/// Evaluations (a tenth of a second each) an attribution must stand before weights follow it.
+pub const STABLE_EVALUATIONS: u32 = 5;
 
 impl Weigh {
     pub fn new(cfg: WeighingConfig) -> Self {
@@ -100,6 +106,8 @@ impl Weigh {
             last_weight: [1.0; ACCELS],
             usable: icd::frames::ALL_ACCELS,
             coeff_version: 0,
+            last_suspects: 0,
+            stable: 0,
         }
     }
 
@@ -144,7 +152,19 @@ impl Weigh {
                 // Said once per episode: until the explanations in question change.
                 events.push(EventFrame::new(EventKind::Ambiguous, Stage::FdiWeigher, seq, t_ns).with_values(a as f64, b as f64));
             }
-            self.window_error = self.hypothesis.errors(&self.window.mean());
+            // Weights follow an attribution only once it has stood for STABLE_EVALUATIONS:
+            // near an ambiguity the best explanation of a sliding window flickers, and each
+            // flicker weighed healthy sensors down (measured: two opposite pairs ended 2 km
+            // worse than the classical scheme with nothing corrected). A large fault is out
+            // within three frames anyway (suspension on the per-sample test).
+            let same = self.hypothesis.ambiguity.is_none() && self.hypothesis.suspects == self.last_suspects;
+            self.stable = if same { self.stable.saturating_add(1) } else { 0 };
+            self.last_suspects = if self.hypothesis.ambiguity.is_none() { self.hypothesis.suspects } else { 0 };
+            self.window_error = if self.stable + 1 >= STABLE_EVALUATIONS || self.hypothesis.suspects == 0 {
+                self.hypothesis.errors(&self.window.mean())
+            } else {
+                [0.0; ACCELS]
+            };
             for i in 0..ACCELS {
                 let e = self.window_error[i];
                 // 10 % hysteresis at the band edges: keep the weight while either side allows it.

@@ -317,14 +317,29 @@ fn isolated(r: &Report) -> Vec<u32> {
     r.sensors.iter().filter(|s| s.isolated).map(|s| s.id).collect()
 }
 
+/// Two small faults (table 5's 250 µg + 400 µg): on an opposite pair, separable from every
+/// rival explanation, both are corrected; on the paper's adjacent pair, which has a twin
+/// within the noise (issue 12), the graph says it is ambiguous, naming the true pair, and
+/// corrects no healthy sensor.
 fn two_sensor_faults(opts: &GraphOptions) -> Outcome {
-    let text = "name = \"two-sensor-faults\"\nprofile = \"gto\"\n[[fault]]\nsensor = 1\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 0.25\n\
-        [[fault]]\nsensor = 2\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 0.4\n";
-    let r = fly(text, opts)?;
-    let c = corrected(&r);
-    let apogee = apogee_km(&r);
-    let passed = c == [1, 2] && apogee.abs() < 10.0;
-    Ok((passed, json!({ "corrected": c, "apogee_error_km": apogee }), format!("corrected sensors {c:?}, apogee {apogee:+.2} km")))
+    let pair = |j: u32, k: u32| {
+        format!(
+            "name = \"two-sensor-faults\"\nprofile = \"gto\"\n[[fault]]\nsensor = {j}\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 0.25\n\
+             [[fault]]\nsensor = {k}\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 0.4\n"
+        )
+    };
+    let opposite = fly(&pair(1, 4), opts)?;
+    let c = corrected(&opposite);
+    let apogee = apogee_km(&opposite);
+    let adjacent = fly(&pair(1, 2), opts)?;
+    let held = corrected(&adjacent);
+    let said = adjacent.events.iter().any(|e| e.kind == "ambiguous" && e.detail.contains("1+2"));
+    let passed = c == [1, 4] && apogee.abs() < 10.0 && said && held.iter().all(|s| *s == 1 || *s == 2);
+    Ok((
+        passed,
+        json!({ "corrected": c, "apogee_error_km": apogee, "adjacent_said_ambiguous": said, "adjacent_corrected": held }),
+        format!("opposite pair: corrected sensors {c:?}, apogee {apogee:+.2} km; adjacent pair said ambiguous: {said}, corrected {held:?}"),
+    ))
 }
 
 fn beyond_isolation_limit(opts: &GraphOptions) -> Outcome {
