@@ -1,7 +1,7 @@
 //! The proposed scheme's weighing: fault attribution on a two-second window, the weight
 //! rule, fast suspension on per-sample detection, and reinstatement.
 
-use crate::weight_rule::{Verdict, weight_for};
+use crate::weight_rule::weight_with_hysteresis;
 use attribution::{Hypothesis, ResidualWindow, select};
 use icd::ACCELS;
 use icd::frames::{EventFrame, EventKind, SensorMask};
@@ -166,19 +166,7 @@ impl Weigh {
                 [0.0; ACCELS]
             };
             for i in 0..ACCELS {
-                let e = self.window_error[i];
-                // 10 % hysteresis at the band edges: keep the weight while either side allows it.
-                let keep = [weight_for(e * 0.9), weight_for(e * 1.1)].iter().any(|v| match v {
-                    Verdict::Weight(w) => *w == self.table_weight[i],
-                    Verdict::Isolate => self.table_weight[i] == 0.0,
-                });
-                if keep {
-                    continue;
-                }
-                match weight_for(e) {
-                    Verdict::Weight(w) => self.table_weight[i] = w,
-                    Verdict::Isolate => self.table_weight[i] = 0.0,
-                }
+                self.table_weight[i] = weight_with_hysteresis(self.window_error[i], self.table_weight[i]);
             }
         }
         for i in 0..ACCELS {

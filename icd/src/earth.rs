@@ -27,6 +27,30 @@ pub fn gravity_j2(r: &Vector3<f64>) -> Vector3<f64> {
     )
 }
 
+/// The J2 gravity potential, U = −μ/r · (1 − J2 (Re/r)² P₂(z/r)) with P₂(x) = (3x² − 1)/2:
+/// the closed form `gravity_j2` must be the negative gradient of (tested numerically).
+pub fn potential_j2(r: &Vector3<f64>) -> f64 {
+    let rn = r.norm();
+    let sin_lat = r.z / rn;
+    -MU_M3PS2 / rn * (1.0 - J2 * (RE_M / rn).powi(2) * 0.5 * (3.0 * sin_lat * sin_lat - 1.0))
+}
+
+/// Free fall under J2 gravity by classical fourth-order Runge–Kutta, `steps` steps of
+/// `dt_s`: the reference the navigator's own integrator is tested against (its step can
+/// be taken far finer than the navigator's frame interval).
+pub fn coast_rk4(r: Vector3<f64>, v: Vector3<f64>, dt_s: f64, steps: usize) -> (Vector3<f64>, Vector3<f64>) {
+    let (mut r, mut v) = (r, v);
+    for _ in 0..steps {
+        let (k1r, k1v) = (v, gravity_j2(&r));
+        let (k2r, k2v) = (v + k1v * (0.5 * dt_s), gravity_j2(&(r + k1r * (0.5 * dt_s))));
+        let (k3r, k3v) = (v + k2v * (0.5 * dt_s), gravity_j2(&(r + k2r * (0.5 * dt_s))));
+        let (k4r, k4v) = (v + k3v * dt_s, gravity_j2(&(r + k3r * dt_s)));
+        r += (k1r + k2r * 2.0 + k3r * 2.0 + k4r) * (dt_s / 6.0);
+        v += (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (dt_s / 6.0);
+    }
+    (r, v)
+}
+
 /// Osculating two-body elements at a state, as the injection report states them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OrbitElements {
@@ -98,5 +122,63 @@ mod tests {
         assert!(el.eccentricity < 1e-12);
         assert!((el.apogee_km - 820.0).abs() < 1e-6 && (el.perigee_km - 820.0).abs() < 1e-6);
         assert!((el.inclination_deg - 90.0).abs() < 1e-9);
+    }
+
+    /// The closed form is the potential's negative gradient at points of every latitude
+    /// (central differences with a 1-m step: truncation ~h²·|∇³U| ≈ 1e-13 m/s², rounding
+    /// ~ε·|U|/h ≈ 1e-8 m/s²; J2's own term is ~1e-2 m/s², so 1e-7 catches any error in it).
+    #[test]
+    fn j2_gravity_is_the_gradient_of_the_j2_potential() {
+        let h = 1.0;
+        for (alt_m, lat_deg, lon_deg) in [(0.0, 0.0, 0.0), (500e3, 51.6, 30.0), (2000e3, -80.0, 200.0), (35_786e3, 10.0, 95.0)] {
+            let (lat, lon) = (f64::to_radians(lat_deg), f64::to_radians(lon_deg));
+            let r = Vector3::new(lat.cos() * lon.cos(), lat.cos() * lon.sin(), lat.sin()) * (RE_M + alt_m);
+            let g = gravity_j2(&r);
+            for axis in 0..3 {
+                let mut step = Vector3::zeros();
+                step[axis] = h;
+                let numeric = -(potential_j2(&(r + step)) - potential_j2(&(r - step))) / (2.0 * h);
+                assert!((g[axis] - numeric).abs() < 1e-7, "alt {alt_m} lat {lat_deg}: axis {axis}: {} vs {numeric}", g[axis]);
+            }
+        }
+    }
+
+    /// Against the physics, not against ourselves: the secular regression of the node of an
+    /// inclined circular orbit under J2, dΩ/dt = −(3/2)·n·J2·(Re/a)²·cos i (the first-order
+    /// secular rate of any astrodynamics text, with e = 0), is −5.0°/day at 500 km and 51.6°. Flown for one day with the RK4 reference
+    /// and compared at ascending-node crossings (which removes the short-period terms of the
+    /// node), the measured rate agrees to 1 %: the first-order theory neglects terms of order
+    /// J2 ≈ 1e-3 and the osculating a differs from the mean by ~J2·Re²/a, both ≪ 1 %. Gravity
+    /// without J2 gives no regression at all; a J2 term off by a factor misses by that factor.
+    #[test]
+    fn an_inclined_orbit_regresses_its_node_at_the_rate_j2_theory_gives() {
+        let (a, inc) = (RE_M + 500e3, 51.6f64.to_radians());
+        let n = (MU_M3PS2 / (a * a * a)).sqrt();
+        let theory = -1.5 * n * J2 * (RE_M / a).powi(2) * inc.cos();
+        let v0 = (MU_M3PS2 / a).sqrt();
+        let (mut r, mut v) = (Vector3::new(a, 0.0, 0.0), Vector3::new(0.0, v0 * inc.cos(), v0 * inc.sin()));
+        let node = |r: &Vector3<f64>, v: &Vector3<f64>| {
+            let h = r.cross(v);
+            (h.x).atan2(-h.y)
+        };
+        let dt = 2.0;
+        let (mut t, mut crossings) = (0.0, Vec::new());
+        while t < 86_400.0 {
+            let (r1, v1) = coast_rk4(r, v, dt, 1);
+            if r.z < 0.0 && r1.z >= 0.0 {
+                crossings.push((t, node(&r1, &v1)));
+            }
+            (r, v, t) = (r1, v1, t + dt);
+        }
+        let (t0, n0) = crossings[0];
+        let (t1, n1) = *crossings.last().unwrap();
+        let measured = (n1 - n0) / (t1 - t0);
+        assert!(crossings.len() >= 14, "{} crossings", crossings.len());
+        assert!(
+            (measured / theory - 1.0).abs() < 0.01,
+            "measured {:.4} deg/day vs theory {:.4}",
+            measured.to_degrees() * 86_400.0,
+            theory.to_degrees() * 86_400.0
+        );
     }
 }

@@ -134,17 +134,27 @@ mod tests {
         EstFrame { seq, t_ns: (seq + 1) * 2_500_000, dt_ns: 2_500_000, f_body_mps2: f, gyro_rad: gyro, ..Default::default() }
     }
 
+    /// NA-2 against an independent integration: 600 s of free fall on an inclined (51.6°)
+    /// orbit at 400 Hz, against `icd::earth::coast_rk4` at a tenth of the step. The
+    /// navigator's trapezoid rule is velocity Verlet, whose global position error over t
+    /// is about r·(nΔt)²·n·t/12 ≈ 3e-6 m here (n = 1.1e-3 rad/s, Δt = 2.5 ms), and the f64
+    /// rounding of 240 000 additions to r ≈ 7e6 m is at most 2e-4 m: 1 cm holds both with
+    /// margin. Without J2 the navigator lands ~2 km off (½·1e-2 m/s²·600²); a first-order
+    /// (Euler) step, ~r·(nΔt)·n·t ≈ 10 m off.
     #[test]
-    fn free_fall_conserves_the_orbit() {
-        let mut nav = Navigator::new(&circular(500e3));
-        let before = nav.elements();
+    fn free_fall_follows_an_independent_fine_step_integration() {
+        let (a, inc) = (RE_M + 500e3, 51.6f64.to_radians());
+        let v0 = (MU_M3PS2 / a).sqrt();
+        let start =
+            Alignment { r_eci_m: [a, 0.0, 0.0], v_eci_mps: [0.0, v0 * inc.cos(), v0 * inc.sin()], q_body_to_eci: [1.0, 0.0, 0.0, 0.0] };
+        let mut nav = Navigator::new(&start);
         let mut ev = Vec::new();
         for k in 0..400 * 600 {
             nav.step(&est(k, [0.0; 3], [0.0; 3]), &mut ev).unwrap();
         }
-        let after = nav.elements();
-        // J2 makes the osculating elements breathe by a few km; the integrator adds far less.
-        assert!((after.semi_major_axis_m - before.semi_major_axis_m).abs() < 15e3, "{before:?} {after:?}");
+        let (r, v) = icd::earth::coast_rk4(Vector3::from(start.r_eci_m), Vector3::from(start.v_eci_mps), 0.00025, 4000 * 600);
+        assert!((nav.position() - r).norm() < 0.01, "position {} m off the reference", (nav.position() - r).norm());
+        assert!((nav.velocity() - v).norm() < 1e-5, "velocity {} m/s off the reference", (nav.velocity() - v).norm());
         assert!(ev.is_empty());
     }
 

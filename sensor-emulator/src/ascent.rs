@@ -297,21 +297,44 @@ mod tests {
         (a.r, a.v)
     }
 
+    /// The truth arrives where the steering was solved to: the shooting stops when the
+    /// coarse copy (RK4 at 0.5 s) misses by under 0.05 in its scaled units (50 m of
+    /// altitude, 0.05 m/s, 0.0005° of flight-path angle and of inclination), and the truth's
+    /// fine step (1.25 ms) differs from the coarse copy only by the coarse step's RK4 error,
+    /// ~h⁴ — measured ~1e-7 of those units; 0.01 is allowed. So the truth misses by under
+    /// 0.06 in each unit: 0.06 m/s is 4 km of GTO apogee (∂r_a/∂v_p = v_p(r_a + r_p)²/μ ≈
+    /// 61 km per m/s), where the old bounds admitted 3000 km.
+    fn reaches_its_target(ascent: Ascent, target: InjectionTarget) {
+        let x = Vector4::new(ascent.steering.theta_a_rad, ascent.steering.theta_b_rad, ascent.vehicle.upper_throttle, azimuth_of(&ascent));
+        let solver_miss = miss(&ascent.vehicle, &target, &x).unwrap();
+        assert!(solver_miss.abs().max() < 0.05, "the solver's own tolerance: {solver_miss:?}");
+        let (r, v) = fly(ascent, 400.0);
+        let el = orbit_elements(&r, &v);
+        let truth_miss = Vector4::new(
+            (r.norm() - RE_M - target.altitude_m) / 1e3,
+            v.norm() - target.speed_mps,
+            (el.flight_path_angle_deg - target.flight_path_deg) / 0.01,
+            (el.inclination_deg - target.inclination_deg) / 0.01,
+        );
+        assert!((truth_miss - solver_miss).abs().max() < 0.01, "coarse copy and truth part: {truth_miss:?} vs {solver_miss:?}");
+        assert!(truth_miss.abs().max() < 0.06, "truth {truth_miss:?} (solver {solver_miss:?}): {el:?}");
+    }
+
+    /// The azimuth the steering plane was built with, back from its downrange direction.
+    fn azimuth_of(a: &Ascent) -> f64 {
+        let up = a.plane.up;
+        let east = Vector3::z().cross(&up).normalize();
+        let north = up.cross(&east);
+        a.plane.downrange.dot(&east).atan2(a.plane.downrange.dot(&north))
+    }
+
     #[test]
     fn gto_truth_reaches_the_transfer_orbit() {
-        let (r, v) = fly(Ascent::gto(1.0 / 800.0), 400.0);
-        let el = orbit_elements(&r, &v);
-        assert!((150.0..=250.0).contains(&el.perigee_km), "{el:?}");
-        assert!((33_000.0..=39_000.0).contains(&el.apogee_km), "{el:?}");
-        assert!((17.0..=22.0).contains(&el.inclination_deg), "{el:?}");
+        reaches_its_target(Ascent::gto(1.0 / 800.0), InjectionTarget::at_perigee(180.0, 36_000.0, 19.4));
     }
 
     #[test]
     fn polar_truth_reaches_the_polar_orbit() {
-        let (r, v) = fly(Ascent::polar(1.0 / 800.0), 400.0);
-        let el = orbit_elements(&r, &v);
-        assert!((780.0..=880.0).contains(&el.perigee_km), "{el:?}");
-        assert!((780.0..=880.0).contains(&el.apogee_km), "{el:?}");
-        assert!((97.5..=100.0).contains(&el.inclination_deg), "{el:?}");
+        reaches_its_target(Ascent::polar(1.0 / 800.0), InjectionTarget::at_perigee(820.0, 820.0, 98.7));
     }
 }

@@ -454,10 +454,13 @@ fn second_publisher(opts: &GraphOptions) -> Outcome {
         }
         std::thread::sleep(Duration::from_millis(20));
     }
+    let up = processes_mentioning(&run_id).len() >= 5;
     let attempt =
         bus::Bus::open(&run_id, &run_dir, "intruder").and_then(|b| b.outbox::<icd::frames::RawFrame>(&icd::services::RAW, 1).map(|_| ()));
-    let refused = attempt.is_err();
+    // Refused for the reason that matters — the stream's one publisher slot is taken — not
+    // for any error (a graph that never came up, a service not found, a timeout).
     let reason = attempt.err().map(|e| e.0).unwrap_or_else(|| "accepted".into());
+    let refused = up && reason.contains("ExceedsMaxSupportedPublishers");
     bus::signals::request_termination();
     let result = flight.join().map_err(|_| "the flight thread panicked".to_string())?;
     bus::signals::clear_termination();
@@ -465,7 +468,7 @@ fn second_publisher(opts: &GraphOptions) -> Outcome {
     let clean = graph::leftover_shm_files(&run_id).is_empty() && !Path::new(&runs_root().join(&run_id)).exists();
     Ok((
         refused && flew && clean,
-        json!({ "refused": refused, "reason": reason, "left_clean": clean }),
+        json!({ "graph_up": up, "refused": refused, "reason": reason, "left_clean": clean }),
         format!("second publisher on raw refused: {refused} ({})", reason.lines().next().unwrap_or_default()),
     ))
 }

@@ -17,19 +17,24 @@ use crate::record::FlightRecorder;
 use crate::report::{Event, Report, RestartReport, SlowReport};
 use crate::restart::{Decision, Degraded, RestartPolicy, RestartTracker};
 use bus::ports::GraphServices;
-use bus::ports::iox_prefix;
 use bus::{Bus, BusError, Connect, Inbox, Outbox, SeqInbox, signals};
 use icd::frames::{CoeffUpdate, ControlFrame, ControlKind, EventFrame, Heartbeat, NavFrame, StageState, TruthFrame};
 use icd::run::Pace;
 use icd::services::{COEFF, CONTROL, EVENTS, HEARTBEAT, NAV, TRUTH};
 use icd::stage::Stage;
 use std::collections::{BTreeMap, BTreeSet};
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::ExitStatus;
 use std::time::{Duration, Instant};
 
+mod children;
 mod recovery;
+mod run_files;
+
+pub use children::OFF_PATH_NICE;
+use children::{Children, log_tail};
+pub(crate) use run_files::RunFiles;
+pub use run_files::{clean_stale_runs, default_bin_dir, leftover_shm_files, remove_run_files};
 
 #[derive(Debug, Clone)]
 pub struct GraphOptions {
@@ -121,252 +126,11 @@ impl From<BusError> for FlightError {
     }
 }
 
-/// Where the stage executables are: `HEXAD_BIN_DIR`, else beside this executable (a test
-/// binary in `target/*/deps` looks one folder up).
-pub fn default_bin_dir() -> PathBuf {
-    if let Some(d) = std::env::var_os("HEXAD_BIN_DIR") {
-        return PathBuf::from(d);
-    }
-    let exe = std::env::current_exe().unwrap_or_default();
-    let dir = exe.parent().map(Path::to_path_buf).unwrap_or_default();
-    if dir.file_name().is_some_and(|n| n == "deps") { dir.parent().map(Path::to_path_buf).unwrap_or(dir) } else { dir }
-}
-
-/// The run's private folder and shared-memory files; removed when dropped.
-pub(crate) struct RunFiles {
-    run_id: String,
-    run_dir: PathBuf,
-}
-
-impl RunFiles {
-    pub(crate) fn create(run_id: &str, run_dir: &Path) -> std::io::Result<RunFiles> {
-        std::fs::create_dir_all(run_dir)?;
-        std::fs::write(run_dir.join("supervisor.pid"), std::process::id().to_string())?;
-        Ok(RunFiles { run_id: run_id.to_string(), run_dir: run_dir.to_path_buf() })
-    }
-}
-
-impl Drop for RunFiles {
-    fn drop(&mut self) {
-        remove_run_files(&self.run_id, &self.run_dir);
-    }
-}
-
-/// Removes a run's folder and every shared-memory file with its prefix.
-pub fn remove_run_files(run_id: &str, run_dir: &Path) {
-    let _ = std::fs::remove_dir_all(run_dir);
-    for f in leftover_shm_files(run_id) {
-        let _ = std::fs::remove_file(f);
-    }
-}
-
-/// Shared-memory files of a run still on the machine (for tests and drills).
-pub fn leftover_shm_files(run_id: &str) -> Vec<PathBuf> {
-    let prefix = iox_prefix(run_id);
-    std::fs::read_dir("/dev/shm")
-        .map(|rd| rd.flatten().filter(|e| e.file_name().to_string_lossy().starts_with(&prefix)).map(|e| e.path()).collect())
-        .unwrap_or_default()
-}
-
-/// Removes what earlier runs left when their supervisor was killed: a run folder whose
-/// supervisor pid is no longer alive, with its shared memory.
-pub fn clean_stale_runs() -> Vec<String> {
-    let mut cleaned = Vec::new();
-    let Ok(entries) = std::fs::read_dir(runs_root()) else {
-        return cleaned;
-    };
-    for e in entries.flatten() {
-        let dir = e.path();
-        let run_id = e.file_name().to_string_lossy().to_string();
-        let alive = std::fs::read_to_string(dir.join("supervisor.pid"))
-            .ok()
-            .and_then(|p| p.trim().parse::<i32>().ok())
-            // SAFETY: kill with signal 0 only checks that the process exists.
-            .is_some_and(|pid| unsafe { libc::kill(pid, 0) } == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM));
-        let young = e.metadata().and_then(|m| m.modified()).is_ok_and(|t| t.elapsed().unwrap_or_default() < Duration::from_secs(2));
-        if !alive && !young {
-            remove_run_files(&run_id, &dir);
-            cleaned.push(run_id);
-        }
-    }
-    cleaned
-}
-
 /// How often the flight loop looks over the run's ports for foreign ones.
 const FOREIGN_SCAN: Duration = Duration::from_millis(200);
 
 /// How often the flight loop looks for exited children.
 const EXIT_POLL: Duration = Duration::from_millis(2);
-
-/// The nice value of the stages off the latency path (the calibrator), in realtime pace.
-pub const OFF_PATH_NICE: i32 = 5;
-
-/// Spawns one stage process: its own process group, killed by the kernel if the
-/// supervisor dies, stderr to its log (`<stage>.log`, then `<stage>.<n>.log` after the
-/// n-th restart).
-fn spawn_one(stage: Stage, args: &[&Path], opts: &GraphOptions, pace: Pace, restart: u32) -> Result<StageProcess, FlightError> {
-    let exe = opts.bin_dir.join(stage.executable());
-    let mut cmd = Command::new(&exe);
-    cmd.args(args).stdin(Stdio::null()).stdout(Stdio::null()).process_group(0);
-    let log = match &opts.log_dir {
-        Some(dir) => {
-            let name = if restart == 0 { format!("{}.log", stage.name()) } else { format!("{}.{restart}.log", stage.name()) };
-            let path = dir.join(name);
-            let file = std::fs::File::create(&path).map_err(|e| FlightError::Launch(format!("{}: {e}", path.display())))?;
-            cmd.stderr(file);
-            Some(path)
-        }
-        None => None,
-    };
-    // Children never outlive the supervisor; pinned to its core, or free of the
-    // supervisor's own pinning.
-    bench::placement::tie_and_place_child(&mut cmd, opts.cpu_of.iter().find(|(s, _)| *s == stage).map(|(_, c)| *c));
-    if stage == Stage::Calibrator && pace == Pace::Realtime {
-        // Off the latency path (its updates take effect frames later): where it shares a
-        // core with the path, the path's stages go first. Not in fast pace, where the
-        // throughput needs every stage's share of the cores (measured: it cost there).
-        // SAFETY: setpriority is async-signal-safe.
-        unsafe {
-            cmd.pre_exec(|| {
-                libc::setpriority(libc::PRIO_PROCESS, 0, OFF_PATH_NICE);
-                Ok(())
-            });
-        }
-    }
-    let child = cmd
-        .spawn()
-        .map_err(|e| FlightError::Launch(format!("{}: {e} (build the workspace first: cargo build --release)", exe.display())))?;
-    tracing::debug!(%stage, pid = child.id(), restart, "spawned");
-    Ok(StageProcess { stage, child, log, exit: None })
-}
-
-struct StageProcess {
-    stage: Stage,
-    child: Child,
-    log: Option<PathBuf>,
-    exit: Option<ExitStatus>,
-}
-
-/// The children of the supervisor; stopped (SIGTERM → SIGKILL) when dropped.
-struct Children {
-    procs: Vec<StageProcess>,
-    grace: Duration,
-    /// Exits seen but not yet handled.
-    pending: Vec<(Stage, ExitStatus, Option<PathBuf>)>,
-    pace: Pace,
-}
-
-impl Children {
-    fn spawn(run_json: &Path, opts: &GraphOptions, pace: Pace) -> Result<Children, FlightError> {
-        let mut children = Children { procs: Vec::new(), grace: opts.stop_grace, pending: Vec::new(), pace };
-        for stage in Stage::GRAPH {
-            let p = spawn_one(stage, &[run_json], opts, pace, 0)?;
-            children.procs.push(p);
-        }
-        Ok(children)
-    }
-
-    /// Starts a stage again in place of its dead process.
-    fn respawn(&mut self, stage: Stage, args: &[&Path], opts: &GraphOptions, restart: u32) -> Result<u32, FlightError> {
-        let p = spawn_one(stage, args, opts, self.pace, restart)?;
-        let pid = p.child.id();
-        match self.procs.iter_mut().find(|p| p.stage == stage) {
-            Some(slot) => *slot = p,
-            None => self.procs.push(p),
-        }
-        Ok(pid)
-    }
-
-    /// CPU seconds each live child has used so far, by pid.
-    fn cpu_s(&self) -> BTreeMap<u32, f64> {
-        self.procs.iter().filter_map(|p| Some((p.child.id(), bench::cpu::process_cpu_s(p.child.id())?))).collect()
-    }
-
-    fn pid(&self, stage: Stage) -> Option<i32> {
-        self.procs.iter().find(|p| p.stage == stage && p.exit.is_none()).map(|p| p.child.id() as i32)
-    }
-
-    /// Sends a signal to a live stage.
-    fn signal(&self, stage: Stage, sig: i32) {
-        if let Some(pid) = self.pid(stage) {
-            // SAFETY: signalling our own child by pid.
-            unsafe { libc::kill(pid, sig) };
-        }
-    }
-
-    /// Hands an exit back, to be handled later.
-    fn unpoll(&mut self, exit: (Stage, ExitStatus, Option<PathBuf>)) {
-        self.pending.push(exit);
-    }
-
-    /// A child that has exited since the last call.
-    fn poll_exit(&mut self) -> Option<(Stage, ExitStatus, Option<PathBuf>)> {
-        if !self.pending.is_empty() {
-            return Some(self.pending.remove(0));
-        }
-        for p in &mut self.procs {
-            if p.exit.is_none() {
-                if let Ok(Some(status)) = p.child.try_wait() {
-                    p.exit = Some(status);
-                    return Some((p.stage, status, p.log.clone()));
-                }
-            }
-        }
-        None
-    }
-
-    fn all_exited(&mut self) -> bool {
-        while self.poll_exit().is_some() {}
-        self.procs.iter().all(|p| p.exit.is_some())
-    }
-
-    fn signal_alive(&mut self, sig: i32) {
-        for p in &mut self.procs {
-            if p.exit.is_none() {
-                // SAFETY: signalling our own child by pid.
-                unsafe { libc::kill(p.child.id() as i32, sig) };
-            }
-        }
-    }
-
-    /// Waits up to `wait` for every child to exit by itself, then SIGTERM, then SIGKILL.
-    fn stop(&mut self, wait: Duration) {
-        let deadline = Instant::now() + wait;
-        while !self.all_exited() && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(2));
-        }
-        if self.all_exited() {
-            return;
-        }
-        self.signal_alive(libc::SIGTERM);
-        let deadline = Instant::now() + self.grace;
-        while !self.all_exited() && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        if !self.all_exited() {
-            tracing::warn!("stages still alive after SIGTERM and {:?}: SIGKILL", self.grace);
-            self.signal_alive(libc::SIGKILL);
-            for p in &mut self.procs {
-                if p.exit.is_none() {
-                    p.exit = p.child.wait().ok();
-                }
-            }
-        }
-    }
-}
-
-impl Drop for Children {
-    fn drop(&mut self) {
-        self.stop(Duration::ZERO);
-    }
-}
-
-fn log_tail(path: &Option<PathBuf>) -> String {
-    let Some(p) = path else { return String::new() };
-    let text = std::fs::read_to_string(p).unwrap_or_default();
-    let lines: Vec<_> = text.lines().rev().take(8).collect();
-    lines.into_iter().rev().collect::<Vec<_>>().join("\n")
-}
 
 struct Progress(Option<indicatif::ProgressBar>);
 

@@ -191,4 +191,48 @@ mod tests {
         let with: Vec<_> = Stage::GRAPH.into_iter().filter(|s| Degraded::of(*s).is_some()).collect();
         assert_eq!(with, [Stage::FdiWeigher, Stage::Calibrator]);
     }
+
+    /// SU-8's defaults (DESIGN §6): 3 restarts per stage and 6 in all within 60 s, backing
+    /// off from 50 ms, doubling, capped at 2 s.
+    #[test]
+    fn the_default_policy_is_3_per_stage_and_6_in_all_within_60_s_backing_off_50_ms_to_2_s() {
+        let p = RestartPolicy::default();
+        assert_eq!((p.max_restarts, p.global_max_restarts, p.window_s, p.backoff_initial_s, p.backoff_max_s), (3, 6, 60.0, 0.05, 2.0));
+        let mut t = RestartTracker::new(p);
+        let backoffs: Vec<_> = (0..3)
+            .map(|k| match t.on_failure(Stage::Compensator, 10.0 * k as f64) {
+                Decision::Restart { after_s, .. } => after_s,
+                d => panic!("{d:?}"),
+            })
+            .collect();
+        assert_eq!(backoffs, [0.05, 0.1, 0.2]);
+        assert!(matches!(t.on_failure(Stage::Compensator, 59.0), Decision::Stop { .. }), "the fourth within 60 s");
+        // The cap: 50 ms · 2^(n−1) reaches 2 s at the seventh restart (3.2 s, capped).
+        let mut long = RestartTracker::new(RestartPolicy { max_restarts: 10, global_max_restarts: 10, ..p });
+        let last = (0..7).map(|k| long.on_failure(Stage::Navigator, k as f64)).last().unwrap();
+        assert_eq!(last, Decision::Restart { after_s: 2.0, attempt: 7 });
+        // Six in all: the seventh failure across stages within 60 s escalates.
+        let mut all = RestartTracker::new(p);
+        for (k, s) in [Stage::Compensator, Stage::Navigator, Stage::SensorEmulator].iter().cycle().take(6).enumerate() {
+            assert!(matches!(all.on_failure(*s, k as f64), Decision::Restart { .. }), "failure {k}");
+        }
+        assert!(matches!(all.on_failure(Stage::Navigator, 6.0), Decision::Stop { ref reason } if reason.contains("7 restarts")));
+    }
+
+    /// The window's edges: a failure exactly `window_s` after an earlier one still counts it
+    /// (the window is closed), one a microsecond later does not.
+    #[test]
+    fn the_window_holds_a_failure_exactly_window_s_old_and_not_one_older() {
+        let p = RestartPolicy::default();
+        let mut at_edge = RestartTracker::new(p);
+        for t in [0.0, 1.0, 2.0] {
+            at_edge.on_failure(Stage::Navigator, t);
+        }
+        assert!(matches!(at_edge.on_failure(Stage::Navigator, 60.0), Decision::Stop { .. }));
+        let mut past = RestartTracker::new(p);
+        for t in [0.0, 1.0, 2.0] {
+            past.on_failure(Stage::Navigator, t);
+        }
+        assert_eq!(past.on_failure(Stage::Navigator, 60.000_001), Decision::Restart { after_s: 0.2, attempt: 3 });
+    }
 }

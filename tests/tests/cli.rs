@@ -205,16 +205,31 @@ fn bench_measures_every_figure_and_keeps_the_contract() {
         assert_eq!(duration_s, if cpu_run { 1.0 } else { 0.5 }, "{l}");
         assert_eq!(frames, (l["rate_hz"].as_f64().unwrap() * duration_s) as u64);
         assert_eq!((l["graph_frames_lost"].as_u64(), l["bare_frames_lost"].as_u64()), (Some(0), Some(0)), "{l}");
-        let (g, b) = (&l["graph_us"], &l["bare_us"]);
-        assert!(
-            g["p50"].as_f64().unwrap() > 0.0 && g["p50"].as_f64() <= g["p99"].as_f64() && g["p99"].as_f64() <= g["max"].as_f64(),
-            "{l}"
-        );
-        assert!(b["p50"].as_f64().unwrap() > 0.0 && b["p99"].as_f64() <= b["max"].as_f64(), "{l}");
+        // A latency no process graph can have is a clock or bookkeeping error: the path from
+        // the emitter to the navigator's output is four iceoryx2 hops, and the fastest hop
+        // measured on this machine (busy-polling) takes 0.7 µs — so no median below 2.8 µs,
+        // in the graph or in the bare chain of as many hops. And a median above a second
+        // at these rates would be a backlog of thousands of frames, which the zero frames
+        // lost above exclude.
+        for (name, h) in [("graph", &l["graph_us"]), ("bare", &l["bare_us"])] {
+            let p50 = h["p50"].as_f64().unwrap();
+            assert!((2.8..1e6).contains(&p50), "{name} p50 {p50} µs: {l}");
+        }
     }
+    // CPU read from the kernel: each stage's share between 0 and one whole core (a stage
+    // is one thread), the supervisor's within the machine's cores, the total the sum of its parts, and the
+    // whole no more than the machine's cores.
     let cpu = &j["cpu_percent"];
-    assert!(cpu["graph_total_at_1khz"].as_f64().unwrap() > 0.0 && cpu["bare_total_at_1khz"].as_f64().unwrap() > 0.0, "{cpu}");
-    assert_eq!(cpu["graph_at_1khz"].as_array().unwrap().len(), 6, "five stages and the supervisor");
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
+    let parts = cpu["graph_at_1khz"].as_array().unwrap();
+    assert_eq!(parts.len(), 6, "five stages and the supervisor");
+    let shares: Vec<f64> = parts.iter().map(|p| p[1].as_f64().unwrap()).collect();
+    for (p, c) in parts.iter().zip(&shares) {
+        let limit = if p[0] == "supervisor" { 100.0 * cores } else { 100.0 };
+        assert!((0.0..=limit * 1.05).contains(c), "{p}: {cpu}");
+    }
+    let total = cpu["graph_total_at_1khz"].as_f64().unwrap();
+    assert!((total - shares.iter().sum::<f64>()).abs() < 1.0 && total > 0.0 && total <= 100.0 * cores * 1.05, "{cpu}");
     assert_eq!(j["long_run"]["lost"], 0);
     let targets = j["targets"].as_array().unwrap();
     assert!(targets.iter().all(|t| t["met"].as_bool().unwrap() || t["bound"].is_string()), "an unmet target says what bounds it");

@@ -1,0 +1,194 @@
+//! The calibrator's evidence: the LSE residual taken back to the ground calibration, its
+//! attribution to at most two sensors on the judging grid (against a pre-onset baseline in
+//! the first window), the calibrator's own slow detector on those longer windows, and the
+//! joint estimates of the attributed sensors' errors.
+
+use super::*;
+
+impl Calibrator {
+    pub(super) fn residual_projector(&mut self, valid: SensorMask) -> Option<SMatrix<f64, ACCELS, ACCELS>> {
+        match self.projector {
+            Some((mask, p)) if mask == valid => Some(p),
+            _ => {
+                let p = icd::geometry::residual_projector(valid)?;
+                self.projector = Some((valid, p));
+                Some(p)
+            }
+        }
+    }
+
+    /// The frame's LSE residual as the ground calibration alone would have made it (the
+    /// correction in force for the frame's own coefficient set added back), over `valid`.
+    pub(super) fn ground_residual(
+        c: &CompFrame,
+        ip: &SMatrix<f64, ACCELS, ACCELS>,
+        valid: SensorMask,
+        inputs: &[f64; ACCELS],
+        in_force: &Corrections,
+    ) -> [f64; ACCELS] {
+        let m = nalgebra::SVector::<f64, ACCELS>::from_fn(|i, _| {
+            let x = inputs[i];
+            let ground = c.accel_mps2[i] + in_force.at(i, x);
+            if valid & (1 << i) != 0 { ground } else { 0.0 }
+        });
+        let r = ip * m;
+        std::array::from_fn(|i| r[i])
+    }
+
+    /// Feeds the evidence (or, while nothing is to be explained, the baseline) and, on the
+    /// judging grid, attributes the mean residual: at most two sensors, as the weigher does,
+    /// but over up to a whole window. In the first window after the onset the attribution
+    /// is on the change since the baseline, which takes out what the six sensors showed
+    /// before (their drift and ground-calibration residue, some 10–50 µg): that is when
+    /// near-equivalent pairs are told apart. Then the choice holds: later the baseline is
+    /// stale (the residue varies with the input — measured: judged against the drift floor
+    /// alone, the pair flipped to a near-equivalent one at the next staging).
+    pub(super) fn attribute(
+        &mut self,
+        seq: u64,
+        valid: SensorMask,
+        ip: &SMatrix<f64, ACCELS, ACCELS>,
+        r: &[f64; ACCELS],
+        something_to_explain: bool,
+    ) {
+        if !something_to_explain {
+            if valid != self.baseline_set {
+                self.baseline.clear();
+                self.recent.clear();
+                self.baseline_set = valid;
+            }
+            if let Some(older) = self.recent.push_evicting(r) {
+                self.baseline.push(&older);
+            }
+            self.evidence.clear();
+            self.hypothesis = None;
+            if seq % self.cfg.fit_every == 0 && self.slow_detection(valid) {
+                // The evidence starts with the window that showed it.
+                tracing::debug!(seq, "the calibrator's own detector: something to explain");
+                self.alarm = true;
+                self.evidence_set = valid;
+                for f in self.recent.frames() {
+                    self.evidence.push(f);
+                }
+                self.recent.clear();
+            }
+            return;
+        }
+        if valid != self.evidence_set {
+            tracing::debug!(seq, valid, was = self.evidence_set, "evidence restarts: new sensor set");
+            self.evidence.clear();
+            self.hypothesis = None;
+            self.evidence_set = valid;
+        }
+        if self.evidence.len() >= self.cfg.attribution_frames {
+            // The attribution is made; the evidence has done its work. Had the calibrator's
+            // own detector raised it and nothing is found, it was a false alarm: quiet again.
+            if self.alarm && self.hypothesis.as_ref().is_none_or(|h| h.suspects == 0 && h.ambiguity.is_none()) {
+                self.alarm = false;
+            }
+            return;
+        }
+        self.evidence.push(r);
+        let with_baseline = self.baseline_set == valid && self.baseline.len() >= self.cfg.min_fit_frames;
+        let reference = if with_baseline { self.baseline.mean() } else { [0.0; ACCELS] };
+        if seq % self.cfg.fit_every == 0
+            && self.evidence.len() >= self.cfg.min_fit_frames
+            && self.evidence.len() < self.cfg.attribution_frames
+        {
+            let n = self.evidence.len() as f64;
+            let white2 = self.cfg.sigma_white_mps2.powi(2);
+            let (baseline_noise2, drift2) = if with_baseline {
+                // A Gauss–Markov bias moves by σ·√(2·Δt/τ) over Δt ≪ τ.
+                let since_frames = n + self.baseline.len() as f64 / 2.0;
+                (
+                    white2 / self.baseline.len() as f64,
+                    self.cfg.sigma_bias_mps2.powi(2) * (2.0 * since_frames / self.cfg.bias_correlation_frames).min(1.0),
+                )
+            } else {
+                (0.0, self.cfg.sigma_bias_mps2.powi(2))
+            };
+            let sigma_mean = (white2 / n + baseline_noise2 + drift2).sqrt();
+            let mean = self.evidence.mean();
+            let change: [f64; ACCELS] = std::array::from_fn(|i| mean[i] - reference[i]);
+            let current = self.hypothesis.take().unwrap_or_else(Hypothesis::none);
+            // No stickiness while the evidence grows: near-equivalent pairs (measured: the
+            // table-5 adjacent pair and sensors 3 + 5 stay within 3 χ² of each other after
+            // 10 s) must be free to swap until the choice is final at the window's end.
+            // A judgement made on part of the evidence must beat its rivals by more: its noise
+            // model is least sure when there is least data (measured: a wrong pair led the
+            // true one by more than the plain margin 7 s into its evidence, and was acted on).
+            let young = (self.cfg.attribution_frames as f64 / n).max(1.0);
+            let h = select(
+                ip,
+                valid,
+                &change,
+                sigma_mean,
+                &self.detection,
+                &self.selection,
+                &Hypothesis::none(),
+                attribution::AMBIGUITY_CHI2 * young,
+            );
+            if tracing::enabled!(tracing::Level::TRACE) {
+                let top: Vec<_> = attribution::ranking(ip, valid, &change, sigma_mean, 2).into_iter().take(3).collect();
+                tracing::trace!(seq, ?top, sigma_mean_ug = sigma_mean / UG_MPS2, "pairs");
+            }
+            if h.suspects != current.suspects {
+                tracing::debug!(seq, suspects = h.suspects, was = current.suspects, with_baseline, "attribution on the evidence");
+            }
+            if let Some((a, b)) = h.ambiguity.filter(|now| current.ambiguity.is_none_or(|w| (w.0 | w.1) != (now.0 | now.1))) {
+                // Said once per episode: until the explanations in question change.
+                self.raised
+                    .push(EventFrame::new(icd::frames::EventKind::Ambiguous, Stage::Calibrator, seq, 0).with_values(a as f64, b as f64));
+            }
+            self.hypothesis = Some(h);
+        }
+    }
+
+    /// The calibrator's own detector, slower and finer than the weigher's two-second test: the
+    /// change of the mean residual over the last `window_frames` from the baseline before it,
+    /// tested against the detection threshold (χ² with n − 3 degrees of freedom, at the
+    /// flight's false-alarm probability) with the σ of that change: white noise averaged over
+    /// both windows, and the bias instability's drift from one to the other. A small fault the
+    /// weigher cannot see for minutes — a scale error in a coast, or early in a burn whose
+    /// thrust grows — is seen here within seconds of showing above that σ, and a pair of
+    /// faults the weigher rightly holds as ambiguous is still given to the evidence.
+    pub(super) fn slow_detection(&self, valid: SensorMask) -> bool {
+        let n = valid.count_ones() as usize;
+        if n < 5 || !self.recent.is_full() || self.baseline.len() < self.cfg.min_fit_frames || self.baseline_set != valid {
+            return false;
+        }
+        let (w, b) = (self.recent.len() as f64, self.baseline.len() as f64);
+        let white2 = self.cfg.sigma_white_mps2.powi(2);
+        // A Gauss–Markov bias moves by σ·√(2·Δt/τ) over Δt ≪ τ; Δt between the windows'
+        // centres.
+        let gap = (w + b) / 2.0;
+        let drift2 = self.cfg.sigma_bias_mps2.powi(2) * (2.0 * gap / self.cfg.bias_correlation_frames).min(1.0);
+        let sigma2 = white2 / w + white2 / b + drift2;
+        let (recent, base) = (self.recent.mean(), self.baseline.mean());
+        let change: f64 = (0..ACCELS).filter(|i| valid & (1 << i) != 0).map(|i| (recent[i] - base[i]).powi(2)).sum();
+        change / sigma2 > self.detection[n - 4]
+    }
+
+    /// Errors of the sensors of `tracked` (at most two: three unknowns would fit the
+    /// three-dimensional parity space exactly, noise included), estimated jointly by least
+    /// squares on the residual `r` — jointly, so that two faulty sensors do not leak into
+    /// each other's estimate.
+    pub(super) fn joint_estimates(
+        ip: &SMatrix<f64, ACCELS, ACCELS>,
+        valid: SensorMask,
+        r: &[f64; ACCELS],
+        tracked: SensorMask,
+    ) -> Option<[f64; ACCELS]> {
+        let cols: Vec<usize> = (0..ACCELS).filter(|i| tracked & valid & (1 << i) != 0).collect();
+        if cols.is_empty() || cols.len() > 2 || valid.count_ones() < 5 {
+            return None;
+        }
+        let a = nalgebra::DMatrix::from_fn(ACCELS, cols.len(), |row, k| ip[(row, cols[k])]);
+        let b = (a.transpose() * &a).try_inverse()? * a.transpose() * nalgebra::DVector::from_row_slice(r);
+        let mut out = [0.0; ACCELS];
+        for (k, &i) in cols.iter().enumerate() {
+            out[i] = b[k];
+        }
+        Some(out)
+    }
+}

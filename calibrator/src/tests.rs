@@ -1,0 +1,185 @@
+//! The calibrator's unit tests (CA-1..12 of DESIGN.md).
+
+use super::*;
+use icd::scenario::Scheme;
+
+fn config(enabled: bool) -> CalibratorConfig {
+    let (mut s, _) = Scenario::load("gto-nominal").unwrap();
+    s.scheme = if enabled { Scheme::PROPOSED } else { Scheme::CLASSICAL };
+    CalibratorConfig::from_scenario(&s)
+}
+
+#[test]
+fn frames_pair_by_seq_in_any_arrival_order() {
+    // A watermark for every frame (a quarter of the latency).
+    let mut cal = Calibrator::new(CalibratorConfig { latency_frames: 4, ..config(false) });
+    let mut up = Vec::new();
+    for s in 0..5 {
+        cal.push_comp(&CompFrame { seq: s, ..Default::default() });
+    }
+    cal.drain(&mut up, &mut Vec::new());
+    assert_eq!(cal.frames_done(), 0);
+    assert!(up.is_empty(), "no watermark before any work");
+    for s in [0, 1, 3, 4] {
+        cal.push_est(&EstFrame { seq: s, ..Default::default() });
+    }
+    cal.drain(&mut up, &mut Vec::new());
+    assert_eq!(cal.frames_done(), 4);
+    assert_eq!(up, [CoeffUpdate { watermark_seq: 5, ..Default::default() }]);
+}
+
+/// The compensator may run `latency_frames` ahead of the watermark: one goes out for
+/// every quarter of that, not for every frame — and never fewer, so it never waits long.
+#[test]
+fn a_watermark_goes_out_for_every_quarter_of_the_loop_latency() {
+    let mut cal = Calibrator::new(CalibratorConfig { latency_frames: 128, ..config(false) });
+    let mut sent = Vec::new();
+    for s in 0..200u64 {
+        cal.push_comp(&CompFrame { seq: s, ..Default::default() });
+        cal.push_est(&EstFrame { seq: s, ..Default::default() });
+        let mut up = Vec::new();
+        cal.drain(&mut up, &mut Vec::new());
+        sent.extend(up.iter().map(|u| u.watermark_seq));
+    }
+    assert_eq!(sent, [32, 64, 96, 128, 160, 192]);
+}
+
+/// A frame whose sensor `bias_on` carries `bias` (in its compensated output, as the
+/// weigher's suspect).
+fn frames(seq: u64, bias_on: usize, bias: f64, version: u32) -> (CompFrame, EstFrame) {
+    let h = hexad_h();
+    let mut accel: [f64; 6] = std::array::from_fn(|i| h[(i, 0)] * 20.0);
+    accel[bias_on] += bias;
+    let c = CompFrame { seq, coeff_version: version, valid: icd::frames::ALL_ACCELS, accel_mps2: accel, ..Default::default() };
+    let mut e = EstFrame { seq, f_body_mps2: [20.0, 0.0, 0.0], ..Default::default() };
+    if bias != 0.0 {
+        e.suspects = 1 << bias_on;
+        e.fault_estimate_mps2[bias_on] = bias;
+    }
+    (c, e)
+}
+
+/// A steady 10 mg error on a suspect becomes one update, 1 % close or better, applying
+/// `latency` frames after the frame it was decided on; then, once the compensator has
+/// applied it and the error is gone, nothing more.
+#[test]
+fn a_bias_on_a_suspect_becomes_one_update() {
+    let cfg = config(true);
+    let mut cal = Calibrator::new(cfg);
+    let mut out = Vec::new();
+    let b = 10.0 * MG_MPS2;
+    for seq in 0..450 {
+        let (c, e) = frames(seq, 2, b, 0);
+        cal.push_comp(&c);
+        cal.push_est(&e);
+    }
+    cal.drain(&mut out, &mut Vec::new());
+    let updates: Vec<_> = out.iter().filter(|u| u.sensors != 0).collect();
+    assert_eq!(updates.len(), 1, "{out:?}");
+    let u = *updates[0];
+    assert_eq!(u.sensors, 1 << 2);
+    assert!((u.dc0_mps2[2] - b).abs() < 0.01 * b, "{}", u.dc0_mps2[2]);
+    // Decided on frame 400 (a full second of data, on the quarter-second grid).
+    assert_eq!(u.watermark_seq, 401);
+    assert_eq!(u.effective_seq, 400 + cfg.latency_frames);
+    assert_eq!(out.last().unwrap().watermark_seq, 450);
+    out.clear();
+    for seq in 450..3000 {
+        let version = if seq >= u.effective_seq { 1 } else { 0 };
+        let (c, e) = frames(seq, 2, if version == 1 { 1e-6 } else { b }, version);
+        cal.push_comp(&c);
+        cal.push_est(&e);
+    }
+    cal.drain(&mut out, &mut Vec::new());
+    assert!(out.iter().all(|u| u.sensors == 0 && u.condemn == 0), "{out:?}");
+}
+
+/// Two biases fed with the weigher wrongly suspecting a healthy sensor (the largest plain
+/// residual) for its first two seconds; the compensator's part played at once. Returns
+/// the corrections in force at the end and the events raised.
+fn pair_with_a_wrong_suspect(j: usize, k: usize, wrong: usize) -> (Corrections, Vec<EventFrame>) {
+    let mut cal = Calibrator::new(config(true));
+    let h = hexad_h();
+    let ug = UG_MPS2;
+    let (mut out, mut events) = (Vec::new(), Vec::new());
+    let mut version = 0;
+    let mut in_force = Corrections::default();
+    // Beyond the 30-s evidence window: a judgement on part of it must beat its rivals
+    // by more (see `attribute`), the full window by AMBIGUITY_CHI2.
+    let frames = cal.cfg.attribution_frames as u64 + 2000;
+    for seq in 0..frames {
+        let mut accel: [f64; 6] = std::array::from_fn(|i| h[(i, 0)] * 20.0 - in_force.dc0_mps2[i]);
+        accel[j] += 250.0 * ug;
+        accel[k] += 400.0 * ug;
+        let c = CompFrame { seq, coeff_version: version, valid: icd::frames::ALL_ACCELS, accel_mps2: accel, ..Default::default() };
+        let mut e = EstFrame { seq, f_body_mps2: [20.0, 0.0, 0.0], ..Default::default() };
+        if seq < 800 {
+            e.suspects = 1 << wrong;
+            e.fault_estimate_mps2[wrong] = -266.0 * ug;
+        }
+        cal.push_comp(&c);
+        cal.push_est(&e);
+        cal.drain(&mut out, &mut events);
+        for u in out.drain(..) {
+            if u.version <= version {
+                continue;
+            }
+            version = u.version;
+            in_force = Corrections { dc0_mps2: u.dc0_mps2, dc1: u.dc1, dc2_per_mps2: u.dc2_per_mps2 };
+        }
+    }
+    (*cal.corrections(), events)
+}
+
+/// A pair the evidence tells apart once it has grown (sensors 1 and 4, opposite: its
+/// nearest rival is 47 µg away, ~3.8σ of a full window without baseline): ambiguous for
+/// its first seconds, held — the evidence is kept, not forgotten when the weigher stops
+/// suspecting — then the calibrator's own
+/// attribution corrects the right two, and the healthy suspect ends uncorrected.
+#[test]
+fn the_evidence_overrules_a_wrong_suspect() {
+    let ug = UG_MPS2;
+    let (t, _) = pair_with_a_wrong_suspect(0, 3, 1);
+    assert!((t.dc0_mps2[0] - 250.0 * ug).abs() < 5.0 * ug && (t.dc0_mps2[3] - 400.0 * ug).abs() < 5.0 * ug, "{t:?}");
+    assert_eq!(t.dc0_mps2[1], 0.0, "{t:?}");
+}
+
+/// The table-5 pair (sensors 1 and 2, adjacent, 400/250 = 1.6): it has a twin 11.8 µg
+/// away, within the evidence's noise — the calibrator says so (an `ambiguous` event
+/// naming the pair and its twin) and corrects neither, nor the wrong suspect.
+#[test]
+fn a_pair_within_noise_of_its_twin_is_ambiguous_and_left_alone() {
+    let (t, events) = pair_with_a_wrong_suspect(0, 1, 2);
+    assert_eq!(t, Corrections::default(), "{t:?}");
+    let said: Vec<_> = events.iter().filter(|e| e.kind == icd::frames::EventKind::Ambiguous as u32).collect();
+    assert!(!said.is_empty());
+    assert!(said.iter().any(|e| e.value as u8 == 0b11 || e.value2 as u8 == 0b11), "the true pair is one of the two: {said:?}");
+}
+
+#[test]
+fn an_error_past_the_isolation_limit_condemns_the_sensor() {
+    let mut cal = Calibrator::new(config(true));
+    let mut out = Vec::new();
+    for seq in 0..450 {
+        let (c, e) = frames(seq, 4, 2.0, 0);
+        cal.push_comp(&c);
+        cal.push_est(&e);
+    }
+    cal.drain(&mut out, &mut Vec::new());
+    let u = out.iter().find(|u| u.condemn != 0).expect("condemned");
+    assert_eq!((u.condemn, u.sensors), (1 << 4, 0));
+    assert_eq!(cal.corrections().dc0_mps2[4], 0.0, "no correction for a condemned sensor");
+}
+
+#[test]
+fn the_classical_scheme_only_counts() {
+    let mut cal = Calibrator::new(config(false));
+    let mut out = Vec::new();
+    for seq in 0..400 {
+        let (c, e) = frames(seq, 2, 0.1, 0);
+        cal.push_comp(&c);
+        cal.push_est(&e);
+    }
+    cal.drain(&mut out, &mut Vec::new());
+    assert_eq!(out, [CoeffUpdate { watermark_seq: 400, ..Default::default() }]);
+}

@@ -1,0 +1,78 @@
+//! A run's files: its private folder (with the supervisor's pid, how stale runs are told
+//! from live ones) and its prefixed shared-memory files, removed on every way out.
+
+use crate::plan::runs_root;
+use bus::ports::iox_prefix;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// Where the stage executables are: `HEXAD_BIN_DIR`, else beside this executable (a test
+/// binary in `target/*/deps` looks one folder up).
+pub fn default_bin_dir() -> PathBuf {
+    if let Some(d) = std::env::var_os("HEXAD_BIN_DIR") {
+        return PathBuf::from(d);
+    }
+    let exe = std::env::current_exe().unwrap_or_default();
+    let dir = exe.parent().map(Path::to_path_buf).unwrap_or_default();
+    if dir.file_name().is_some_and(|n| n == "deps") { dir.parent().map(Path::to_path_buf).unwrap_or(dir) } else { dir }
+}
+
+/// The run's private folder and shared-memory files; removed when dropped.
+pub(crate) struct RunFiles {
+    run_id: String,
+    run_dir: PathBuf,
+}
+
+impl RunFiles {
+    pub(crate) fn create(run_id: &str, run_dir: &Path) -> std::io::Result<RunFiles> {
+        std::fs::create_dir_all(run_dir)?;
+        std::fs::write(run_dir.join("supervisor.pid"), std::process::id().to_string())?;
+        Ok(RunFiles { run_id: run_id.to_string(), run_dir: run_dir.to_path_buf() })
+    }
+}
+
+impl Drop for RunFiles {
+    fn drop(&mut self) {
+        remove_run_files(&self.run_id, &self.run_dir);
+    }
+}
+
+/// Removes a run's folder and every shared-memory file with its prefix.
+pub fn remove_run_files(run_id: &str, run_dir: &Path) {
+    let _ = std::fs::remove_dir_all(run_dir);
+    for f in leftover_shm_files(run_id) {
+        let _ = std::fs::remove_file(f);
+    }
+}
+
+/// Shared-memory files of a run still on the machine (for tests and drills).
+pub fn leftover_shm_files(run_id: &str) -> Vec<PathBuf> {
+    let prefix = iox_prefix(run_id);
+    std::fs::read_dir("/dev/shm")
+        .map(|rd| rd.flatten().filter(|e| e.file_name().to_string_lossy().starts_with(&prefix)).map(|e| e.path()).collect())
+        .unwrap_or_default()
+}
+
+/// Removes what earlier runs left when their supervisor was killed: a run folder whose
+/// supervisor pid is no longer alive, with its shared memory.
+pub fn clean_stale_runs() -> Vec<String> {
+    let mut cleaned = Vec::new();
+    let Ok(entries) = std::fs::read_dir(runs_root()) else {
+        return cleaned;
+    };
+    for e in entries.flatten() {
+        let dir = e.path();
+        let run_id = e.file_name().to_string_lossy().to_string();
+        let alive = std::fs::read_to_string(dir.join("supervisor.pid"))
+            .ok()
+            .and_then(|p| p.trim().parse::<i32>().ok())
+            // SAFETY: kill with signal 0 only checks that the process exists.
+            .is_some_and(|pid| unsafe { libc::kill(pid, 0) } == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM));
+        let young = e.metadata().and_then(|m| m.modified()).is_ok_and(|t| t.elapsed().unwrap_or_default() < Duration::from_secs(2));
+        if !alive && !young {
+            remove_run_files(&run_id, &dir);
+            cleaned.push(run_id);
+        }
+    }
+    cleaned
+}
