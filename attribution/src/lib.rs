@@ -164,6 +164,15 @@ pub const STICKINESS_CHI2: f64 = 9.0;
 /// ambiguous between them.
 pub const AMBIGUITY_CHI2: f64 = 9.0;
 
+/// What a rival explanation that needs one more faulty sensor than the best pays in χ²
+/// before it makes the residual ambiguous: twice the log of the odds of one fault against
+/// two at once. With faults independent and each sensor's chance p of one in the period a
+/// residual covers, the odds are 6p : 15p² = 0.4/p; p = 0.02 — a pessimistic figure for
+/// navigation-grade accelerometers over a mission phase — gives 20 and 2·ln 20 ≈ 6. Without
+/// it each sensor's two neighbours, which explain all but 11 % of its parity signature, held
+/// every small single fault ambiguous until it had grown past 9/0.11 ≈ 81 χ².
+pub const MORE_FAULTS_CHI2: f64 = 6.0;
+
 /// Chooses the smallest suspect set (at most two) that explains the mean residual.
 /// `sigma_mean` is the noise σ of one component of the mean residual; `thresholds[k]` the
 /// χ² quantile for k + 1 degrees of freedom at the detection false-alarm probability (is
@@ -213,9 +222,17 @@ pub fn select(
             // A rival within noise of the best: an explanation of one or two sensors that
             // neither lies within the best nor holds it (those differ from it only by a
             // sensor the data says little of). Say so, and act on neither.
-            let rival = all.iter().find(|(_, h)| h.suspects & best.suspects != h.suspects && h.suspects & best.suspects != best.suspects);
+            // A rival that needs more faulty sensors than the best pays for the less likely
+            // coincidence ([`MORE_FAULTS_CHI2`]).
+            let gap = |l: f64, h: &Hypothesis| {
+                l - l_best + if h.suspects.count_ones() > best.suspects.count_ones() { MORE_FAULTS_CHI2 } else { 0.0 }
+            };
+            let rival = all
+                .iter()
+                .filter(|(_, h)| h.suspects & best.suspects != h.suspects && h.suspects & best.suspects != best.suspects)
+                .min_by(|x, y| gap(x.0, &x.1).total_cmp(&gap(y.0, &y.1)));
             if let Some((l_rival, rival)) = rival {
-                if l_rival - l_best < ambiguity_chi2 {
+                if gap(*l_rival, rival) < ambiguity_chi2 {
                     return Hypothesis::ambiguous(best.suspects, rival.suspects);
                 }
             }
@@ -302,6 +319,27 @@ mod tests {
         assert!((h.errors(&residual(&b))[4] - b[4]).abs() < 1e-12);
         let quiet = [5.0 * ug, -3.0 * ug, 2.0 * ug, 0.0, 1.0 * ug, -4.0 * ug];
         assert_eq!(select(&ip(), ALL_ACCELS, &quiet, 10.0 * ug, &TH, &SEL, &Hypothesis::none(), AMBIGUITY_CHI2).suspects, 0);
+    }
+
+    /// A small single fault (χ² 50 at σ 10 µg: 100 µg on one sensor, P_ii = 1/2) is one
+    /// suspect, not ambiguous: its two neighbours leave 11 % of its χ² (5.6), within 9 of the
+    /// single's ~0, but a pair pays MORE_FAULTS_CHI2 for needing two faults. Without that
+    /// price every such fault was held for the whole flight. Two equally likely explanations
+    /// — a pair and its pair twin — pay nothing against each other (the test above).
+    #[test]
+    fn a_small_single_fault_is_not_held_ambiguous_against_its_neighbours() {
+        let ug = icd::UG_MPS2;
+        for k in 0..ACCELS {
+            let mut b = [0.0; ACCELS];
+            b[k] = 100.0 * ug;
+            let r = residual(&b);
+            let h = select(&ip(), ALL_ACCELS, &r, 10.0 * ug, &TH, &SEL, &Hypothesis::none(), AMBIGUITY_CHI2);
+            assert_eq!((h.suspects, h.ambiguity), (1 << k, None), "sensor {}", k + 1);
+            let neighbours = (1 << ((k + 1) % ACCELS)) | (1 << ((k + 5) % ACCELS));
+            let pairs = ranking(&ip(), ALL_ACCELS, &r, 10.0 * ug, 2);
+            let left = pairs.iter().find(|(_, s)| *s == neighbours).unwrap().0;
+            assert!((left - 0.111 * 50.0).abs() < 0.1, "the neighbours leave {left}");
+        }
     }
 
     #[test]

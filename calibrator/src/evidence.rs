@@ -46,6 +46,7 @@ impl Calibrator {
     pub(super) fn attribute(
         &mut self,
         seq: u64,
+        t_ns: u64,
         valid: SensorMask,
         ip: &SMatrix<f64, ACCELS, ACCELS>,
         r: &[f64; ACCELS],
@@ -59,6 +60,7 @@ impl Calibrator {
             }
             if let Some(older) = self.recent.push_evicting(r) {
                 self.baseline.push(&older);
+                self.baseline_end_seq = (seq + 1).saturating_sub(self.recent.len() as u64);
             }
             self.evidence.clear();
             self.hypothesis = None;
@@ -81,12 +83,28 @@ impl Calibrator {
             self.evidence_set = valid;
         }
         if self.evidence.len() >= self.cfg.attribution_frames {
-            // The attribution is made; the evidence has done its work. Had the calibrator's
-            // own detector raised it and nothing is found, it was a false alarm: quiet again.
-            if self.alarm && self.hypothesis.as_ref().is_none_or(|h| h.suspects == 0 && h.ambiguity.is_none()) {
-                self.alarm = false;
+            // The attribution is made; the evidence has done its work — unless it named no
+            // one, or held a single sensor ambiguous against a pair (each sensor's two
+            // neighbours explain all but 11 % of its parity signature), while the residual
+            // still stands off the baseline: then it is judged again on a fresh window
+            // against the same baseline. A fault that grows (a scale error as the thrust
+            // rises) separates in a later window; ending the alarm instead fed the fault
+            // into the baseline (measured: 300–750 ppm from 380–550 s were never corrected).
+            // A pair held ambiguous against a pair is not judged again: its twin stays
+            // within noise however long it is watched, and judging it again and again
+            // would hand it to chance.
+            let held_single = self.hypothesis.as_ref().and_then(|h| h.ambiguity).is_some_and(|(best, _)| best.count_ones() == 1);
+            let nothing = self.hypothesis.as_ref().is_none_or(|h| h.suspects == 0 && h.ambiguity.is_none());
+            if (held_single || nothing) && self.stands_off_the_baseline(valid, &self.evidence, seq) {
+                self.evidence.clear();
+            } else {
+                // Had the calibrator's own detector raised it and nothing is found, it was
+                // a false alarm: quiet again.
+                if self.alarm && nothing {
+                    self.alarm = false;
+                }
+                return;
             }
-            return;
         }
         self.evidence.push(r);
         let with_baseline = self.baseline_set == valid && self.baseline.len() >= self.cfg.min_fit_frames;
@@ -98,8 +116,9 @@ impl Calibrator {
             let n = self.evidence.len() as f64;
             let white2 = self.cfg.sigma_white_mps2.powi(2);
             let (baseline_noise2, drift2) = if with_baseline {
-                // A Gauss–Markov bias moves by σ·√(2·Δt/τ) over Δt ≪ τ.
-                let since_frames = n + self.baseline.len() as f64 / 2.0;
+                // A Gauss–Markov bias moves by σ·√(2·Δt/τ) over Δt ≪ τ; Δt from the
+                // baseline's centre to now (the evidence may have been judged again since).
+                let since_frames = (seq + 1).saturating_sub(self.baseline_end_seq) as f64 + self.baseline.len() as f64 / 2.0;
                 (
                     white2 / self.baseline.len() as f64,
                     self.cfg.sigma_bias_mps2.powi(2) * (2.0 * since_frames / self.cfg.bias_correlation_frames).min(1.0),
@@ -138,7 +157,7 @@ impl Calibrator {
             if let Some((a, b)) = h.ambiguity.filter(|now| current.ambiguity.is_none_or(|w| (w.0 | w.1) != (now.0 | now.1))) {
                 // Said once per episode: until the explanations in question change.
                 self.raised
-                    .push(EventFrame::new(icd::frames::EventKind::Ambiguous, Stage::Calibrator, seq, 0).with_values(a as f64, b as f64));
+                    .push(EventFrame::new(icd::frames::EventKind::Ambiguous, Stage::Calibrator, seq, t_ns).with_values(a as f64, b as f64));
             }
             self.hypothesis = Some(h);
         }
@@ -153,19 +172,26 @@ impl Calibrator {
     /// thrust grows — is seen here within seconds of showing above that σ, and a pair of
     /// faults the weigher rightly holds as ambiguous is still given to the evidence.
     pub(super) fn slow_detection(&self, valid: SensorMask) -> bool {
+        self.recent.is_full() && self.stands_off_the_baseline(valid, &self.recent, self.baseline_end_seq + self.recent.len() as u64)
+    }
+
+    /// Whether the mean residual of `window` (its last frame just before `end_seq`) differs
+    /// from the baseline's by more than the detection threshold allows, with the σ of that
+    /// difference.
+    fn stands_off_the_baseline(&self, valid: SensorMask, window: &ResidualWindow, end_seq: u64) -> bool {
         let n = valid.count_ones() as usize;
-        if n < 5 || !self.recent.is_full() || self.baseline.len() < self.cfg.min_fit_frames || self.baseline_set != valid {
+        if n < 5 || window.is_empty() || self.baseline.len() < self.cfg.min_fit_frames || self.baseline_set != valid {
             return false;
         }
-        let (w, b) = (self.recent.len() as f64, self.baseline.len() as f64);
+        let (w, b) = (window.len() as f64, self.baseline.len() as f64);
         let white2 = self.cfg.sigma_white_mps2.powi(2);
         // A Gauss–Markov bias moves by σ·√(2·Δt/τ) over Δt ≪ τ; Δt between the windows'
         // centres.
-        let gap = (w + b) / 2.0;
+        let gap = end_seq.saturating_sub(self.baseline_end_seq) as f64 - w / 2.0 + b / 2.0;
         let drift2 = self.cfg.sigma_bias_mps2.powi(2) * (2.0 * gap / self.cfg.bias_correlation_frames).min(1.0);
         let sigma2 = white2 / w + white2 / b + drift2;
-        let (recent, base) = (self.recent.mean(), self.baseline.mean());
-        let change: f64 = (0..ACCELS).filter(|i| valid & (1 << i) != 0).map(|i| (recent[i] - base[i]).powi(2)).sum();
+        let (mean, base) = (window.mean(), self.baseline.mean());
+        let change: f64 = (0..ACCELS).filter(|i| valid & (1 << i) != 0).map(|i| (mean[i] - base[i]).powi(2)).sum();
         change / sigma2 > self.detection[n - 4]
     }
 

@@ -145,6 +145,8 @@ pub struct Calibrator {
     /// weigher says, until the evidence has been judged.
     alarm: bool,
     baseline_set: SensorMask,
+    /// The seq just after the baseline's last frame: how stale it is.
+    baseline_end_seq: u64,
     /// The calibrator's own attribution on that evidence, once there is enough of it.
     hypothesis: Option<Hypothesis>,
     detection: [f64; 3],
@@ -183,6 +185,7 @@ impl Calibrator {
             recent: ResidualWindow::new(cfg.window_frames),
             alarm: false,
             baseline_set: 0,
+            baseline_end_seq: 0,
             hypothesis: None,
             detection: chi2_quantiles(cfg.false_alarm_probability),
             selection: chi2_quantiles(attribution::SELECTION_PROBABILITY),
@@ -335,7 +338,7 @@ impl Calibrator {
                 // until it tells the two apart, not be forgotten into the baseline.
                 let attributed = self.hypothesis.as_ref().map_or(0, |h| h.suspects | h.ambiguity.map_or(0, |(a, b)| a | b));
                 let alarm = self.alarm;
-                self.attribute(c.seq, valid, &ip, &r, alarm || e.suspects | calibrated | attributed != 0);
+                self.attribute(c.seq, c.t_ns, valid, &ip, &r, alarm || e.suspects | calibrated | attributed != 0);
                 // The calibrator's own attribution once it has one; until then the
                 // weigher's suspects and the sensors already corrected.
                 let wanted = match &self.hypothesis {

@@ -28,15 +28,36 @@ fn fault_free_gto_with_white_noise_only_keeps_apogee_within_2_km() {
 }
 
 /// The paper's table 1 without in-flight calibration: 10 mg on any one sensor from 100 s,
-/// not isolated by the classical scheme, costs hundreds to thousands of km of apogee.
+/// not isolated by the classical scheme (its limit is 30 mg), goes into the solution as
+/// H⁺·b = ½·h_k·b: a force error the navigation integrates, linearly up to a second-order
+/// term q of relative size about that of the error against the orbit, |d|/r_a (r_a =
+/// 42 378 km; measured on sensor 1: q/d = 5 % at d = 2450 km, d/r_a = 5.8 %). With
+/// d(b) = L·b + q·b² against the fault-free flight of the same seed: d(10) − 2·d(5) = q/2
+/// and d(10) + d(−10) = 2q, each held to twice that estimate of q (2·d²/r_a and 4·d²/r_a);
+/// a sign lost or a magnitude misread breaks them by the whole of d. Its size
+/// is bounded by putting all of ½·b along the velocity for the whole burn from the onset:
+/// 61.5 km of apogee per m/s (∂r_a/∂v_p = v_p(r_a + r_p)²/μ) × ½·98 mm/s²·1100 s ≈ 3300 km.
 #[test]
-fn ten_mg_bias_on_any_sensor_costs_300_to_3000_km_of_apogee_in_the_classical_scheme() {
+fn a_10mg_bias_goes_into_the_classical_solution_and_its_apogee_error_is_linear_in_it() {
+    let apogee = |k: u32, mg: f64| {
+        let fault = if mg == 0.0 {
+            String::new()
+        } else {
+            format!("[[fault]]\nsensor = {k}\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = {mg}\n")
+        };
+        let r = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}{fault}"));
+        (r.injection.as_ref().unwrap().error.apogee_km, r)
+    };
+    let (nominal, _) = apogee(1, 0.0);
     for k in 1..=6 {
-        let r = fly(&format!(
-            "name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}[[fault]]\nsensor = {k}\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 10.0\n"
-        ));
-        let err = r.injection.as_ref().unwrap().error.apogee_km.abs();
-        assert!((300.0..=3000.0).contains(&err), "sensor {k}: {}", r.summary());
+        let (e10, r) = apogee(k, 10.0);
+        let (e5, _) = apogee(k, 5.0);
+        let (em10, _) = apogee(k, -10.0);
+        let (d10, d5, dm10) = (e10 - nominal, e5 - nominal, em10 - nominal);
+        assert!(d10.abs() <= 3300.0, "sensor {k}: {d10} km");
+        let q = d10 * d10 / 42_378.0;
+        assert!((d10 - 2.0 * d5).abs() <= 2.0 * q, "sensor {k}: 10 mg {d10} km, 5 mg {d5} km");
+        assert!((d10 + dm10).abs() <= 4.0 * q, "sensor {k}: +10 mg {d10} km, −10 mg {dm10} km");
         assert!(r.sensors.iter().all(|s| !s.isolated), "classical threshold must not isolate 10 mg");
         let detected: Vec<_> = r.events.iter().filter(|e| e.kind == "detected").collect();
         assert_eq!(detected[0].sensor, Some(k), "the parity test blames the faulty sensor");
@@ -45,32 +66,53 @@ fn ten_mg_bias_on_any_sensor_costs_300_to_3000_km_of_apogee_in_the_classical_sch
 }
 
 /// A hard failure is isolated by the classical scheme, and the flight continues on five.
+/// Until it is out, the dead sensor reads 0 where it should read its input m = h·f, at most
+/// cos 54.7° × 4 g ≈ 22.6 m/s² (the first stage's peak thrust), and the LSE passes half of
+/// that on (H⁺ = Hᵀ/2): a velocity error of at most ½·22.6 m/s²·(t_iso − t_fault). At
+/// injection a velocity error costs at most ∂r_a/∂v_p = v_p(r_a + r_p)²/μ ≈ 61.5 km of
+/// apogee per m/s. On five sensors afterwards the noise floor moves by less than 2 km (the
+/// campaign's fault-free spread is 1.9 km at the median). So the apogee error stays within
+/// the fault-free flight's + 61.5·½·22.6·(t_iso − t_fault) + 2 km.
 #[test]
 fn a_dead_sensor_is_isolated_and_the_flight_goes_on() {
+    let nominal = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}"));
     let r = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}[[fault]]\nsensor = 5\nkind = \"dead\"\nstart_s = 50.0\n"));
     assert!(r.sensors[4].isolated && r.sensors[4].weight == 0.0);
     assert!(r.sensors.iter().filter(|s| s.isolated).count() == 1);
     let iso = r.events.iter().find(|e| e.kind == "isolated").unwrap();
     assert_eq!(iso.sensor, Some(5));
-    assert!(iso.t_s < 50.1);
-    // Isolated within a few frames: the navigation barely notices.
-    assert!(r.injection.as_ref().unwrap().error.apogee_km.abs() < 30.0, "{}", r.summary());
+    // Persistence of 10 samples at 400 Hz: 25 ms, and a frame or two of pipeline.
+    assert!(iso.t_s - 50.0 < 0.03, "isolated at {}", iso.t_s);
+    let err = |r: &Report| r.injection.as_ref().unwrap().error.apogee_km.abs();
+    let bound = err(&nominal) + 61.5 * 0.5 * 22.6 * (iso.t_s - 50.0) + 2.0;
+    assert!(err(&r) <= bound, "{} km, bound {bound} km: {}", err(&r), r.summary());
 }
 
+/// The polar ascent, fault-free with navigation-grade sensors: the LSE leaves each axis
+/// σ_b/√2 ≈ 7 µg of bias instability (H⁺ = Hᵀ/2, six sensors of 10 µg); along the track
+/// for the ~1000 s of powered flight that is 0.07 m/s, and on an 820-km circular orbit an
+/// along-track δv raises the far side by 2·(2a/v)·δv ≈ 3.9 km per m/s: 0.27 km at one σ.
+/// Three σ, 0.8 km, for apogee and perigee alike (on a circular orbit they share the one
+/// along-track error); the old bound, 5 km, admitted 1.3 m/s.
 #[test]
 fn the_polar_ascent_navigates_to_its_orbit() {
     let r = fly(&format!("name = \"t\"\nprofile = \"polar\"\n{CLASSICAL}"));
     let inj = r.injection.as_ref().unwrap();
-    assert!((780.0..=880.0).contains(&inj.truth.perigee_km));
-    assert!(inj.error.apogee_km.abs() < 5.0 && inj.error.perigee_km.abs() < 5.0, "{}", r.summary());
+    assert!((inj.truth.perigee_km - 820.0).abs() < 0.1 && (inj.truth.apogee_km - 820.0).abs() < 0.1, "{:?}", inj.truth);
+    assert!(inj.error.apogee_km.abs() < 0.8 && inj.error.perigee_km.abs() < 0.8, "{}", r.summary());
 }
 
+/// A 20-s test stand flight: white noise 20 µg/√Hz leaves each axis (halved by the LSE's
+/// variance, σ/√2) a position random walk of σ·t^{3/2}/√3 ≈ 7 mm; 10 µg of bias instability,
+/// 7 µg per axis, ½·b·t² ≈ 14 mm; the gyros' angle random walk tilts gravity by < 1 mm. So
+/// about 2 cm at one σ in 3-D; 10 cm is five σ. The old bound, 10 m, admitted a 5 mg bias
+/// left in the solution for all 20 s (½·b·t²).
 #[test]
 fn a_test_stand_profile_has_no_injection() {
     let r = fly(&format!("name = \"t\"\nprofile = \"sine\"\nduration_s = 20.0\n{CLASSICAL}"));
     assert!(r.injection.is_none());
     assert_eq!(r.frames.navigated, 8000);
-    assert!(r.final_nav_error.position_m < 10.0, "{}", r.summary());
+    assert!(r.final_nav_error.position_m < 0.1, "{}", r.summary());
 }
 
 const WEIGHTED: &str = "[scheme]\nin_flight_calibration = false\nweighted_lse = true\n";
@@ -85,7 +127,8 @@ fn ten_mg_bias_is_suspended_at_once_by_the_proposed_weigher() {
     let classical = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}{fault}"));
     let weighted = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{WEIGHTED}{fault}"));
     let err = |r: &Report| r.injection.as_ref().unwrap().error.apogee_km.abs();
-    assert!(err(&weighted) <= err(&nominal) + 5.0, "{}", weighted.summary());
+    // The bound for a fault handled: no worse than twice the fault-free error + 2 km.
+    assert!(err(&weighted) <= 2.0 * err(&nominal) + 2.0, "{} vs fault-free {}", weighted.summary(), err(&nominal));
     assert!(err(&weighted) * 100.0 <= err(&classical), "{} vs {}", err(&weighted), err(&classical));
     let iso = weighted.events.iter().find(|e| e.kind == "isolated").unwrap();
     assert_eq!(iso.sensor, Some(3));
@@ -120,7 +163,8 @@ fn the_calibration_loop_removes_a_10mg_bias() {
     let nominal = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{PROPOSED}"));
     let without = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}{fault}"));
     let with = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{PROPOSED}{fault}"));
-    assert!(apogee_error(&with) <= apogee_error(&nominal) + 5.0, "{}", with.summary());
+    // The bound for a fault handled: no worse than twice the fault-free error + 2 km.
+    assert!(apogee_error(&with) <= 2.0 * apogee_error(&nominal) + 2.0, "{} vs fault-free {}", with.summary(), apogee_error(&nominal));
     assert!(apogee_error(&with) * 100.0 <= apogee_error(&without), "{} vs {}", apogee_error(&with), apogee_error(&without));
     let detected = with.events.iter().find(|e| e.kind == "detected").unwrap();
     assert!(detected.t_s - 100.0 < 0.05 && detected.sensor == Some(3));
@@ -192,4 +236,20 @@ fn scale_and_combined_faults_are_calibrated_out() {
         assert!(with * 10.0 <= without, "{profile} {faults}: {with} vs {without}");
         assert!(with <= 2.0 * nominal + 2.0, "{profile} {faults}: {with} km vs fault-free {nominal} km");
     }
+}
+
+/// A small scale fault late in the upper-stage burn (424 ppm on sensor 5 from 394 s, run 668
+/// of `scenarios/mc-1000.toml`): at ~4 m/s² of thrust it shows 100 µg, where the sensor's two
+/// neighbours explain all but 11 % of its parity signature; as the thrust grows it stands out.
+/// It must be corrected on sensor 5 and the flight end at the campaign's floor — within 2 km
+/// of its fault-free twin's apogee error. Measured before AT-6 and CA-13: held ambiguous for
+/// the whole flight, 20 km off where the twin is 0.4 km off.
+#[test]
+fn a_small_late_scale_fault_is_corrected_as_the_thrust_grows() {
+    let base = format!("name = \"t\"\nprofile = \"gto\"\nseed = 8943912344931325709\n{PROPOSED}");
+    let twin = apogee_error(&fly(&base));
+    let with = fly(&format!("{base}[[fault]]\nsensor = 5\nkind = \"scale\"\nstart_s = 394.474\nmagnitude = 423.7879\n"));
+    let corrected: Vec<u32> = with.sensors.iter().filter(|s| s.c1_est.abs() > 100e-6).map(|s| s.id).collect();
+    assert_eq!(corrected, [5], "{:?}", with.sensors);
+    assert!(apogee_error(&with) <= twin + 2.0, "{} km against the twin's {twin} km", apogee_error(&with));
 }

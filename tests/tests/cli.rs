@@ -169,6 +169,22 @@ fn drill_runs_named_drills_and_user_scenarios() {
     let bad = supervisor_cmd(tmp.path()).args(["drill", "no-such-drill"]).output().unwrap();
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--list"));
+    // A drill that fails makes the whole run fail (SU-11): the navigator killed four times
+    // within the restart window is stopped by the policy (3 per stage), so its fourth kill
+    // is not followed by a restart — beside a drill that passes.
+    let failing = tmp.path().join("failing.toml");
+    let kills: String =
+        (1..=4).map(|k| format!("[[process_fault]]\nprocess = \"navigator\"\nat_s = {}.0\naction = \"kill\"\n", 5 * k)).collect();
+    std::fs::write(&failing, format!("name = \"failing\"\nprofile = \"gto\"\nduration_s = 60.0\n{kills}")).unwrap();
+    let out = supervisor_cmd(tmp.path())
+        .args(["drill", "kill-compensator-mid", failing.to_str().unwrap(), "--out", out_dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("1 of 2 drills passed") && stdout.contains("FAIL") && stdout.contains("restart policy exceeded"), "{stdout}");
+    let json = Contract::Drills.assert_file_kept(&out_dir.join("drills.json"));
+    assert_eq!((json[0]["passed"].as_bool(), json[1]["passed"].as_bool()), (Some(true), Some(false)), "{json}");
 }
 
 /// `supervisor bench --quick`: every figure of DESIGN §8 in bench.json (the shared shape),

@@ -47,15 +47,21 @@ fn fly_both_ways(calibration: bool, weighted: bool) {
     }
 }
 
-/// A whole 1200 s GTO ascent at 400 Hz through the graph: every frame navigated, none dropped.
+/// A whole 1200 s GTO ascent at 400 Hz through the graph: every frame navigated, none
+/// dropped, and the injection exactly that of the same flight in lockstep — whose accuracy
+/// the physics tests prove (`supervisor/tests/physics.rs`); a bound on the error here would
+/// only restate them with the graph's noise added.
 #[test]
 fn a_full_gto_ascent_flies_through_the_graph() {
     let p = plan("name = \"full\"\nprofile = \"gto\"\n[scheme]\nin_flight_calibration = false\nweighted_lse = false\n", Pace::Fast);
     let r = fly_graph(&p);
     assert_eq!((r.frames.emitted, r.frames.navigated, r.frames.dropped), (480_000, 480_000, 0));
+    let lockstep = supervisor::fly_lockstep(&p);
+    assert_eq!(r.nav_digest, lockstep.nav_digest);
+    assert_eq!(r.injection, lockstep.injection);
     let inj = r.injection.expect("injection");
-    assert!((150.0..=250.0).contains(&inj.truth.perigee_km) && (33_000.0..=39_000.0).contains(&inj.truth.apogee_km));
-    assert!(inj.error.apogee_km.abs() < 20.0, "fault-free flight with default sensors: {}", inj.error.apogee_km);
+    // The steering's target, 180 × 36 000 km, within its solver's tolerance (SE-1).
+    assert!((inj.truth.perigee_km - 180.0).abs() < 0.1 && (inj.truth.apogee_km - 36_000.0).abs() < 5.0, "{:?}", inj.truth);
     let names: Vec<_> = r.processes.iter().map(|p| p.name.as_str()).collect();
     assert_eq!(names, ["sensor-emulator", "compensator", "fdi-weigher", "calibrator", "navigator"]);
     assert!(r.processes.iter().all(|p| p.frames_in == 480_000 || p.name == "sensor-emulator" || p.name == "calibrator"));
