@@ -192,9 +192,56 @@ mod tests {
             last = a.step(f, &mut ev);
         }
         let mut b = Navigator::restore(&last.unwrap());
+        // The frame it last published is one it has done: offered again (a replay after a
+        // restart starts at the first frame not finished, but may overlap), it is refused.
+        assert_eq!(b.step(&frames[49], &mut ev), None, "a restored navigator repeats its last frame");
         for f in &frames[50..] {
             assert_eq!(a.step(f, &mut ev), b.step(f, &mut ev));
         }
+    }
+
+    /// Under thrust the position takes half of the frame's velocity increment over the
+    /// frame (a constant force moves it by ½·f·dt²): 10 s of 20 m/s² along a fixed inertial
+    /// direction against RK4 with the same force at a tenth of the step. The trapezoid rule
+    /// is exact for the constant part and second order in the gravity: ~1e-6 m here; 1 mm
+    /// is allowed. Taking the whole increment, or none, is off by ½·f·dt·t ≈ 0.25 m.
+    #[test]
+    fn thrust_moves_the_position_by_half_its_velocity_increment() {
+        let start = circular(300e3);
+        let mut nav = Navigator::new(&start);
+        let mut ev = Vec::new();
+        let f = Vector3::new(20.0, 0.0, 0.0);
+        for k in 0..4000 {
+            nav.step(&est(k, f.into(), [0.0; 3]), &mut ev).unwrap();
+        }
+        let (mut r, mut v) = (Vector3::from(start.r_eci_m), Vector3::from(start.v_eci_mps));
+        let h = 0.00025;
+        for _ in 0..40_000 {
+            let acc = |r: &Vector3<f64>| icd::earth::gravity_j2(r) + f;
+            let (k1r, k1v) = (v, acc(&r));
+            let (k2r, k2v) = (v + k1v * (0.5 * h), acc(&(r + k1r * (0.5 * h))));
+            let (k3r, k3v) = (v + k2v * (0.5 * h), acc(&(r + k2r * (0.5 * h))));
+            let (k4r, k4v) = (v + k3v * h, acc(&(r + k3r * h)));
+            r += (k1r + k2r * 2.0 + k3r * 2.0 + k4r) * (h / 6.0);
+            v += (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (h / 6.0);
+        }
+        assert!((nav.position() - r).norm() < 1e-3, "{} m", (nav.position() - r).norm());
+        assert!((nav.velocity() - v).norm() < 1e-6, "{} m/s", (nav.velocity() - v).norm());
+    }
+
+    /// A specific force that cannot be (NaN, past the range) is said once per episode: two
+    /// bad frames in a row are one `bad_frame` event, a good one ends the episode, the
+    /// next bad one is a new event.
+    #[test]
+    fn an_unusable_force_is_said_once_per_episode() {
+        let mut nav = Navigator::new(&circular(300e3));
+        let mut ev = Vec::new();
+        let bad = [f64::NAN, 0.0, 0.0];
+        for (k, force) in [bad, bad, [1.0, 0.0, 0.0], bad].into_iter().enumerate() {
+            let out = nav.step(&est(k as u64, force, [0.0; 3]), &mut ev).unwrap();
+            assert_eq!(out.coasting, u8::from(force[0].is_nan()), "frame {k}");
+        }
+        assert_eq!(ev.iter().map(|e| e.seq).collect::<Vec<_>>(), [0, 3], "{ev:?}");
     }
 
     #[test]
