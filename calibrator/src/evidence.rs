@@ -114,19 +114,14 @@ impl Calibrator {
             && self.evidence.len() < self.cfg.attribution_frames
         {
             let n = self.evidence.len() as f64;
-            let white2 = self.cfg.sigma_white_mps2.powi(2);
-            let (baseline_noise2, drift2) = if with_baseline {
-                // A Gauss–Markov bias moves by σ·√(2·Δt/τ) over Δt ≪ τ; Δt from the
-                // baseline's centre to now (the evidence may have been judged again since).
+            let sigma_mean = if with_baseline {
+                // Δt from the baseline's centre to now (the evidence may have been judged
+                // again since).
                 let since_frames = (seq + 1).saturating_sub(self.baseline_end_seq) as f64 + self.baseline.len() as f64 / 2.0;
-                (
-                    white2 / self.baseline.len() as f64,
-                    self.cfg.sigma_bias_mps2.powi(2) * (2.0 * since_frames / self.cfg.bias_correlation_frames).min(1.0),
-                )
+                self.change_variance(n, since_frames).sqrt()
             } else {
-                (0.0, self.cfg.sigma_bias_mps2.powi(2))
+                (self.cfg.sigma_white_mps2.powi(2) / n + self.cfg.sigma_bias_mps2.powi(2)).sqrt()
             };
-            let sigma_mean = (white2 / n + baseline_noise2 + drift2).sqrt();
             let mean = self.evidence.mean();
             let change: [f64; ACCELS] = std::array::from_fn(|i| mean[i] - reference[i]);
             let current = self.hypothesis.take().unwrap_or_else(Hypothesis::none);
@@ -184,15 +179,21 @@ impl Calibrator {
             return false;
         }
         let (w, b) = (window.len() as f64, self.baseline.len() as f64);
-        let white2 = self.cfg.sigma_white_mps2.powi(2);
-        // A Gauss–Markov bias moves by σ·√(2·Δt/τ) over Δt ≪ τ; Δt between the windows'
-        // centres.
+        // Δt between the windows' centres.
         let gap = end_seq.saturating_sub(self.baseline_end_seq) as f64 - w / 2.0 + b / 2.0;
-        let drift2 = self.cfg.sigma_bias_mps2.powi(2) * (2.0 * gap / self.cfg.bias_correlation_frames).min(1.0);
-        let sigma2 = white2 / w + white2 / b + drift2;
         let (mean, base) = (window.mean(), self.baseline.mean());
         let change: f64 = (0..ACCELS).filter(|i| valid & (1 << i) != 0).map(|i| (mean[i] - base[i]).powi(2)).sum();
-        change / sigma2 > self.detection[n - 4]
+        change / self.change_variance(w, gap) > self.detection[n - 4]
+    }
+
+    /// The variance of one component of the change of a `window_frames`-frame mean from the
+    /// baseline's, `gap_frames` apart: white noise averaged over both, and the bias
+    /// instability's drift between them — a Gauss–Markov bias moves by σ·√(2·Δt/τ) over
+    /// Δt ≪ τ, and by σ at most.
+    fn change_variance(&self, window_frames: f64, gap_frames: f64) -> f64 {
+        let white2 = self.cfg.sigma_white_mps2.powi(2);
+        let drift2 = self.cfg.sigma_bias_mps2.powi(2) * (2.0 * gap_frames / self.cfg.bias_correlation_frames).min(1.0);
+        white2 / window_frames + white2 / self.baseline.len() as f64 + drift2
     }
 
     /// Errors of the sensors of `tracked` (at most two: three unknowns would fit the

@@ -39,12 +39,18 @@ pub fn potential_j2(r: &Vector3<f64>) -> f64 {
 /// `dt_s`: the reference the navigator's own integrator is tested against (its step can
 /// be taken far finer than the navigator's frame interval).
 pub fn coast_rk4(r: Vector3<f64>, v: Vector3<f64>, dt_s: f64, steps: usize) -> (Vector3<f64>, Vector3<f64>) {
+    thrust_rk4(r, v, Vector3::zeros(), dt_s, steps)
+}
+
+/// The same under J2 gravity and a constant inertial acceleration `thrust_mps2` besides.
+pub fn thrust_rk4(r: Vector3<f64>, v: Vector3<f64>, thrust_mps2: Vector3<f64>, dt_s: f64, steps: usize) -> (Vector3<f64>, Vector3<f64>) {
+    let acc = |r: &Vector3<f64>| gravity_j2(r) + thrust_mps2;
     let (mut r, mut v) = (r, v);
     for _ in 0..steps {
-        let (k1r, k1v) = (v, gravity_j2(&r));
-        let (k2r, k2v) = (v + k1v * (0.5 * dt_s), gravity_j2(&(r + k1r * (0.5 * dt_s))));
-        let (k3r, k3v) = (v + k2v * (0.5 * dt_s), gravity_j2(&(r + k2r * (0.5 * dt_s))));
-        let (k4r, k4v) = (v + k3v * dt_s, gravity_j2(&(r + k3r * dt_s)));
+        let (k1r, k1v) = (v, acc(&r));
+        let (k2r, k2v) = (v + k1v * (0.5 * dt_s), acc(&(r + k1r * (0.5 * dt_s))));
+        let (k3r, k3v) = (v + k2v * (0.5 * dt_s), acc(&(r + k2r * (0.5 * dt_s))));
+        let (k4r, k4v) = (v + k3v * dt_s, acc(&(r + k3r * dt_s)));
         r += (k1r + k2r * 2.0 + k3r * 2.0 + k4r) * (dt_s / 6.0);
         v += (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (dt_s / 6.0);
     }

@@ -214,17 +214,7 @@ mod tests {
         for k in 0..4000 {
             nav.step(&est(k, f.into(), [0.0; 3]), &mut ev).unwrap();
         }
-        let (mut r, mut v) = (Vector3::from(start.r_eci_m), Vector3::from(start.v_eci_mps));
-        let h = 0.00025;
-        for _ in 0..40_000 {
-            let acc = |r: &Vector3<f64>| icd::earth::gravity_j2(r) + f;
-            let (k1r, k1v) = (v, acc(&r));
-            let (k2r, k2v) = (v + k1v * (0.5 * h), acc(&(r + k1r * (0.5 * h))));
-            let (k3r, k3v) = (v + k2v * (0.5 * h), acc(&(r + k2r * (0.5 * h))));
-            let (k4r, k4v) = (v + k3v * h, acc(&(r + k3r * h)));
-            r += (k1r + k2r * 2.0 + k3r * 2.0 + k4r) * (h / 6.0);
-            v += (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (h / 6.0);
-        }
+        let (r, v) = icd::earth::thrust_rk4(Vector3::from(start.r_eci_m), Vector3::from(start.v_eci_mps), f, 0.00025, 40_000);
         assert!((nav.position() - r).norm() < 1e-3, "{} m", (nav.position() - r).norm());
         assert!((nav.velocity() - v).norm() < 1e-6, "{} m/s", (nav.velocity() - v).norm());
     }
