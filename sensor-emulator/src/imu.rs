@@ -191,6 +191,7 @@ impl Imu {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use icd::{G0_MPS2, MG_MPS2};
 
     fn ideal(faults: &str) -> Scenario {
         let text = format!(
@@ -299,5 +300,101 @@ mod tests {
         }
         // Sum of outputs is off by less than one quantum, however many samples.
         assert!((total - a * n as f64).abs() <= UG_MPS2);
+    }
+
+    fn static_with(sensors: &str, faults: &str) -> Scenario {
+        Scenario::parse(&format!("name = \"t\"\nprofile = \"static\"\n[sensors]\n{sensors}\n{faults}"), "t").unwrap()
+    }
+
+    /// The bias instability is a first-order Gauss–Markov process with the σ and the
+    /// correlation time the scenario names, started in its stationary distribution.
+    /// τ = 1 s here so that 1000 s hold many correlation times: over six sensors that is
+    /// N_eff = 6·T/(2τ) = 3000 independent looks, so the pooled variance has a relative
+    /// sd of √(2/N_eff) = 2.6 % (σ: 1.3 %) and the autocorrelation at lag τ an sd of about
+    /// 1/√N_eff = 0.018. Bounds at 4 sd: σ within 5 %, ρ(τ) within 0.075 of e⁻¹ (a τ off by
+    /// 2× gives 0.61 or 0.14; a drive without √(1−φ²) a σ 29× too large).
+    #[test]
+    fn bias_instability_has_its_sigma_and_correlation_time() {
+        let scn = static_with(
+            "accel_noise_ug_rthz = 0.0\naccel_quantization_ug = 0.0\naccel_bias_instability_ug = 10.0\naccel_bias_correlation_s = 1.0\ngyro_noise_deg_rth = 0.0\ngyro_bias_deg_h = 0.0",
+            "",
+        );
+        let mut imu = Imu::new(&scn, &zero_ground());
+        let (n, lag) = (400_000, 400);
+        let series: Vec<[f64; ACCELS]> = (0..n)
+            .map(|k| imu.measure((k + 1) as f64 * 0.0025, 0.0025, &Vector3::zeros(), &Vector3::zeros()).accel_mps2)
+            .collect();
+        let (mut s0, mut s_lag) = (0.0, 0.0);
+        for k in 0..n - lag {
+            for i in 0..ACCELS {
+                s0 += series[k][i] * series[k][i];
+                s_lag += series[k][i] * series[k + lag][i];
+            }
+        }
+        let sigma = (s0 / ((n - lag) * ACCELS) as f64).sqrt();
+        let rho = s_lag / s0;
+        assert!((sigma / (10.0 * UG_MPS2) - 1.0).abs() < 0.05, "σ {} µg", sigma / UG_MPS2);
+        assert!((rho - (-1.0f64).exp()).abs() < 0.075, "ρ(τ) {rho}");
+    }
+
+    /// Each coefficient fault in its own unit: scale in ppm (1 + c1), second order in µg/g²,
+    /// a drift in µg/s from its start, every one of them gone after `end_s` (the fault is
+    /// active on (start_s, end_s]).
+    #[test]
+    fn scale_second_order_and_drift_faults_follow_their_units_and_their_schedule() {
+        let faults = "[[fault]]\nsensor = 1\nkind = \"scale\"\nstart_s = 1.0\nend_s = 3.0\nmagnitude = 500.0\n\
+                      [[fault]]\nsensor = 2\nkind = \"second_order\"\nstart_s = 1.0\nend_s = 3.0\nmagnitude = 100.0\n\
+                      [[fault]]\nsensor = 3\nkind = \"drift\"\nstart_s = 1.0\nend_s = 3.0\nmagnitude = 40.0\n";
+        let mut imu = Imu::new(&ideal(faults), &zero_ground());
+        let f = Vector3::new(2.0 * G0_MPS2, 0.0, 0.0);
+        let a = hexad_h() * f;
+        let at = |imu: &mut Imu, t: f64| imu.measure(t, 0.0025, &f, &Vector3::zeros()).accel_mps2;
+        let before = at(&mut imu, 1.0);
+        for i in 0..ACCELS {
+            assert!((before[i] - a[i]).abs() < 1e-12, "sensor {} before the start", i + 1);
+        }
+        let during = at(&mut imu, 2.0);
+        assert!((during[0] - (1.0 + 500e-6) * a[0]).abs() < 1e-12);
+        let g_units = a[1] / G0_MPS2;
+        assert!((during[1] - a[1] - 100.0 * UG_MPS2 * g_units * g_units).abs() < 1e-12);
+        assert!((during[2] - a[2] - 40.0 * UG_MPS2 * 1.0).abs() < 1e-12, "drift after 1 s: 40 µg");
+        let at_end = at(&mut imu, 3.0);
+        assert!((at_end[2] - a[2] - 80.0 * UG_MPS2).abs() < 1e-12, "the last active sample");
+        let after = at(&mut imu, 3.0025);
+        for i in 0..ACCELS {
+            assert!((after[i] - a[i]).abs() < 1e-12, "sensor {} after end_s", i + 1);
+        }
+    }
+
+    /// A noise fault adds white noise of its density (µg/√Hz: per-sample σ = N·√f_s) from
+    /// its own stream, and any fault leaves the sensor noise of the fault-free flight
+    /// untouched: the difference of the two flights is the fault alone, bit for bit on the
+    /// other sensors. The σ of the difference over n = 40 000 samples has a relative sd of
+    /// 1/√(2n) = 0.35 %; bound 2 % (a density taken per sample instead of per √Hz is 20×).
+    #[test]
+    fn a_noise_fault_has_its_density_and_no_fault_changes_the_sensor_noise() {
+        let sensors = "accel_noise_ug_rthz = 20.0\naccel_quantization_ug = 0.0\naccel_bias_instability_ug = 10.0";
+        let faulty = static_with(
+            sensors,
+            "[[fault]]\nsensor = 5\nkind = \"noise\"\nstart_s = 0.0\nmagnitude = 50.0\n\
+             [[fault]]\nsensor = 2\nkind = \"bias\"\nstart_s = 0.0\nmagnitude = 1.0\n",
+        );
+        let (mut with, mut without) = (Imu::new(&faulty, &zero_ground()), Imu::new(&static_with(sensors, ""), &zero_ground()));
+        let n = 40_000;
+        let mut sum2 = 0.0;
+        let f = Vector3::new(3.0, -1.0, 9.0);
+        for k in 0..n {
+            let t = (k + 1) as f64 * 0.0025;
+            let (a, b) = (with.measure(t, 0.0025, &f, &Vector3::zeros()), without.measure(t, 0.0025, &f, &Vector3::zeros()));
+            for i in [0, 2, 3, 5] {
+                assert_eq!(a.accel_mps2[i], b.accel_mps2[i], "sensor {} at sample {k}", i + 1);
+            }
+            assert!((a.accel_mps2[1] - b.accel_mps2[1] - MG_MPS2).abs() < 1e-12);
+            let d = a.accel_mps2[4] - b.accel_mps2[4];
+            sum2 += d * d;
+        }
+        let sigma = (sum2 / n as f64).sqrt();
+        let want = 50.0 * UG_MPS2 * 400f64.sqrt();
+        assert!((sigma / want - 1.0).abs() < 0.02, "σ {sigma} want {want}");
     }
 }

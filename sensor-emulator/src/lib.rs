@@ -7,6 +7,7 @@
 pub mod ascent;
 pub mod imu;
 pub mod motion;
+pub mod pace;
 pub mod stand;
 pub mod vehicle;
 

@@ -4,10 +4,10 @@
 
 use bus::{ReplayOutbox, StageContext, Work, answer_replays};
 use icd::frames::{EventFrame, EventKind, RawFrame, TruthFrame, monotonic_ns};
-use icd::run::Pace;
 use icd::services::{RAW, TRUTH};
 use icd::stage::Stage;
 use sensor_emulator::Emulator;
+use sensor_emulator::pace::{Pacer, Release};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -34,30 +34,24 @@ fn main() -> ExitCode {
     let mut raws = Vec::with_capacity(batch);
     let mut truths = Vec::with_capacity(batch);
     // A restart keeps the flight's schedule (the outage's samples are then late).
-    let mut start_ns = ctx.resume.as_ref().map(|r| r.schedule_t0_ns).filter(|t| *t != 0);
-    let mut late_episode = false;
+    let mut pacer = Pacer::new(pace, dt_ns, ctx.resume.as_ref().map(|r| r.schedule_t0_ns));
     ctx.run(&[&raw_out, &truth_out], |tick| {
         answer_replays(tick, &raw_out)?;
         answer_replays(tick, &truth_out)?;
         let c = &mut *tick.counters;
         let now = monotonic_ns();
-        let t0 = *start_ns.get_or_insert(now);
         let mut events = Vec::new();
         while raws.len() < batch.max(1) {
-            if pace == Pace::Realtime {
-                let due = t0 + (c.frames_done + 1) * dt_ns;
-                if due > now {
-                    break;
-                }
-                let late = now - due > dt_ns;
-                if late {
+            match pacer.release(c.frames_done, now) {
+                Release::NotYet => break,
+                Release::Go => {}
+                Release::Late { late_ns, first_of_episode } => {
                     c.deadline_misses += 1;
-                    if !late_episode {
+                    if first_of_episode {
                         let e = EventFrame::new(EventKind::DeadlineMiss, Stage::SensorEmulator, c.frames_done, (c.frames_done + 1) * dt_ns);
-                        events.push(e.with_values((now - due) as f64 * 1e-3, 0.0));
+                        events.push(e.with_values(late_ns as f64 * 1e-3, 0.0));
                     }
                 }
-                late_episode = late;
             }
             let Some((raw, truth)) = emu.step() else {
                 break;
@@ -80,9 +74,9 @@ fn main() -> ExitCode {
         if c.frames_done >= emu.frames_total() {
             return Ok(Work::Finished);
         }
-        Ok(match pace {
-            Pace::Fast => Work::Busy,
-            Pace::Realtime => Work::SleepUntil(t0 + (c.frames_done + 1) * dt_ns),
+        Ok(match pacer.wake_ns(c.frames_done) {
+            None => Work::Busy,
+            Some(t) => Work::SleepUntil(t),
         })
     })
 }
