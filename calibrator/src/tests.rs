@@ -28,6 +28,61 @@ fn frames_pair_by_seq_in_any_arrival_order() {
     assert_eq!(up, [CoeffUpdate { watermark_seq: 5, ..Default::default() }]);
 }
 
+/// CA-1 on a real correction: the two streams each come in their own order, but how they
+/// interleave is up to the scheduler — the compensator's frames far ahead, the weigher's
+/// far ahead, alternating, or drained in random bursts. Whatever the interleaving, the
+/// calibrator works on the same pairs (by seq: six the weigher dropped are left out) and
+/// sends the same updates, bit for bit, as when every pair arrives together.
+#[test]
+fn the_updates_do_not_depend_on_how_the_two_streams_interleave() {
+    let b = 10.0 * MG_MPS2;
+    let run = |order: &dyn Fn(u64) -> Vec<(bool, u64)>| {
+        let mut cal = Calibrator::new(config(true));
+        let mut out = Vec::new();
+        for (is_comp, seq) in order(600) {
+            let (c, e) = frames(seq, 2, b, 0);
+            if is_comp {
+                cal.push_comp(&c);
+            } else if !(200..206).contains(&seq) {
+                // The weigher dropped six frames (repeats, say): nothing to pair them with.
+                cal.push_est(&e);
+            }
+            cal.drain(&mut out, &mut Vec::new());
+        }
+        assert_eq!(cal.frames_done(), 594, "every seq on both inputs, and only those");
+        // The watermarks between may differ (they say how far the work went at each moment);
+        // the updates themselves and where the work ends may not.
+        let updates: Vec<_> = out.iter().filter(|u| u.sensors != 0).copied().collect();
+        (updates, cal.next_seq())
+    };
+    let together = run(&|n| (0..n).flat_map(|s| [(true, s), (false, s)]).collect());
+    assert_eq!(together.0.len(), 1, "the 10 mg bias is corrected once");
+    assert_eq!(together.1, 600, "the work reached the last frame");
+    let comp_first = run(&|n| (0..n).map(|s| (true, s)).chain((0..n).map(|s| (false, s))).collect());
+    let est_first = run(&|n| (0..n).map(|s| (false, s)).chain((0..n).map(|s| (true, s))).collect());
+    let bursts = run(&|n| {
+        // A fixed pseudo-random interleaving (an LCG): bursts of 0–63 frames of each stream.
+        let (mut c, mut e, mut x, mut order) = (0, 0, 12345u64, Vec::new());
+        while c < n || e < n {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let (comp, len) = ((x >> 33) & 1 == 0, (x >> 40) % 64);
+            for _ in 0..len {
+                if comp && c < n {
+                    order.push((true, c));
+                    c += 1;
+                } else if !comp && e < n {
+                    order.push((false, e));
+                    e += 1;
+                }
+            }
+        }
+        order
+    });
+    for (name, other) in [("comp first", comp_first), ("est first", est_first), ("random bursts", bursts)] {
+        assert_eq!(other, together, "{name}");
+    }
+}
+
 /// The compensator may run `latency_frames` ahead of the watermark: one goes out for
 /// every quarter of that, not for every frame — and never fewer, so it never waits long.
 #[test]
@@ -169,6 +224,74 @@ fn an_error_past_the_isolation_limit_condemns_the_sensor() {
     let u = out.iter().find(|u| u.condemn != 0).expect("condemned");
     assert_eq!((u.condemn, u.sensors), (1 << 4, 0));
     assert_eq!(cal.corrections().dc0_mps2[4], 0.0, "no correction for a condemned sensor");
+}
+
+/// CA-4's bands at their edges. The isolation limit (50 mg): 47 mg is corrected, 53 mg
+/// condemns the sensor — 3 mg either side, far beyond the 1 % (0.5 mg) the first fit may be
+/// off by (`a_bias_on_a_suspect_becomes_one_update`).
+#[test]
+fn the_isolation_limit_divides_correction_from_condemnation() {
+    for (bias_mg, condemned) in [(47.0, false), (53.0, true)] {
+        let mut cal = Calibrator::new(config(true));
+        let mut out = Vec::new();
+        for seq in 0..450 {
+            let (c, e) = frames(seq, 4, bias_mg * MG_MPS2, 0);
+            cal.push_comp(&c);
+            cal.push_est(&e);
+        }
+        cal.drain(&mut out, &mut Vec::new());
+        let u = out.iter().find(|u| u.sensors != 0 || u.condemn != 0).expect("a decision");
+        assert_eq!(u.condemn == 1 << 4, condemned, "{bias_mg} mg: {u:?}");
+        assert_eq!(u.sensors == 1 << 4, !condemned, "{bias_mg} mg: {u:?}");
+    }
+}
+
+/// The dead band (20 µg at the sensor's input): once a 10 mg bias is corrected, a further
+/// 15 µg leaves the correction alone for good, a further 25 µg is corrected by one update,
+/// decided as the window's estimate of the step crosses the band: between 20 and 25 µg (the
+/// fits are noise-free here, so the edges can be this close: the first correction is checked
+/// to be within 5 µg, less than either margin).
+#[test]
+fn a_change_within_the_dead_band_is_left_alone_and_one_past_it_corrected() {
+    let b = 10.0 * MG_MPS2;
+    for (extra_ug, corrected) in [(15.0, false), (25.0, true)] {
+        let cfg = config(true);
+        let mut cal = Calibrator::new(cfg);
+        let mut out = Vec::new();
+        let mut version = 0;
+        let mut dc0 = 0.0;
+        // Phase 1: the bias until it is corrected; phase 2, from 20 s on (twice the fit's
+        // window after the correction): the bias steps by `extra_ug` beyond it.
+        for seq in 0..16_000u64 {
+            let extra = if seq >= 8000 { extra_ug * UG_MPS2 } else { 0.0 };
+            // What the compensated output carries: the bias and its step, less the correction
+            // in force.
+            let (c, e) = frames(seq, 2, b + extra - if version > 0 { dc0 } else { 0.0 }, version);
+            cal.push_comp(&c);
+            cal.push_est(&e);
+            let before = out.len();
+            cal.drain(&mut out, &mut Vec::new());
+            for u in &out[before..] {
+                if u.sensors != 0 {
+                    // Played at once: the test is the compensator, without its latency.
+                    version = u.version;
+                    dc0 = u.dc0_mps2[2];
+                }
+            }
+            if seq == 7999 {
+                assert_eq!(version, 1, "the 10 mg bias is corrected once");
+                assert!((dc0 - b).abs() < 5.0 * UG_MPS2, "first correction {} µg off", (dc0 - b) / UG_MPS2);
+            }
+        }
+        let updates: Vec<_> = out.iter().filter(|u| u.sensors != 0).collect();
+        if corrected {
+            assert_eq!(updates.len(), 2, "+{extra_ug} µg: {updates:?}");
+            let step = updates[1].dc0_mps2[2] - updates[0].dc0_mps2[2];
+            assert!((20.0..=extra_ug).contains(&(step / UG_MPS2)), "step {} µg", step / UG_MPS2);
+        } else {
+            assert_eq!(updates.len(), 1, "+{extra_ug} µg: {updates:?}");
+        }
+    }
 }
 
 #[test]

@@ -434,6 +434,39 @@ mod tests {
         assert_eq!(FdiMode::from_code(e.mode), FdiMode::NoSolution);
     }
 
+    /// FW-6's five-sensor case: with one sensor already out (every choice of it), a fault on
+    /// any other is detected in its first frame, blamed on the right sensor and isolated after
+    /// the persistence, and the four left give the exact solution, in detect-only mode.
+    #[test]
+    fn five_sensors_detect_and_isolate_a_second_fault() {
+        let f = Vector3::new(25.0, -0.5, 0.3);
+        let persistence = config().isolation_persistence as u64;
+        for out in 0..ACCELS {
+            for k in (0..ACCELS).filter(|&k| k != out) {
+                let mut w = Weigher::new(config());
+                let mut ev = Vec::new();
+                let mut last = None;
+                for seq in 0..persistence + 5 {
+                    let mut c = frame(seq, f, Some((k, 0.5)));
+                    c.valid = ALL_ACCELS & !(1 << out);
+                    let e = w.step(&c, &mut ev).unwrap();
+                    if seq == 0 {
+                        assert_eq!(FdiMode::from_code(e.mode), FdiMode::DetectIsolate, "five sensors isolate (out {out})");
+                        assert_eq!((e.detected, e.blamed as usize), (1, k + 1), "out {out}, fault {k}");
+                    }
+                    last = Some(e);
+                }
+                let iso: Vec<_> = ev.iter().filter(|e| e.kind == EventKind::Isolated as u32).collect();
+                assert_eq!(iso.len(), 1, "out {out}, fault {k}");
+                assert_eq!(iso[0].sensor as usize, k + 1);
+                let last = last.unwrap();
+                assert_eq!(last.used, ALL_ACCELS & !(1 << out) & !(1 << k));
+                assert_eq!(FdiMode::from_code(last.mode), FdiMode::DetectOnly);
+                assert!((Vector3::from(last.f_body_mps2) - f).norm() < 1e-9);
+            }
+        }
+    }
+
     #[test]
     fn four_sensors_detect_but_do_not_blame() {
         let mut w = Weigher::new(config());

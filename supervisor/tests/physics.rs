@@ -238,6 +238,27 @@ fn scale_and_combined_faults_are_calibrated_out() {
     }
 }
 
+/// CA-8 in flight: a scale error is learnt as a scale error, not as a bias that lags the
+/// input (that would end with c1 near zero and c0 of tens of mg at 40 m/s² of thrust).
+/// 10 000 ppm on sensor 2 of the GTO ascent from 100 s. The bound is what the dead band
+/// leaves: a split of the error between c0 and c1 that changes the correction by less than
+/// 20 µg over the input span of the last window (~2 m/s² in 10 s of burn) is never
+/// revisited, so c1 may stay off by up to 20 µg / 2 m/s² = 1e-4 (1 % of it), and c0 by that
+/// times the input (≤ 10 m/s² along this sensor late in the burn: 100 µg). Measured: c1
+/// 0.9 % low, c0 49 µg. Every other sensor is left alone.
+#[test]
+fn a_scale_error_is_learnt_as_a_scale_error() {
+    let r = fly(&format!(
+        "name = \"t\"\nprofile = \"gto\"\n{PROPOSED}[[fault]]\nsensor = 2\nkind = \"scale\"\nstart_s = 100.0\nmagnitude = 10000.0\n"
+    ));
+    let s = r.sensors.iter().find(|s| s.id == 2).expect("sensor 2");
+    assert!((s.c1_est / 1e-2 - 1.0).abs() < 0.01, "c1 {} against 1e-2", s.c1_est);
+    assert!(s.c0_est_mps2.abs() < 100.0 * icd::UG_MPS2, "c0 {} µg", s.c0_est_mps2 / icd::UG_MPS2);
+    for other in r.sensors.iter().filter(|s| s.id != 2) {
+        assert_eq!((other.c0_est_mps2, other.c1_est), (0.0, 0.0), "sensor {} left alone", other.id);
+    }
+}
+
 /// A small scale fault late in the upper-stage burn (424 ppm on sensor 5 from 394 s, run 668
 /// of `scenarios/mc-1000.toml`): at ~4 m/s² of thrust it shows 100 µg, where the sensor's two
 /// neighbours explain all but 11 % of its parity signature; as the thrust grows it stands out.
