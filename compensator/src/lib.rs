@@ -215,8 +215,11 @@ impl Compensator {
         }
         self.newest_version = u.version;
         self.accepted.push(*u);
-        let at = self.pending.partition_point(|p| p.effective_seq <= u.effective_seq);
-        self.pending.insert(at, *u);
+        // Each update carries the whole correction: a newer one that takes effect no later
+        // than an older one still pending supersedes it (an older set must never follow a
+        // newer one into effect).
+        self.pending.retain(|p| p.effective_seq < u.effective_seq);
+        self.pending.push_back(*u);
         Ok(())
     }
 
@@ -378,6 +381,105 @@ mod tests {
         );
         comp.offer_logged(&huge, &mut ev);
         assert_eq!(ev.last().unwrap().kind, EventKind::CoeffRejected as u32);
+    }
+
+    /// Every coefficient of an update is added to the ground calibration's (c0, 1 + c1, c2)
+    /// and the model inverted with them: outputs made by that model come back as the input,
+    /// on a sensor whose ground scale factor and second order are not zero.
+    #[test]
+    fn an_update_of_all_three_coefficients_is_inverted_exactly() {
+        let mut ground = GroundCalibration::builtin();
+        ground.accel[4].c1 = 2e-3;
+        ground.accel[4].c2_per_mps2 = 1e-5;
+        let mut comp = Compensator::new(&ground);
+        let mut u = CoeffUpdate { effective_seq: 1, version: 1, sensors: 1 << 4, ..Default::default() };
+        (u.dc0_mps2[4], u.dc1[4], u.dc2_per_mps2[4]) = (0.02, 3e-3, 4e-5);
+        comp.offer(&u).unwrap();
+        let total = CoeffSet::with_correction(&ground, &u);
+        assert_eq!((total.c0_mps2[4], total.c1[4], total.c2_per_mps2[4]), (ground.accel[4].c0_mps2 + 0.02, 5e-3, 5e-5));
+        let mut ev = Vec::new();
+        for (seq, a) in [(0u64, 30.0), (1, 30.0), (2, -12.0)] {
+            let c = comp.coefficients().clone();
+            let m = forward(&total, 4, a);
+            let out = comp.step(&raw(seq, [m; 6]), &mut ev).unwrap();
+            if seq == 0 {
+                assert!((out.accel_mps2[4] - c.invert(4, m).unwrap()).abs() < 1e-15);
+            } else {
+                assert!((out.accel_mps2[4] - a).abs() < 1e-12, "seq {seq}: {} for {a}", out.accel_mps2[4]);
+            }
+        }
+        // Scale alone (c2 = 0: the linear branch of the inversion).
+        let mut linear = CoeffSet::from_ground(&ground);
+        linear.c2_per_mps2[4] = 0.0;
+        assert!((linear.invert(4, forward(&linear, 4, 25.0)).unwrap() - 25.0).abs() < 1e-12);
+    }
+
+    /// The limits of a correction (icd::calibration: |c0| ≤ 0.5 m/s², |c1| ≤ 5 %,
+    /// |c2| ≤ 1e-3 per m/s²), each alone and at its edge: a total at the limit is taken, one
+    /// beyond it refused, and the event names the sensor (1-based).
+    #[test]
+    fn each_limit_is_enforced_alone_and_at_its_edge() {
+        let ground = {
+            let mut g = GroundCalibration::builtin();
+            for a in &mut g.accel {
+                (a.c0_mps2, a.c1, a.c2_per_mps2) = (0.0, 0.0, 0.0);
+            }
+            g
+        };
+        let limits: [(usize, fn(&mut CoeffUpdate, f64)); 3] = [
+            (0, |u, x| u.dc0_mps2[3] = x * MAX_C0_MPS2),
+            (1, |u, x| u.dc1[3] = x * MAX_C1),
+            (2, |u, x| u.dc2_per_mps2[3] = x * MAX_C2_PER_MPS2),
+        ];
+        for (which, set) in limits {
+            for (x, ok) in [(1.0, true), (-1.0, true), (1.01, false), (-1.01, false)] {
+                let mut comp = Compensator::new(&ground);
+                let mut u = CoeffUpdate { effective_seq: 5, version: 1, sensors: 1 << 3, ..Default::default() };
+                set(&mut u, x);
+                let got = comp.offer(&u);
+                assert_eq!(got.is_ok(), ok, "coefficient {which} at {x} of its limit: {got:?}");
+                if !ok {
+                    assert_eq!(got, Err(Rejection::BeyondLimits { sensor: 3 }));
+                    let mut ev = Vec::new();
+                    comp.offer_logged(&u, &mut ev);
+                    assert_eq!((ev[0].kind, ev[0].sensor), (EventKind::CoeffRejected as u32, 4));
+                }
+            }
+        }
+    }
+
+    /// The edges of admission: a watermark may reach the last frame any flight has (it names
+    /// the next seq) but not pass it; an update may take effect at the very next frame; an
+    /// unknown sensor is refused even when named both to correct and to condemn.
+    #[test]
+    fn admission_holds_at_its_edges() {
+        let mut comp = Compensator::in_loop(&GroundCalibration::builtin(), 4);
+        assert!(comp.offer(&CoeffUpdate { watermark_seq: MAX_FLIGHT_FRAMES, ..Default::default() }).is_ok());
+        assert_eq!(
+            comp.offer(&CoeffUpdate { watermark_seq: MAX_FLIGHT_FRAMES + 1, ..Default::default() }),
+            Err(Rejection::OutsideAnyFlight { seq: MAX_FLIGHT_FRAMES + 1 })
+        );
+        let both = CoeffUpdate { effective_seq: 10, version: 1, sensors: 1 << 6, condemn: 1 << 6, ..Default::default() };
+        assert_eq!(comp.offer(&both), Err(Rejection::UnknownSensors { mask: 1 << 6 }));
+        let mut comp = Compensator::new(&GroundCalibration::builtin());
+        let mut ev = Vec::new();
+        comp.step(&raw(0, [0.0; 6]), &mut ev);
+        let next = CoeffUpdate { effective_seq: 1, version: 1, sensors: 1, ..Default::default() };
+        assert_eq!(comp.offer(&next), Ok(()));
+        assert_eq!(comp.step(&raw(1, [0.0; 6]), &mut ev).unwrap().coeff_version, 1);
+    }
+
+    /// A newer update that takes effect before an older one still pending supersedes it: the
+    /// older set never comes into effect after the newer.
+    #[test]
+    fn a_newer_update_supersedes_an_older_one_still_pending() {
+        let mut comp = Compensator::new(&GroundCalibration::builtin());
+        comp.offer(&CoeffUpdate { effective_seq: 6, version: 1, sensors: 1, ..Default::default() }).unwrap();
+        comp.offer(&CoeffUpdate { effective_seq: 3, version: 2, sensors: 1, ..Default::default() }).unwrap();
+        comp.offer(&CoeffUpdate { effective_seq: 8, version: 3, sensors: 1, ..Default::default() }).unwrap();
+        let mut ev = Vec::new();
+        let versions: Vec<u32> = (0..10).map(|k| comp.step(&raw(k, [0.0; 6]), &mut ev).unwrap().coeff_version).collect();
+        assert_eq!(versions, [0, 0, 0, 2, 2, 2, 2, 2, 3, 3]);
     }
 
     #[test]
