@@ -36,6 +36,15 @@ fn every_stage_killed_mid_flight_is_restarted_without_losing_a_frame() {
         assert_eq!((r.frames.emitted, r.frames.navigated, r.frames.dropped), (480_000, 480_000, 0), "{stage}");
         let p = r.processes.iter().find(|p| p.name == stage.name()).unwrap();
         assert_eq!(p.restarts, 1, "{stage}");
+        // SU-6, a crash: seen by the exit poll (every 2 ms, between waits of at most 5 ms),
+        // not by the heartbeat's silence (500 ms): 2 + 5 ms plus this machine's worst wake-up
+        // (7 ms, cyclictest), with room for a loaded test machine — far below the 500 ms a
+        // crash left to the hang detector would take. The cause tells a death by signal from
+        // an exit.
+        let record = r.restarts.iter().find(|x| x.process == stage.name()).expect("restart record");
+        let detection_ms = record.detection_ms.expect("the injected kill's detection time");
+        assert!(detection_ms < 100.0, "{stage}: crash seen after {detection_ms} ms");
+        assert!(record.cause.starts_with("exited (signal: 9"), "{stage}: {}", record.cause);
         let e = r.injection.as_ref().unwrap().error.apogee_km;
         assert!((e - apogee).abs() < 1.0, "{stage}: apogee error {e} km vs {apogee} km undisturbed");
         if matches!(stage, Stage::SensorEmulator | Stage::Compensator | Stage::Navigator) {
@@ -55,5 +64,12 @@ fn a_hung_stage_is_detected_killed_and_restarted() {
     assert_eq!(all.len(), 1, "only the hung stage: {all:?}");
     assert_eq!(all[0].process.as_deref(), Some("fdi-weigher"));
     assert!(all[0].detail.contains("hung: no heartbeat"), "{}", all[0].detail);
+    // SU-6, a hang: silent for the hang timeout (500 ms) since its last beat, which came at
+    // most one heartbeat period (50 ms) before the SIGSTOP; then the next check (≤ 5 ms) and
+    // this machine's worst wake-up (7 ms). Bounds: 450 ms to 1 s — twice the timeout would
+    // not pass.
+    let detection_ms = r.restarts[0].detection_ms.expect("the injected hang's detection time");
+    assert!((450.0..1000.0).contains(&detection_ms), "hang seen after {detection_ms} ms");
+    assert!(r.restarts[0].cause.starts_with("hung: no heartbeat for"), "{}", r.restarts[0].cause);
     assert_eq!((r.frames.navigated, r.frames.dropped), (480_000, 0));
 }
