@@ -70,7 +70,8 @@ impl Work {
 
 /// Longest block on the wake event: a lost notification costs at most this.
 pub const WAKE_TIMEOUT: Duration = Duration::from_millis(5);
-const HEARTBEAT_PERIOD: Duration = Duration::from_millis(50);
+/// How often a stage beats, busy or not.
+pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(50);
 
 thread_local! {
     /// What a send held up by a full consumer beats with (see [`beat_while_blocked`]).

@@ -276,6 +276,8 @@ struct Flight<'a> {
     /// At Go: the time, each child's CPU seconds (by pid) and the supervisor thread's.
     cpu_at_go: (Instant, BTreeMap<u32, f64>, f64),
     started: Instant,
+    /// The service manager, when there is one (sd_notify).
+    service: crate::service::ServiceManager,
 }
 
 fn supervise(
@@ -337,6 +339,7 @@ impl<'a> Flight<'a> {
             slow_quiet_until: Instant::now(),
             cpu_at_go: (Instant::now(), BTreeMap::new(), 0.0),
             started: Instant::now(),
+            service: crate::service::ServiceManager::from_env(),
         })
     }
 
@@ -347,6 +350,8 @@ impl<'a> Flight<'a> {
         self.cpu_at_go = (Instant::now(), self.children.cpu_s(), bench::cpu::thread_cpu_s());
         self.send_operator_commands()?;
         tracing::debug!(run = %self.plan.run.run_id, scenario = %self.plan.run.scenario.name, "go");
+        let status = self.status_line("flying");
+        self.service.ready(Instant::now(), &status);
         Ok(())
     }
 }
@@ -453,6 +458,12 @@ impl Flight<'_> {
         }
     }
 
+    /// The service manager's `STATUS=` text.
+    fn status_line(&self, phase: &str) -> String {
+        let isolated = self.recorder.last_nav().map_or(0, |n| n.isolated);
+        crate::service::status_line(phase, self.recorder.navigated(), self.plan.run.frames_total(), isolated)
+    }
+
     /// Flight time of a frame (end of its interval), for events.
     fn t_ns(&self, seq: u64) -> u64 {
         seq * self.plan.run.scenario.dt_ns()
@@ -489,6 +500,10 @@ impl Flight<'_> {
                 return Err(FlightError::Transport(format!("stage {stage} reported a failure")));
             }
             self.note_slowness();
+            let now = Instant::now();
+            let healthy = self.hung.is_empty() && self.health.silent(&self.live, now, crate::service::HEALTHY_SILENCE).is_empty();
+            let (navigated, isolated) = (self.recorder.navigated(), self.recorder.last_nav().map_or(0, |n| n.isolated));
+            self.service.tick(now, healthy, || crate::service::status_line("flying", navigated, total, isolated));
             let n = self.recorder.navigated();
             progress.set(n);
             if n != last_progress.0 {
@@ -515,6 +530,8 @@ impl Flight<'_> {
     /// Stops the graph and reports: the whole flight, or (with the error that ended it
     /// early) what flew until then.
     fn finish(mut self, ended_by: Option<FlightError>) -> (Report, Option<FlightError>) {
+        let phase = if ended_by.is_none() { "stopping: the flight is over".to_string() } else { "stopping: the flight ended early".to_string() };
+        self.service.stopping(&self.status_line(&phase));
         // CPU over the flight, before the stages exit: each stage's current process from
         // Go (or from its restart), and the supervisor's own thread.
         let (go_at, at_go, supervisor_at_go) = &self.cpu_at_go;

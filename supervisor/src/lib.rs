@@ -27,6 +27,7 @@ pub mod plot;
 pub mod record;
 pub mod report;
 pub mod restart;
+pub mod service;
 
 use plan::FlightPlan;
 use report::Report;

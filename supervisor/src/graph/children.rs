@@ -21,6 +21,10 @@ fn spawn_one(stage: Stage, args: &[&Path], opts: &GraphOptions, pace: Pace, rest
     let exe = opts.bin_dir.join(stage.executable());
     let mut cmd = Command::new(&exe);
     cmd.args(args).stdin(Stdio::null()).stdout(Stdio::null()).process_group(0);
+    // The service manager speaks to the supervisor alone (DESIGN §12).
+    for var in crate::service::CHILD_ENV_REMOVED {
+        cmd.env_remove(var);
+    }
     let log = match &opts.log_dir {
         Some(dir) => {
             let name = if restart == 0 { format!("{}.log", stage.name()) } else { format!("{}.{restart}.log", stage.name()) };
