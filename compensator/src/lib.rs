@@ -477,9 +477,13 @@ mod tests {
         comp.offer(&CoeffUpdate { effective_seq: 6, version: 1, sensors: 1, ..Default::default() }).unwrap();
         comp.offer(&CoeffUpdate { effective_seq: 3, version: 2, sensors: 1, ..Default::default() }).unwrap();
         comp.offer(&CoeffUpdate { effective_seq: 8, version: 3, sensors: 1, ..Default::default() }).unwrap();
+        // One for the same frame: it replaces the one pending there, no set comes and goes.
+        comp.offer(&CoeffUpdate { effective_seq: 8, version: 4, sensors: 1, ..Default::default() }).unwrap();
         let mut ev = Vec::new();
         let versions: Vec<u32> = (0..10).map(|k| comp.step(&raw(k, [0.0; 6]), &mut ev).unwrap().coeff_version).collect();
-        assert_eq!(versions, [0, 0, 0, 2, 2, 2, 2, 2, 3, 3]);
+        assert_eq!(versions, [0, 0, 0, 2, 2, 2, 2, 2, 4, 4]);
+        let in_effect: Vec<u64> = ev.iter().filter(|e| e.kind == EventKind::CoeffUpdate as u32).map(|e| e.seq).collect();
+        assert_eq!(in_effect, [3, 8], "one set into effect at each of its frames");
     }
 
     #[test]
