@@ -423,6 +423,46 @@ mod proposed_tests {
         assert_eq!((iso.sensor, iso.seq, iso.value2), (5, 402, IsolationCause::Suspended as u32 as f64));
     }
 
+    /// The paper's windows in frames at any rate: two seconds of residual, evaluated ten times
+    /// a second once half a second is in, a suspension of two seconds after three blames.
+    #[test]
+    fn the_windows_are_the_papers_seconds_at_any_rate() {
+        for rate in [100u32, 400, 1000] {
+            let c = WeighingConfig::for_rate(rate, 1.0, 2.0);
+            let r = rate as u64;
+            assert_eq!((c.window_frames as u64, c.evaluate_every, c.min_frames as u64, c.suspension_frames), (2 * r, r / 10, r / 2, 2 * r));
+            assert_eq!((c.blames_to_suspend, c.sigma_white_mps2, c.sigma_bias_mps2), (3, 1.0, 2.0));
+        }
+    }
+
+    /// A fault too small for the per-sample test but past table 4's last band (1400 µg) is
+    /// taken out by the weight rule on the two-second window: 2 mg on sensor 3 with the
+    /// nominal noise budget (per sample its χ² is (2 mg / 400 µg)²·½ = 12.5, under the 35.4
+    /// threshold; over 800 frames it is thousands), and 10 % below it still past the band
+    /// (1.5 mg would be held at 5 % by the hysteresis, having passed through that band while
+    /// the window filled). Out with cause `weight_rule` once the
+    /// window holds half a second and the attribution has stood for its five evaluations
+    /// (200 + 5·40 frames), at most a full window after the onset; the others keep weight 1.
+    #[test]
+    fn a_fault_past_the_last_band_is_taken_out_by_the_weight_rule() {
+        let (s, _) = Scenario::load("gto-nominal").unwrap();
+        let cfg = WeigherConfig { scheme: Scheme { in_flight_calibration: false, weighted_lse: true }, ..WeigherConfig::from_scenario(&s) };
+        let mut w = Weigher::new(cfg);
+        let mut ev = Vec::new();
+        let mut last = None;
+        for seq in 0..2000 {
+            last = w.step(&frame(seq, if seq >= 1000 { &[(2, 2.0 * MG_MPS2)] } else { &[] }), &mut ev);
+        }
+        let est = last.unwrap();
+        assert_eq!(est.weights, [1.0, 1.0, 0.0, 1.0, 1.0, 1.0]);
+        assert!(!ev.iter().any(|e| e.kind == EventKind::Detected as u32 && e.seq < 1000));
+        let iso: Vec<_> = ev.iter().filter(|e| e.kind == EventKind::Isolated as u32).collect();
+        assert_eq!(iso.len(), 1, "{ev:?}");
+        assert_eq!((iso[0].sensor, iso[0].value2), (3, IsolationCause::WeightRule as u32 as f64));
+        assert!(iso[0].value > 1.4 * MG_MPS2 / 0.9, "the window's estimate {}", iso[0].value);
+        assert!(iso[0].seq >= 1000 + 200 && iso[0].seq <= 1000 + 800, "out at frame {}", iso[0].seq);
+    }
+
     /// A sensor whose error disappears (as calibration makes it) comes back.
     #[test]
     fn a_suspended_sensor_is_reinstated_once_its_error_is_gone() {
