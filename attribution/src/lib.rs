@@ -345,10 +345,107 @@ mod tests {
     #[test]
     fn the_window_mean_slides() {
         let mut w = ResidualWindow::new(3);
+        assert!(w.is_empty() && !w.is_full());
+        let mut out = Vec::new();
         for k in 0..5 {
-            w.push(&[k as f64; ACCELS]);
+            out.push(w.push_evicting(&[k as f64; ACCELS]).map(|f| f[0]));
+            assert_eq!(w.is_full(), k >= 2);
         }
+        assert_eq!(out, [None, None, None, Some(0.0), Some(1.0)], "the oldest frame goes first");
         assert_eq!(w.len(), 3);
+        assert!(!w.is_empty());
+        assert_eq!(w.frames().map(|f| f[0]).collect::<Vec<_>>(), [2.0, 3.0, 4.0]);
         assert!((w.mean()[0] - 3.0).abs() < 1e-12);
+        w.clear();
+        assert!(w.is_empty() && w.frames().next().is_none());
+        assert_eq!(w.mean(), [0.0; ACCELS]);
+    }
+
+    /// The quantiles against the closed-form χ² tails of 1, 2 and 3 degrees of freedom
+    /// (Q1 = erfc(√(x/2)), Q2 = e^(−x/2), Q3 = Q1 + √(2x/π)·e^(−x/2)): each quantile's tail is
+    /// the probability asked for, to 1e-6 of it; for 2 dof the quantile is −2·ln p exactly.
+    #[test]
+    fn the_quantiles_have_the_tail_probability_asked_for() {
+        use statrs::function::erf::erfc;
+        for p in [1e-3, 1e-7, 1e-9] {
+            let [x1, x2, x3] = chi2_quantiles(p);
+            let q1 = |x: f64| erfc((x / 2.0).sqrt());
+            let q3 = |x: f64| q1(x) + (2.0 * x / std::f64::consts::PI).sqrt() * (-x / 2.0).exp();
+            assert!((q1(x1) / p - 1.0).abs() < 1e-6, "1 dof at {p}: {x1}");
+            assert!((x2 - (-2.0 * p.ln())).abs() < 1e-6 * x2, "2 dof at {p}: {x2}");
+            assert!((q3(x3) / p - 1.0).abs() < 1e-6, "3 dof at {p}: {x3}");
+        }
+    }
+
+    /// The detection threshold is the one of the sensors' own degrees of freedom (n − 3 for
+    /// n usable): a residual of χ² 34 on six sensors (3 dof, threshold 35.4) is no fault, the
+    /// same residual with a sensor out (2 dof, 32.2) is one; four sensors attribute nothing.
+    #[test]
+    fn detection_takes_the_threshold_of_the_usable_sensors() {
+        let ug = icd::UG_MPS2;
+        let sigma = 10.0 * ug;
+        // A fault on sensor 1 whose residual carries χ² 34: b²·P_ii/σ² with P_ii = 1/2.
+        let at_chi2 = |chi2: f64, usable: SensorMask| {
+            let ip = icd::geometry::residual_projector(usable).unwrap();
+            let p11 = ip[(0, 0)];
+            let mut b = [0.0; ACCELS];
+            b[0] = (chi2 / p11).sqrt() * sigma;
+            let r = ip * SMatrix::<f64, ACCELS, 1>::from_row_slice(&b);
+            let r: [f64; ACCELS] = std::array::from_fn(|i| r[i]);
+            select(&ip, usable, &r, sigma, &TH, &SEL, &Hypothesis::none(), AMBIGUITY_CHI2)
+        };
+        assert_eq!(at_chi2(34.0, ALL_ACCELS).suspects, 0);
+        assert_eq!(at_chi2(37.0, ALL_ACCELS).suspects, 1);
+        let five = ALL_ACCELS & !(1 << 3);
+        // Five sensors: 2 dof, threshold 32.2 — a fault (named, or held between its
+        // explanations: in a two-dimensional parity space a single has close rivals).
+        assert_ne!(at_chi2(34.0, five), Hypothesis::none(), "five sensors: 2 dof, threshold 32.2");
+        assert_eq!(at_chi2(31.0, five), Hypothesis::none());
+        let four = five & !(1 << 4);
+        assert_eq!(at_chi2(1e4, four), Hypothesis::none(), "four sensors cannot attribute");
+    }
+
+    /// The ranking considers only sets within the usable sensors.
+    #[test]
+    fn a_sensor_out_is_in_no_explanation() {
+        let ug = icd::UG_MPS2;
+        let usable = ALL_ACCELS & !(1 << 2);
+        let ip = icd::geometry::residual_projector(usable).unwrap();
+        let r = [300.0 * ug, 0.0, 0.0, 0.0, 0.0, 0.0];
+        for size in [1, 2] {
+            let sets = ranking(&ip, usable, &r, 10.0 * ug, size);
+            assert_eq!(sets.len(), if size == 1 { 5 } else { 10 });
+            assert!(sets.iter().all(|(_, s)| s & (1 << 2) == 0 && s.count_ones() as usize == size));
+        }
+    }
+
+    /// Where the caller acts on near-ties (an ambiguity margin of 0), a hypothesis in force is
+    /// kept while it explains the residual within STICKINESS_CHI2 of the best one of its size,
+    /// and given up once it falls further behind (for what fits better: here a single). (With the margin of AMBIGUITY_CHI2 = 9 that
+    /// every caller passes, such a near-tie is held ambiguous first.)
+    #[test]
+    fn a_hypothesis_in_force_is_kept_within_the_stickiness() {
+        let ug = icd::UG_MPS2;
+        let sigma = 10.0 * ug;
+        // 400 µg on sensor 1 and 250 µg split between sensors 2 (1 − a) and 3 (a): three
+        // faults, which the hexad explains exactly by some other pair (a = 0.5: 1+4, 0.4:
+        // 1+5), while the pair in force, 1+3, falls 8.7 and 12.5 χ² behind.
+        let keep = |a: f64| {
+            let b = [400.0 * ug, 250.0 * (1.0 - a) * ug, 250.0 * a * ug, 0.0, 0.0, 0.0];
+            let r = residual(&b);
+            let pairs = ranking(&ip(), ALL_ACCELS, &r, sigma, 2);
+            assert!(pairs[0].1 != 0b101 && pairs[0].0 < 1e-9, "another pair explains it at a = {a}: {pairs:?}");
+            let behind = pairs.iter().find(|(_, s)| *s == 0b101).unwrap().0 - pairs[0].0;
+            let current = select(&ip(), ALL_ACCELS, &residual(&[400.0 * ug, 0.0, 250.0 * ug, 0.0, 0.0, 0.0]), sigma, &TH, &SEL, &Hypothesis::none(), 0.0);
+            assert_eq!(current.suspects, 0b101);
+            let h = select(&ip(), ALL_ACCELS, &r, sigma, &TH, &SEL, &current, 0.0);
+            (behind, h.suspects, pairs[0].1)
+        };
+        let (behind, kept, _) = keep(0.5);
+        assert!(behind > 0.0 && behind <= STICKINESS_CHI2, "{behind}");
+        assert_eq!(kept, 0b101, "within {behind} χ² of the best: kept");
+        let (behind, moved, _) = keep(0.4);
+        assert!(behind > STICKINESS_CHI2, "{behind}");
+        assert_ne!(moved, 0b101, "{behind} χ² behind: given up");
     }
 }
