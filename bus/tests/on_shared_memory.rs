@@ -1,0 +1,113 @@
+//! The bus on real iceoryx2 shared memory, in one process (this test is the run's
+//! "supervisor"): what the stage loop relies on when a wake-up does not come (BU-4) and when a
+//! publisher is restarted (BU-7).
+
+use bus::stage_loop::WAKE_TIMEOUT;
+use bus::{Bus, Connect};
+use icd::frames::EstFrame;
+use icd::services::EST;
+use icd::stage::Stage;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// A run folder of its own (iceoryx2's files under it and under its prefix in /dev/shm),
+/// removed with everything in it.
+struct Run {
+    id: String,
+    dir: PathBuf,
+}
+
+impl Run {
+    fn new(tag: &str) -> Run {
+        let id = format!("bt{}{tag}", std::process::id());
+        let dir = std::env::temp_dir().join(format!("hxb-{id}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("supervisor.pid"), std::process::id().to_string()).unwrap();
+        Run { id, dir }
+    }
+
+    fn shm_files(&self) -> Vec<String> {
+        let prefix = bus::ports::iox_prefix(&self.id);
+        std::fs::read_dir("/dev/shm")
+            .map(|d| d.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).filter(|n| n.starts_with(&prefix)).collect())
+            .unwrap_or_default()
+    }
+}
+
+impl Drop for Run {
+    fn drop(&mut self) {
+        // As the supervisor's run files do: the folder, and what the run's prefix names in
+        // /dev/shm (a node's management file outlives its ports).
+        for f in self.shm_files() {
+            let _ = std::fs::remove_file(std::path::Path::new("/dev/shm").join(f));
+        }
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+fn est(seq: u64) -> EstFrame {
+    EstFrame { seq, ..Default::default() }
+}
+
+/// BU-4: a consumer whose wake-up never comes (here the calibrator, woken lazily, is not
+/// woken for a single frame: as if the notification were lost) still gets the frame — its
+/// wait ends at the timeout (5 ms; bounded above only against a hang), and the drain after it
+/// finds what arrived.
+#[test]
+fn a_frame_whose_wake_up_never_comes_is_found_after_the_timeout() {
+    let run = Run::new("w");
+    {
+        let bus = Bus::open(&run.id, &run.dir, "supervisor").unwrap();
+        let _services = bus.create_graph_services().unwrap();
+        let out = bus.outbox::<EstFrame>(&EST, 64).unwrap().lazy_wake_frames(1 << 20);
+        let inbox = bus.inbox::<EstFrame>(&EST).unwrap();
+        let waker = bus.waker(Stage::Calibrator).unwrap();
+        out.connect().unwrap();
+        inbox.connect().unwrap();
+        // A first frame wakes it (a lazily woken consumer is woken for its first frame, and
+        // may hold an older wake-up): drained, and every wake-up swallowed.
+        out.send(&[est(6)]).unwrap();
+        waker.wait(WAKE_TIMEOUT).unwrap();
+        inbox.drain(|_| {}).unwrap();
+        waker.wait(Duration::ZERO).unwrap();
+        // The next is not due a wake-up for 3 ms: none comes.
+        out.send(&[est(7)]).unwrap();
+        let began = Instant::now();
+        waker.wait(WAKE_TIMEOUT).unwrap();
+        let waited = began.elapsed();
+        assert!(waited >= WAKE_TIMEOUT - Duration::from_micros(500), "woken after {waited:?}: the wake-up was not lost");
+        assert!(waited < Duration::from_secs(1), "waited {waited:?}");
+        let mut got = Vec::new();
+        inbox.drain(|f| got.push(f.seq)).unwrap();
+        assert_eq!(got, [7]);
+    }
+}
+
+/// BU-7: a subscriber keeps the connections of publishers that went away (restarted stages)
+/// for what it has not read from them yet: four of them, the run's configuration
+/// (`bus::ports::EXPIRED_CONNECTIONS`), where iceoryx2's default is 128. Four publishers
+/// in turn, each sending one frame and going away, with nothing read meanwhile: all four
+/// frames are read; a fifth publisher's frame comes from the live connection.
+#[test]
+fn frames_of_publishers_that_went_away_are_still_read() {
+    let run = Run::new("x");
+    {
+        let bus = Bus::open(&run.id, &run.dir, "supervisor").unwrap();
+        let _services = bus.create_graph_services().unwrap();
+        let inbox = bus.inbox::<EstFrame>(&EST).unwrap();
+        for seq in 0..4 {
+            let out = bus.outbox::<EstFrame>(&EST, 64).unwrap();
+            out.connect().unwrap();
+            inbox.connect().unwrap();
+            out.send(&[est(seq)]).unwrap();
+        }
+        let live = bus.outbox::<EstFrame>(&EST, 64).unwrap();
+        live.connect().unwrap();
+        inbox.connect().unwrap();
+        live.send(&[est(100)]).unwrap();
+        let mut got = Vec::new();
+        inbox.drain(|f| got.push(f.seq)).unwrap();
+        got.sort_unstable();
+        assert_eq!(got, [0, 1, 2, 3, 100]);
+    }
+}
