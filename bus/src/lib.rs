@@ -18,6 +18,7 @@
 
 pub mod admission;
 pub mod ports;
+pub mod rt;
 pub mod signals;
 pub mod stage_loop;
 

@@ -168,6 +168,8 @@ impl StageContext {
         if let Some(r) = &resume {
             tracing::info!(%stage, from_seq = r.from_seq, "restarted: taking up the flight");
         }
+        // Before any port exists: memory locked, cores, priority (DESIGN §12).
+        crate::rt::apply(stage, run.rt, &run.cores).map_err(|e| format!("--rt {}: {e}", run.rt.name()))?;
         let bus = Bus::open(&run.run_id, &run.run_dir, stage.name()).map_err(|e| e.to_string())?;
         let heartbeat = Rc::new(bus.outbox::<Heartbeat>(&services::HEARTBEAT, 1).map_err(|e| e.to_string())?);
         BLOCKED_BEAT.with_borrow_mut(|b| *b = Some((heartbeat.clone(), stage)));

@@ -8,6 +8,7 @@
 //! * [`guard`] — what a stage admits of its input frames (seq, interval, finite values).
 //! * [`input`] — strict parsing of every input file: errors name file, field path, what is allowed.
 //! * [`run`] — what the supervisor hands every stage at launch.
+//! * [`rt`] — the real-time profile: each process's scheduling and cores.
 //! * [`geometry`] — the skewed hexad of accelerometers and the gyro triad.
 //! * [`earth`] — the Earth model (constants, J2 gravity) and orbital elements.
 //! * [`stage`] — the names of the processes of the graph.
@@ -19,6 +20,7 @@ pub mod frames;
 pub mod geometry;
 pub mod guard;
 pub mod input;
+pub mod rt;
 pub mod run;
 pub mod scenario;
 pub mod services;

@@ -47,6 +47,12 @@ pub struct RunConfig {
     pub scenario: Scenario,
     pub ground: GroundCalibration,
     pub alignment: Alignment,
+    /// The real-time profile each stage applies to itself before any port exists.
+    #[serde(default)]
+    pub rt: crate::rt::RtProfile,
+    /// The cores the graph may use (the supervisor's affinity at launch).
+    #[serde(default)]
+    pub cores: Vec<usize>,
 }
 
 impl RunConfig {

@@ -278,6 +278,8 @@ struct Flight<'a> {
     started: Instant,
     /// The service manager, when there is one (sd_notify).
     service: crate::service::ServiceManager,
+    /// The stages' page faults over the steady state (the report's `target`).
+    steady_faults: crate::target::SteadyFaults,
 }
 
 fn supervise(
@@ -340,6 +342,7 @@ impl<'a> Flight<'a> {
             cpu_at_go: (Instant::now(), BTreeMap::new(), 0.0),
             started: Instant::now(),
             service: crate::service::ServiceManager::from_env(),
+            steady_faults: crate::target::SteadyFaults::default(),
         })
     }
 
@@ -503,6 +506,7 @@ impl Flight<'_> {
             let now = Instant::now();
             let healthy = self.hung.is_empty() && self.health.silent(&self.live, now, crate::service::HEALTHY_SILENCE).is_empty();
             let (navigated, isolated) = (self.recorder.navigated(), self.recorder.last_nav().map_or(0, |n| n.isolated));
+            self.steady_faults.sample(navigated, total, self.children.procs.iter().filter(|p| p.exit.is_none()).map(|p| p.child.id()));
             self.service.tick(now, healthy, || crate::service::status_line("flying", navigated, total, isolated));
             let n = self.recorder.navigated();
             progress.set(n);
@@ -546,6 +550,12 @@ impl Flight<'_> {
             })
             .collect();
         self.recorder.set_supervisor_cpu_percent((bench::cpu::thread_cpu_s() - supervisor_at_go) / flown_s * 100.0);
+        // What each process got, from the kernel, while all are still there.
+        let mut target_stages = vec![crate::target::read(Stage::Supervisor.name(), std::process::id(), None)];
+        for p in self.children.procs.iter().filter(|p| p.exit.is_none()) {
+            target_stages.push(crate::target::read(p.stage.name(), p.child.id(), self.steady_faults.steady(p.child.id())));
+        }
+        let target = crate::report::Target { rt: self.plan.run.rt.name().into(), stages: target_stages };
         let mut error = ended_by;
         if let Err(e) = self.control.send(&[ControlFrame::command(ControlKind::Shutdown, None, 0)]) {
             tracing::warn!("the shutdown command could not be sent ({e}): the stages are stopped by signal");
@@ -570,7 +580,8 @@ impl Flight<'_> {
         for (stage, c) in &mut counters {
             c.cpu_percent = cpu_of_stage.iter().find(|(s, _)| s == stage).map_or(0.0, |(_, p)| *p);
         }
-        let report = self.recorder.report(&counters, TRANSPORT, self.plan.notes.clone());
+        let mut report = self.recorder.report(&counters, TRANSPORT, self.plan.notes.clone());
+        report.target = Some(target);
         match error {
             None => (report, None),
             Some(e) => (report.ended_early(e.to_string()), Some(e)),

@@ -28,6 +28,7 @@ pub mod record;
 pub mod report;
 pub mod restart;
 pub mod service;
+pub mod target;
 
 use plan::FlightPlan;
 use report::Report;

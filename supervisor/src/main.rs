@@ -25,6 +25,24 @@ enum PaceArg {
     Realtime,
 }
 
+/// The real-time profile (DESIGN §12).
+#[derive(Clone, Copy, ValueEnum, PartialEq)]
+enum RtArg {
+    Off,
+    BestEffort,
+    Strict,
+}
+
+impl From<RtArg> for icd::rt::RtProfile {
+    fn from(r: RtArg) -> Self {
+        match r {
+            RtArg::Off => icd::rt::RtProfile::Off,
+            RtArg::BestEffort => icd::rt::RtProfile::BestEffort,
+            RtArg::Strict => icd::rt::RtProfile::Strict,
+        }
+    }
+}
+
 #[derive(Clone, Copy, ValueEnum, PartialEq)]
 enum TransportArg {
     /// One process per stage over iceoryx2 (the flight configuration).
@@ -44,6 +62,11 @@ enum Command {
         scenario: String,
         #[command(flatten)]
         common: Common,
+        /// Real-time profile of the graph (realtime pace): SCHED_FIFO priority and cores per
+        /// stage, memory locked before any port exists. `strict` exits 2 naming what it cannot
+        /// have; `best-effort` warns and flies on.
+        #[arg(long, value_enum, default_value = "off")]
+        rt: RtArg,
     },
     /// Fly a scenario twice — classical scheme, then proposed — and print the paper-style
     /// table; writes compare.json = {"without": report, "with": report}.
@@ -374,6 +397,44 @@ fn write_json(path: &std::path::Path, value: &serde_json::Value) -> Result<(), E
     })
 }
 
+/// The real-time profile of a graph flight: checked (exit 2 for what `strict` cannot have,
+/// a warning under `best-effort`), the supervisor on its own core, the stages told in
+/// run.json what to apply to themselves.
+fn apply_rt(plan: &mut FlightPlan, rt: icd::rt::RtProfile, common: &Common) -> Result<(), ExitCode> {
+    use icd::rt::RtProfile;
+    if rt == RtProfile::Off {
+        return Ok(());
+    }
+    if common.pace() != Pace::Realtime || common.transport != TransportArg::Graph {
+        eprintln!("error: --rt {}: needs --pace realtime and the process graph (a SCHED_FIFO stage spinning in fast pace would hold its core)", rt.name());
+        return Err(ExitCode::from(2));
+    }
+    let missing = supervisor::target::missing_for_strict();
+    if !missing.is_empty() {
+        if rt == RtProfile::Strict {
+            for m in &missing {
+                eprintln!("error: --rt strict: cannot have {m}");
+            }
+            return Err(ExitCode::from(2));
+        }
+        for m in &missing {
+            eprintln!("warning: --rt best-effort: without {m}");
+        }
+    }
+    let cores = bus::rt::usable_cores();
+    let own = icd::rt::placement(icd::stage::Stage::Supervisor, &cores).cpus;
+    if let Err(e) = bus::rt::set_cpus(&own) {
+        if rt == RtProfile::Strict {
+            eprintln!("error: --rt strict: cannot have {e}");
+            return Err(ExitCode::from(2));
+        }
+        eprintln!("warning: --rt best-effort: without {e}");
+    }
+    plan.run.rt = rt;
+    plan.run.cores = cores;
+    Ok(())
+}
+
 fn bad_input(errors: &[InputError]) -> ExitCode {
     for e in errors {
         eprintln!("error: {e}");
@@ -504,15 +565,18 @@ fn main() -> ExitCode {
             },
             Err(e) => bad_input(&e),
         },
-        Command::Run { scenario, common } => {
+        Command::Run { scenario, common, rt } => {
             let (s, dir) = match load(&scenario, common.seed) {
                 Ok(x) => x,
                 Err(e) => return bad_input(&e),
             };
-            let plan = match FlightPlan::new(s, dir.as_deref(), common.pace()) {
+            let mut plan = match FlightPlan::new(s, dir.as_deref(), common.pace()) {
                 Ok(p) => p,
                 Err(e) => return bad_input(&e),
             };
+            if let Err(code) = apply_rt(&mut plan, rt.into(), &common) {
+                return code;
+            }
             let out = match prepare_out(common.out.clone().unwrap_or_else(|| default_out(&plan.run.scenario.name))) {
                 Ok(o) => o,
                 Err(code) => return code,

@@ -59,6 +59,8 @@ impl FlightPlan {
             alignment: emu.alignment(),
             scenario,
             ground,
+            rt: Default::default(),
+            cores: Vec::new(),
         };
         Ok(FlightPlan { injection_s: emu.injection_s(), run, notes })
     }

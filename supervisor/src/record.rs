@@ -517,6 +517,7 @@ impl FlightRecorder {
             deadline_misses: processes.iter().map(|(_, c)| c.deadline_misses).sum(),
             nav_digest: self.nav_digest(),
             notes,
+            target: None,
         }
     }
 }

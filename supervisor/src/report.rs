@@ -197,6 +197,32 @@ pub struct Report {
     pub nav_digest: String,
     /// Notes on what this run did not do that the scenario asked for.
     pub notes: Vec<String>,
+    /// What each process of the graph got from the kernel (DESIGN §12), read back from it;
+    /// `None` for a flight not flown as a process graph.
+    pub target: Option<Target>,
+}
+
+/// The report's `target` section.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Target {
+    /// The profile asked for: `off`, `best-effort` or `strict`.
+    pub rt: String,
+    pub stages: Vec<TargetStage>,
+}
+
+/// One process as the kernel saw it at the end of the flight.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct TargetStage {
+    pub name: String,
+    /// `SCHED_FIFO`, `SCHED_OTHER`, …
+    pub policy: String,
+    pub priority: i32,
+    pub cpus: Vec<usize>,
+    /// Locked memory (VmLck).
+    pub locked_kb: u64,
+    /// Minor page faults over the steady state (from a third to two thirds of the frames),
+    /// or `None` when the process was restarted in between.
+    pub minor_faults_steady: Option<u64>,
 }
 
 impl Report {

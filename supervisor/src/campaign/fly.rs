@@ -54,6 +54,8 @@ impl Base {
             scenario,
             ground: self.ground.clone(),
             alignment: self.alignment,
+            rt: Default::default(),
+            cores: Vec::new(),
         }
     }
 }
