@@ -359,6 +359,8 @@ mod tests {
         w.clear();
         assert!(w.is_empty() && w.frames().next().is_none());
         assert_eq!(w.mean(), [0.0; ACCELS]);
+        w.push(&[6.0; ACCELS]);
+        assert_eq!((w.len(), w.mean()[5]), (1, 6.0));
     }
 
     /// The quantiles against the closed-form χ² tails of 1, 2 and 3 degrees of freedom
