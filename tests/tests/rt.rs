@@ -87,6 +87,17 @@ fn strict_without_the_capabilities_exits_2_naming_them_and_best_effort_flies() {
     assert!(stderr.contains("SCHED_FIFO priority 50") && stderr.contains("mlockall"), "{stderr}");
     assert!(!tmp.path().join("strict").join("report.json").exists(), "nothing flew");
 
+    // Flying needs the stage executables, which `nobody` cannot reach under a private
+    // folder (a clone in a mktemp -d folder, mode 0700): then only the refusal is shown.
+    let reachable = Command::new("setpriv")
+        .args(["--reuid=65534", "--regid=65534", "--clear-groups", "--", "test", "-x"])
+        .arg(exe("hexad-sensor-emulator"))
+        .status()
+        .is_ok_and(|s| s.success());
+    if !reachable {
+        eprintln!("best-effort half skipped: {} is not reachable by nobody", exe("hexad-sensor-emulator").display());
+        return;
+    }
     let out_dir = tmp.path().join("best");
     let best = as_nobody(&tmp)
         .args(["run", scenario.to_str().unwrap(), "--pace", "realtime", "--rt", "best-effort", "--quiet", "--out", out_dir.to_str().unwrap()])
