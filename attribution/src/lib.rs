@@ -438,7 +438,16 @@ mod tests {
             let pairs = ranking(&ip(), ALL_ACCELS, &r, sigma, 2);
             assert!(pairs[0].1 != 0b101 && pairs[0].0 < 1e-9, "another pair explains it at a = {a}: {pairs:?}");
             let behind = pairs.iter().find(|(_, s)| *s == 0b101).unwrap().0 - pairs[0].0;
-            let current = select(&ip(), ALL_ACCELS, &residual(&[400.0 * ug, 0.0, 250.0 * ug, 0.0, 0.0, 0.0]), sigma, &TH, &SEL, &Hypothesis::none(), 0.0);
+            let current = select(
+                &ip(),
+                ALL_ACCELS,
+                &residual(&[400.0 * ug, 0.0, 250.0 * ug, 0.0, 0.0, 0.0]),
+                sigma,
+                &TH,
+                &SEL,
+                &Hypothesis::none(),
+                0.0,
+            );
             assert_eq!(current.suspects, 0b101);
             let h = select(&ip(), ALL_ACCELS, &r, sigma, &TH, &SEL, &current, 0.0);
             (behind, h.suspects, pairs[0].1)

@@ -29,7 +29,9 @@ impl Run {
     fn shm_files(&self) -> Vec<String> {
         let prefix = bus::ports::iox_prefix(&self.id);
         std::fs::read_dir("/dev/shm")
-            .map(|d| d.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).filter(|n| n.starts_with(&prefix)).collect())
+            .map(|d| {
+                d.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).filter(|n| n.starts_with(&prefix)).collect()
+            })
             .unwrap_or_default()
     }
 }

@@ -290,7 +290,14 @@ mod tests {
     use super::*;
 
     fn raw(seq: u64, accel: [f64; 6]) -> RawFrame {
-        RawFrame { seq, t_ns: seq.saturating_add(1).saturating_mul(2_500_000), t_emit_ns: 0, dt_ns: 2_500_000, accel_mps2: accel, gyro_rad: [0.0; 3] }
+        RawFrame {
+            seq,
+            t_ns: seq.saturating_add(1).saturating_mul(2_500_000),
+            t_emit_ns: 0,
+            dt_ns: 2_500_000,
+            accel_mps2: accel,
+            gyro_rad: [0.0; 3],
+        }
     }
 
     fn forward(c: &CoeffSet, i: usize, a: f64) -> f64 {

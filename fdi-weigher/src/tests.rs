@@ -164,10 +164,13 @@ fn operator_commands_take_effect_at_their_frame_in_frame_order() {
     let mut ev = Vec::new();
     let used: Vec<SensorMask> = (0..14).map(|seq| w.step(&frame(seq, f, None), &mut ev).unwrap().used).collect();
     let without_3 = ALL_ACCELS & !(1 << 2);
-    assert_eq!(used, [ALL_ACCELS, ALL_ACCELS, ALL_ACCELS, ALL_ACCELS, ALL_ACCELS, without_3, without_3, without_3, without_3]
-        .into_iter()
-        .chain([ALL_ACCELS; 5])
-        .collect::<Vec<_>>());
+    assert_eq!(
+        used,
+        [ALL_ACCELS, ALL_ACCELS, ALL_ACCELS, ALL_ACCELS, ALL_ACCELS, without_3, without_3, without_3, without_3]
+            .into_iter()
+            .chain([ALL_ACCELS; 5])
+            .collect::<Vec<_>>()
+    );
     let said: Vec<_> = ev.iter().map(|e| (e.kind, e.seq, e.sensor, e.value2)).collect();
     assert_eq!(
         said,

@@ -321,9 +321,8 @@ mod tests {
         );
         let mut imu = Imu::new(&scn, &zero_ground());
         let (n, lag) = (400_000, 400);
-        let series: Vec<[f64; ACCELS]> = (0..n)
-            .map(|k| imu.measure((k + 1) as f64 * 0.0025, 0.0025, &Vector3::zeros(), &Vector3::zeros()).accel_mps2)
-            .collect();
+        let series: Vec<[f64; ACCELS]> =
+            (0..n).map(|k| imu.measure((k + 1) as f64 * 0.0025, 0.0025, &Vector3::zeros(), &Vector3::zeros()).accel_mps2).collect();
         let (mut s0, mut s_lag) = (0.0, 0.0);
         for k in 0..n - lag {
             for i in 0..ACCELS {

@@ -534,7 +534,8 @@ impl Flight<'_> {
     /// Stops the graph and reports: the whole flight, or (with the error that ended it
     /// early) what flew until then.
     fn finish(mut self, ended_by: Option<FlightError>) -> (Report, Option<FlightError>) {
-        let phase = if ended_by.is_none() { "stopping: the flight is over".to_string() } else { "stopping: the flight ended early".to_string() };
+        let phase =
+            if ended_by.is_none() { "stopping: the flight is over".to_string() } else { "stopping: the flight ended early".to_string() };
         self.service.stopping(&self.status_line(&phase));
         // CPU over the flight, before the stages exit: each stage's current process from
         // Go (or from its restart), and the supervisor's own thread.

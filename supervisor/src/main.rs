@@ -406,7 +406,10 @@ fn apply_rt(plan: &mut FlightPlan, rt: icd::rt::RtProfile, common: &Common) -> R
         return Ok(());
     }
     if common.pace() != Pace::Realtime || common.transport != TransportArg::Graph {
-        eprintln!("error: --rt {}: needs --pace realtime and the process graph (a SCHED_FIFO stage spinning in fast pace would hold its core)", rt.name());
+        eprintln!(
+            "error: --rt {}: needs --pace realtime and the process graph (a SCHED_FIFO stage spinning in fast pace would hold its core)",
+            rt.name()
+        );
         return Err(ExitCode::from(2));
     }
     let missing = supervisor::target::missing_for_strict();

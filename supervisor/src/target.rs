@@ -47,7 +47,14 @@ pub fn read(name: &str, pid: u32, minor_faults_steady: Option<u64>) -> TargetSta
     let policy = unsafe { libc::sched_getscheduler(pid as i32) };
     let mut param = libc::sched_param { sched_priority: 0 };
     let priority = if unsafe { libc::sched_getparam(pid as i32, &mut param) } == 0 { param.sched_priority } else { 0 };
-    TargetStage { name: name.into(), policy: policy_name(policy), priority, cpus: cpus(pid), locked_kb: locked_kb(pid), minor_faults_steady }
+    TargetStage {
+        name: name.into(),
+        policy: policy_name(policy),
+        priority,
+        cpus: cpus(pid),
+        locked_kb: locked_kb(pid),
+        minor_faults_steady,
+    }
 }
 
 /// The steady state's page faults: each stage's count at a third of the frames and at two

@@ -100,7 +100,17 @@ fn strict_without_the_capabilities_exits_2_naming_them_and_best_effort_flies() {
     }
     let out_dir = tmp.path().join("best");
     let best = as_nobody(&tmp)
-        .args(["run", scenario.to_str().unwrap(), "--pace", "realtime", "--rt", "best-effort", "--quiet", "--out", out_dir.to_str().unwrap()])
+        .args([
+            "run",
+            scenario.to_str().unwrap(),
+            "--pace",
+            "realtime",
+            "--rt",
+            "best-effort",
+            "--quiet",
+            "--out",
+            out_dir.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&best.stderr);

@@ -93,11 +93,8 @@ fn the_supervisor_speaks_sd_notify_and_feeds_the_watchdog_only_while_healthy() {
 
     let pings: Vec<Instant> = got.iter().filter(|(_, m)| has(m, "WATCHDOG=1")).map(|(t, _)| *t).collect();
     // All well: from READY to the SIGSTOP.
-    let mut calm: Vec<f64> = pings
-        .windows(2)
-        .filter(|w| w[1] < stopped_at)
-        .map(|w| w[1].duration_since(w[0]).as_secs_f64() * 1e3)
-        .collect();
+    let mut calm: Vec<f64> =
+        pings.windows(2).filter(|w| w[1] < stopped_at).map(|w| w[1].duration_since(w[0]).as_secs_f64() * 1e3).collect();
     assert!(calm.len() >= 4, "{calm:?}");
     calm.sort_by(f64::total_cmp);
     let median = calm[calm.len() / 2];
