@@ -105,9 +105,14 @@ pub fn apply(stage: Stage, profile: RtProfile, cores: &[usize]) -> Result<Vec<St
 
 /// The cores this process may run on.
 pub fn usable_cores() -> Vec<usize> {
-    // SAFETY: as in set_cpus.
+    cores_of(0)
+}
+
+/// The cores process `pid` may run on (0: this one), as the kernel has them.
+pub fn cores_of(pid: i32) -> Vec<usize> {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set, filled by the kernel.
     let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-    if unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) } != 0 {
+    if unsafe { libc::sched_getaffinity(pid, std::mem::size_of::<libc::cpu_set_t>(), &mut set) } != 0 {
         return Vec::new();
     }
     (0..libc::CPU_SETSIZE as usize).filter(|&c| unsafe { libc::CPU_ISSET(c, &set) }).collect()

@@ -32,15 +32,6 @@ fn locked_kb(pid: u32) -> u64 {
         .unwrap_or(0)
 }
 
-fn cpus(pid: u32) -> Vec<usize> {
-    // SAFETY: a zeroed cpu_set_t is a valid empty set, filled by the kernel.
-    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-    if unsafe { libc::sched_getaffinity(pid as i32, std::mem::size_of::<libc::cpu_set_t>(), &mut set) } != 0 {
-        return Vec::new();
-    }
-    (0..libc::CPU_SETSIZE as usize).filter(|&c| unsafe { libc::CPU_ISSET(c, &set) }).collect()
-}
-
 /// One process as the kernel sees it now.
 pub fn read(name: &str, pid: u32, minor_faults_steady: Option<u64>) -> TargetStage {
     // SAFETY: plain queries of another process's scheduling.
@@ -51,7 +42,7 @@ pub fn read(name: &str, pid: u32, minor_faults_steady: Option<u64>) -> TargetSta
         name: name.into(),
         policy: policy_name(policy),
         priority,
-        cpus: cpus(pid),
+        cpus: bus::rt::cores_of(pid as i32),
         locked_kb: locked_kb(pid),
         minor_faults_steady,
     }

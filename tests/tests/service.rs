@@ -121,14 +121,3 @@ fn the_supervisor_speaks_sd_notify_and_feeds_the_watchdog_only_while_healthy() {
     assert!(last_ping < last_hang_found, "a ping {:?} after the last hang was found", last_ping.duration_since(t_ready));
     assert!(last.0 > last_ping, "STOPPING after the last ping");
 }
-
-fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
-    let end = Instant::now() + timeout;
-    while Instant::now() < end {
-        if f() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    false
-}

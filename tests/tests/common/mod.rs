@@ -80,3 +80,15 @@ pub fn wait_for_run_dir(tmp: &Path, timeout: std::time::Duration) -> (String, Pa
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
 }
+
+/// Polls `f` every 20 ms until it holds or `timeout` passes; whether it held.
+pub fn wait_until(timeout: std::time::Duration, mut f: impl FnMut() -> bool) -> bool {
+    let start = std::time::Instant::now();
+    while start.elapsed() < timeout {
+        if f() {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    false
+}
