@@ -62,10 +62,13 @@ fn the_supervisor_speaks_sd_notify_and_feeds_the_watchdog_only_while_healthy() {
     let listener = std::thread::spawn(move || listen(socket, started + Duration::from_secs(40)));
 
     // Once the stages run: their environment, then the supervisor stopped for a second.
-    let ready_seen = wait_until(Duration::from_secs(15), || !processes_mentioning("hexad-navigator").is_empty());
+    let ready_seen =
+        wait_until(Duration::from_secs(15), || children_of(pid).iter().any(|(_, cmd)| cmd.contains("hexad-navigator")));
     assert!(ready_seen, "no navigator started");
     std::thread::sleep(Duration::from_millis(300));
-    for stage_pid in processes_mentioning("hexad-") {
+    let stages = children_of(pid);
+    assert_eq!(stages.len(), 5, "the supervisor's five stages: {stages:?}");
+    for (stage_pid, _) in stages {
         let environ = std::fs::read(format!("/proc/{stage_pid}/environ")).unwrap_or_default();
         let environ = String::from_utf8_lossy(&environ);
         assert!(!environ.contains("NOTIFY_SOCKET=") && !environ.contains("WATCHDOG_USEC="), "stage {stage_pid} inherited the protocol");

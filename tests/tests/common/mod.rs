@@ -66,6 +66,22 @@ pub fn supervisor_cmd(tmp: &Path) -> Command {
 #[allow(unused_imports)]
 pub use supervisor::drill::processes_mentioning;
 
+/// The processes whose parent is `parent` (a supervisor's stages), with their command lines.
+/// By parentage, not by name: a checkout's own path may hold any word (CI's did: `hexad-`).
+pub fn children_of(parent: i32) -> Vec<(i32, String)> {
+    let Ok(rd) = std::fs::read_dir("/proc") else { return Vec::new() };
+    rd.flatten()
+        .filter_map(|e| {
+            let pid = e.file_name().to_string_lossy().parse::<i32>().ok()?;
+            let stat = std::fs::read_to_string(e.path().join("stat")).ok()?;
+            // `pid (comm) state ppid ...`: comm may hold spaces and parentheses, so split after the last ')'.
+            let ppid: i32 = stat.rsplit_once(')')?.1.split_whitespace().nth(1)?.parse().ok()?;
+            let cmdline = std::fs::read(e.path().join("cmdline")).ok()?;
+            (ppid == parent).then(|| (pid, String::from_utf8_lossy(&cmdline).replace('\0', " ")))
+        })
+        .collect()
+}
+
 /// Waits for a run folder to appear under `<tmp>/r/` and returns (run id, folder).
 pub fn wait_for_run_dir(tmp: &Path, timeout: std::time::Duration) -> (String, PathBuf) {
     let root = tmp.join("r");
