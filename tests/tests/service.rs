@@ -62,8 +62,7 @@ fn the_supervisor_speaks_sd_notify_and_feeds_the_watchdog_only_while_healthy() {
     let listener = std::thread::spawn(move || listen(socket, started + Duration::from_secs(40)));
 
     // Once the stages run: their environment, then the supervisor stopped for a second.
-    let ready_seen =
-        wait_until(Duration::from_secs(15), || children_of(pid).iter().any(|(_, cmd)| cmd.contains("hexad-navigator")));
+    let ready_seen = wait_until(Duration::from_secs(15), || children_of(pid).iter().any(|(_, cmd)| cmd.contains("hexad-navigator")));
     assert!(ready_seen, "no navigator started");
     std::thread::sleep(Duration::from_millis(300));
     let stages = children_of(pid);
