@@ -14,7 +14,7 @@ use icd::ACCELS;
 /// False-alarm probability of the model selection between one and two suspects.
 pub const SELECTION_PROBABILITY: f64 = 1e-3;
 use icd::frames::SensorMask;
-use nalgebra::{DMatrix, DVector, SMatrix};
+use nalgebra::{SMatrix, SVector};
 use std::collections::VecDeque;
 
 /// Mean residual over a sliding window of frames.
@@ -83,12 +83,17 @@ pub fn chi2_quantiles(p: f64) -> [f64; 3] {
     std::array::from_fn(|k| ChiSquared::new((k + 1) as f64).expect("dof > 0").inverse_cdf(1.0 - p))
 }
 
+/// At most two sensors are held at fault at once: three unknowns would fit the
+/// three-dimensional parity space exactly, noise included.
+pub const MAX_SUSPECTS: usize = 2;
+
 /// A fault hypothesis: the sensors at fault and the map from a residual to their errors.
-#[derive(Debug, Clone, PartialEq)]
+/// Fixed-size (no heap): the weigher judges one on every frame of a fault, in flight.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Hypothesis {
     pub suspects: SensorMask,
-    /// Rows: one per suspect (in sensor order); b_S = estimator · r.
-    estimator: DMatrix<f64>,
+    /// Rows: one per suspect (in sensor order), the rest zero; b_S = estimator · r.
+    estimator: SMatrix<f64, MAX_SUSPECTS, ACCELS>,
     /// When two explanations of the residual are within noise of each other: both (the
     /// better first). Nothing is then held at fault (`suspects` is empty): acting on either
     /// is a coin flip, and acting on the wrong one can leave a larger error than acting on
@@ -99,7 +104,7 @@ pub struct Hypothesis {
 
 impl Hypothesis {
     pub fn none() -> Self {
-        Hypothesis { suspects: 0, estimator: DMatrix::zeros(0, ACCELS), ambiguity: None }
+        Hypothesis { suspects: 0, estimator: SMatrix::zeros(), ambiguity: None }
     }
 
     /// The residual is explained as well, within noise, by `a` and by `b`.
@@ -113,20 +118,52 @@ impl Hypothesis {
         if self.suspects == 0 {
             return out;
         }
-        let b = &self.estimator * DVector::from_row_slice(r);
+        let b = self.estimator * SVector::<f64, ACCELS>::from_row_slice(r);
         for (k, i) in (0..ACCELS).filter(|i| self.suspects & (1 << i) != 0).enumerate() {
             out[i] = b[k];
         }
         out
     }
+
+    /// The least-squares explanation of a residual by the errors of `suspects` (one or
+    /// two sensors) alone, for a residual projector; `None` for no suspect, more than
+    /// [`MAX_SUSPECTS`], or a set the projector cannot tell apart.
+    pub fn of(residual_projector: &SMatrix<f64, ACCELS, ACCELS>, suspects: SensorMask) -> Option<Hypothesis> {
+        hypothesis(residual_projector, suspects).map(|(h, _)| h)
+    }
 }
 
-/// Builds the hypothesis of a suspect set for a residual projector.
-fn hypothesis(residual_projector: &SMatrix<f64, ACCELS, ACCELS>, suspects: SensorMask) -> Option<(Hypothesis, DMatrix<f64>)> {
-    let cols: Vec<usize> = (0..ACCELS).filter(|i| suspects & (1 << i) != 0).collect();
-    let a = DMatrix::from_fn(ACCELS, cols.len(), |r, c| residual_projector[(r, cols[c])]);
-    let ata_inv = (a.transpose() * &a).try_inverse()?;
-    let estimator = ata_inv * a.transpose();
+/// Builds the hypothesis of a suspect set for a residual projector, with the projector's
+/// columns of the suspects (A, zero-padded to [`MAX_SUSPECTS`] columns).
+fn hypothesis(
+    residual_projector: &SMatrix<f64, ACCELS, ACCELS>,
+    suspects: SensorMask,
+) -> Option<(Hypothesis, SMatrix<f64, ACCELS, MAX_SUSPECTS>)> {
+    let mut cols = [0usize; MAX_SUSPECTS];
+    let mut n = 0;
+    for i in (0..ACCELS).filter(|i| suspects & (1 << i) != 0) {
+        *cols.get_mut(n)? = i;
+        n += 1;
+    }
+    let mut a = SMatrix::<f64, ACCELS, MAX_SUSPECTS>::zeros();
+    for (c, &i) in cols[..n].iter().enumerate() {
+        a.set_column(c, &residual_projector.column(i));
+    }
+    let estimator = match n {
+        1 => {
+            let col = a.column(0);
+            let norm2 = col.norm_squared();
+            if norm2 == 0.0 {
+                return None;
+            }
+            let mut e = SMatrix::<f64, MAX_SUSPECTS, ACCELS>::zeros();
+            // (1/|a|²)·aᵀ, as the 1×1 inverse times Aᵀ made it.
+            e.set_row(0, &(col.transpose() * (1.0 / norm2)));
+            e
+        }
+        2 => (a.transpose() * a).try_inverse()? * a.transpose(),
+        _ => return None,
+    };
     Some((Hypothesis { suspects, estimator, ambiguity: None }, a))
 }
 
@@ -140,18 +177,26 @@ pub fn ranking(
     sigma_mean: f64,
     size: usize,
 ) -> Vec<(f64, SensorMask)> {
-    let r = DVector::from_row_slice(r_mean);
+    let r = SVector::<f64, ACCELS>::from_row_slice(r_mean);
     let mut out: Vec<(f64, SensorMask)> = (1..(1u8 << ACCELS))
         .filter(|set| set.count_ones() as usize == size && set & !usable == 0)
-        .filter_map(|set| {
-            let (h, a) = hypothesis(residual_projector, set)?;
-            let b = &h.estimator * &r;
-            Some(((&r - &a * b).norm_squared() / (sigma_mean * sigma_mean), set))
-        })
+        .filter_map(|set| Some((unexplained(residual_projector, set, &r)?.0 / (sigma_mean * sigma_mean), set)))
         .collect();
     out.sort_by(|x, y| x.0.total_cmp(&y.0));
     out
 }
+
+/// What the hypothesis of `set` leaves unexplained of the residual `r`: |r − A·b|², b its
+/// least-squares errors.
+fn unexplained(residual_projector: &SMatrix<f64, ACCELS, ACCELS>, set: SensorMask, r: &SVector<f64, ACCELS>) -> Option<(f64, Hypothesis)> {
+    let (h, a) = hypothesis(residual_projector, set)?;
+    let b = h.estimator * r;
+    Some(((r - a * b).norm_squared(), h))
+}
+
+/// Every explanation of one or two sensors: C(6,1) + C(6,2).
+const EXPLANATIONS: usize = 21;
+const _: () = assert!(EXPLANATIONS == ACCELS + ACCELS * (ACCELS - 1) / 2);
 
 /// A hypothesis in force is kept while it explains the residual within this much χ² of
 /// the best one of its size: near-ties (a pair of faults can be almost as well explained
@@ -191,29 +236,35 @@ pub fn select(
     current: &Hypothesis,
     ambiguity_chi2: f64,
 ) -> Hypothesis {
-    let r = DVector::from_row_slice(r_mean);
+    let r = SVector::<f64, ACCELS>::from_row_slice(r_mean);
     let s2 = sigma_mean * sigma_mean;
     let n = usable.count_ones() as usize;
     if n < 5 || r.norm_squared() / s2 <= thresholds[n - 4] {
         return Hypothesis::none();
     }
-    // Every explanation of one or two sensors, with the χ² it leaves unexplained.
-    let mut all: Vec<(f64, Hypothesis)> = Vec::new();
+    // Every explanation of one or two sensors, with the χ² it leaves unexplained, on the
+    // stack: this runs on every frame of a fault, in flight.
+    let mut explanations = [(f64::INFINITY, Hypothesis::none()); EXPLANATIONS];
+    let mut len = 0;
     for set in 1..(1u8 << ACCELS) {
-        if set.count_ones() > 2 || set & !usable != 0 {
+        if set.count_ones() as usize > MAX_SUSPECTS || set & !usable != 0 {
             continue;
         }
-        let Some((h, a)) = hypothesis(residual_projector, set) else { continue };
-        let b = &h.estimator * &r;
-        all.push(((&r - &a * b).norm_squared() / s2, h));
+        let Some((l, h)) = unexplained(residual_projector, set, &r) else { continue };
+        explanations[len] = (l / s2, h);
+        len += 1;
     }
-    all.sort_by(|x, y| x.0.total_cmp(&y.0));
-    for size in 1..=2usize {
+    let all = &mut explanations[..len];
+    // Best first; equal χ² in the order of the sets (what a stable sort gave), without the
+    // stable sort's buffer.
+    all.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.suspects.cmp(&y.1.suspects)));
+    let all = &*all;
+    for size in 1..=MAX_SUSPECTS {
         let dof = n - 3 - size;
-        let ranked: Vec<&(f64, Hypothesis)> = all.iter().filter(|(_, h)| h.suspects.count_ones() as usize == size).collect();
-        let Some(&&(l_best, ref best)) = ranked.first() else { continue };
+        let of_size = |h: &Hypothesis| h.suspects.count_ones() as usize == size;
+        let Some(&(l_best, ref best)) = all.iter().find(|(_, h)| of_size(h)) else { continue };
         let mut chosen = (l_best, best);
-        if let Some((l_cur, cur)) = ranked.iter().copied().find(|(_, h)| h.suspects == current.suspects) {
+        if let Some((l_cur, cur)) = all.iter().find(|(_, h)| of_size(h) && h.suspects == current.suspects) {
             if *l_cur <= l_best + STICKINESS_CHI2 {
                 chosen = (*l_cur, cur);
             }
@@ -236,7 +287,7 @@ pub fn select(
                     return Hypothesis::ambiguous(best.suspects, rival.suspects);
                 }
             }
-            return chosen.1.clone();
+            return *chosen.1;
         }
     }
     Hypothesis::none()
@@ -337,6 +388,9 @@ mod tests {
             assert_eq!((h.suspects, h.ambiguity), (1 << k, None), "sensor {}", k + 1);
             let neighbours = (1 << ((k + 1) % ACCELS)) | (1 << ((k + 5) % ACCELS));
             let pairs = ranking(&ip(), ALL_ACCELS, &r, 10.0 * ug, 2);
+            assert_eq!(pairs.len(), 15, "every pair of six, and only pairs");
+            assert!(pairs.iter().all(|(_, s)| s.count_ones() == 2));
+            assert!(pairs.windows(2).all(|w| w[0].0 <= w[1].0), "best first");
             let left = pairs.iter().find(|(_, s)| *s == neighbours).unwrap().0;
             assert!((left - 0.111 * 50.0).abs() < 0.1, "the neighbours leave {left}");
         }

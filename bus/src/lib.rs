@@ -17,13 +17,14 @@
 //! No algorithm lives here; stage libraries never see this crate.
 
 pub mod admission;
+pub mod alloc;
 pub mod ports;
 pub mod rt;
 pub mod signals;
 pub mod stage_loop;
 
 pub use ports::{Bus, BusError, Connect, Inbox, Outbox, ReplayOutbox, SeqInbox, Waker};
-pub use stage_loop::{Counters, StageContext, Tick, Work, answer_replays, pump};
+pub use stage_loop::{Counters, EVENTS_PER_PASS, PumpBuffers, StageContext, Tick, Work, answer_replays, pump};
 
 /// Sets up `tracing` for a binary: RUST_LOG decides, `info` by default, to stderr.
 pub fn init_tracing() {

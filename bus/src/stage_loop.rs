@@ -68,6 +68,9 @@ impl Work {
     }
 }
 
+/// Commands a stage expects at most between two passes (more grow its buffer once).
+const CONTROLS_PER_PASS: usize = 64;
+
 /// Longest block on the wake event: a lost notification costs at most this.
 pub const WAKE_TIMEOUT: Duration = Duration::from_millis(5);
 /// How often a stage beats, busy or not.
@@ -117,6 +120,7 @@ fn heartbeat(stage: Stage, state: StageState, c: &Counters, t_mono_ns: u64) -> H
         t_mono_ns,
         input_frames: INPUT_FRAMES.get().0,
         input_frames_old: INPUT_FRAMES.get().1,
+        allocations: crate::alloc::allocations(),
     }
 }
 
@@ -194,15 +198,14 @@ impl StageContext {
         self.heartbeat.send(&[heartbeat(self.stage, state, c, t_mono_ns)])
     }
 
-    /// Commands for this stage since the last call.
-    fn controls(&self) -> Result<Vec<ControlFrame>, BusError> {
-        let mut v = Vec::new();
+    /// Commands for this stage since the last call, added to `into`.
+    fn controls(&self, into: &mut Vec<ControlFrame>) -> Result<(), BusError> {
         self.control.drain(|c| {
             if c.is_for(self.stage) {
-                v.push(*c)
+                into.push(*c)
             }
         })?;
-        Ok(v)
+        Ok(())
     }
 
     /// Runs the stage: `ports` are the stage's own ports (attached before Go), `work` is
@@ -223,7 +226,9 @@ impl StageContext {
         let first = self.first_seq();
         let mut counters = Counters { frames_done: first, ..Counters::default() };
         // Ready until Go: every port of this stage exists.
-        let mut pending = Vec::new();
+        // Made before the flight, reused on every pass (no allocation in flight).
+        let mut pending = Vec::with_capacity(CONTROLS_PER_PASS);
+        let mut controls = Vec::with_capacity(CONTROLS_PER_PASS);
         loop {
             if signals::terminated() {
                 tracing::info!(stage = %self.stage, "terminated before the flight started");
@@ -236,7 +241,8 @@ impl StageContext {
                 p.connect()?;
             }
             self.beat_stamped(StageState::Ready, &counters, stamp)?;
-            let controls = self.controls()?;
+            controls.clear();
+            self.controls(&mut controls)?;
             if controls.iter().any(|c| c.kind() == ControlKind::Shutdown) {
                 return Ok(());
             }
@@ -256,8 +262,9 @@ impl StageContext {
                 tracing::info!(stage = %self.stage, frames = counters.frames_done, "terminated by signal {}", signals::signal());
                 break;
             }
-            let mut controls = std::mem::take(&mut pending);
-            controls.extend(self.controls()?);
+            controls.clear();
+            controls.append(&mut pending);
+            self.controls(&mut controls)?;
             if controls.iter().any(|c| c.kind() == ControlKind::Shutdown) {
                 break;
             }
@@ -281,7 +288,7 @@ impl StageContext {
             // A stage that is done still answers a replay.
             let next = if held {
                 // Commands for the work wait with it (the hold itself and attaches are done).
-                pending = controls.iter().copied().filter(|c| !matches!(c.kind(), ControlKind::Hold | ControlKind::Attach)).collect();
+                pending.extend(controls.iter().copied().filter(|c| !matches!(c.kind(), ControlKind::Hold | ControlKind::Attach)));
                 Work::Idle
             } else if state == StageState::Done && !replay {
                 Work::Idle
@@ -335,14 +342,34 @@ where
     Ok(())
 }
 
+/// Events one pass of a stage is expected to raise at most, reserved before the flight (a
+/// pass that raises more grows its buffer once, and the report's `allocations_steady`
+/// shows it).
+pub const EVENTS_PER_PASS: usize = 64;
+
+/// The buffers of [`pump`], made once before the flight and reused on every pass: a
+/// stage's loop allocates nothing in flight (DESIGN §12).
+pub struct PumpBuffers<O> {
+    out: Vec<O>,
+    raised: Vec<EventFrame>,
+    max: usize,
+}
+
+impl<O> PumpBuffers<O> {
+    /// For passes of at most `max` output frames.
+    pub fn new(max: usize) -> Self {
+        PumpBuffers { out: Vec::with_capacity(max.max(1)), raised: Vec::with_capacity(EVENTS_PER_PASS), max: max.max(1) }
+    }
+}
+
 /// The body of a one-input, one-output stage: answers replays, drains `inbox` (about
-/// `max` frames at a time), steps each frame, sends what came out and the events raised.
-/// Returns what the stage loop should do next.
+/// `buffers.max` frames at a time), steps each frame, sends what came out and the events
+/// raised. Returns what the stage loop should do next.
 pub fn pump<I, O>(
     tick: &mut Tick,
     inbox: &SeqInbox<I>,
     outbox: &ReplayOutbox<O>,
-    max: usize,
+    buffers: &mut PumpBuffers<O>,
     total: u64,
     mut step: impl FnMut(&I, &mut Vec<EventFrame>) -> Option<O>,
 ) -> Result<Work, BusError>
@@ -352,18 +379,19 @@ where
 {
     answer_replays(tick, outbox)?;
     let c = &mut *tick.counters;
-    let mut out = Vec::with_capacity(max);
-    let mut raised = Vec::new();
+    let PumpBuffers { out, raised, max } = buffers;
+    out.clear();
+    raised.clear();
     inbox.drain_while(|frame| {
         c.frames_in += 1;
-        if let Some(o) = step(frame, &mut raised) {
+        if let Some(o) = step(frame, raised) {
             c.frames_done = o.seq() + 1;
             out.push(o);
         }
-        out.len() < max
+        out.len() < *max
     })?;
-    outbox.send(&out)?;
-    tick.events.send(&raised)?;
+    outbox.send(out)?;
+    tick.events.send(raised)?;
     c.frames_out += out.len() as u64;
     Ok(Work::after(c.frames_done, total, out.len()))
 }

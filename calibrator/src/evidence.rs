@@ -206,16 +206,11 @@ impl Calibrator {
         r: &[f64; ACCELS],
         tracked: SensorMask,
     ) -> Option<[f64; ACCELS]> {
-        let cols: Vec<usize> = (0..ACCELS).filter(|i| tracked & valid & (1 << i) != 0).collect();
-        if cols.is_empty() || cols.len() > 2 || valid.count_ones() < 5 {
+        // The attribution's own least squares (the weigher's, on the same projector), on
+        // the stack: this runs on every fit, in flight.
+        if valid.count_ones() < 5 {
             return None;
         }
-        let a = nalgebra::DMatrix::from_fn(ACCELS, cols.len(), |row, k| ip[(row, cols[k])]);
-        let b = (a.transpose() * &a).try_inverse()? * a.transpose() * nalgebra::DVector::from_row_slice(r);
-        let mut out = [0.0; ACCELS];
-        for (k, &i) in cols.iter().enumerate() {
-            out[i] = b[k];
-        }
-        Some(out)
+        Some(attribution::Hypothesis::of(ip, tracked & valid)?.errors(r))
     }
 }

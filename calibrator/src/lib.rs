@@ -163,20 +163,29 @@ impl Calibrator {
                 last_input: 0.0,
             })
             .collect();
+        // Made before the flight (no allocation in it, DESIGN §12): frames wait here at most
+        // until their twin on the other input comes, which the compensator's hold on the
+        // watermark bounds by the calibration latency, plus a fast-pace burst or two.
+        let pending = 4 * (cfg.latency_frames as usize).max(256);
         Calibrator {
             cfg,
             h: hexad_h(),
-            comp: VecDeque::new(),
-            est: VecDeque::new(),
+            comp: VecDeque::with_capacity(pending),
+            est: VecDeque::with_capacity(pending),
             paired: 0,
             next_seq: 0,
             watermark_sent: 0,
             pair_bad: false,
-            raised: Vec::new(),
+            raised: Vec::with_capacity(64),
             tracks,
             totals: Corrections::default(),
             version: 0,
-            history: vec![(0, Corrections::default())],
+            history: {
+                // A version per decision: tens in a flight, room for a thousand.
+                let mut h = Vec::with_capacity(1024);
+                h.push((0, Corrections::default()));
+                h
+            },
             condemned: 0,
             projector: None,
             evidence: ResidualWindow::new(cfg.attribution_frames),

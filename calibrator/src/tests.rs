@@ -306,3 +306,37 @@ fn the_classical_scheme_only_counts() {
     cal.drain(&mut out, &mut Vec::new());
     assert_eq!(out, [CoeffUpdate { watermark_seq: 400, ..Default::default() }]);
 }
+
+/// CA-2's joint estimate on its own: with no noise the least squares on the residual gives
+/// the planted errors back exactly (1e-12 m/s² is rounding), for one sensor and for two at
+/// once, on six sensors and on five (the projector of the five: what flight uses after an
+/// isolation); it declines what it cannot solve — four usable sensors (one parity
+/// dimension: CA's five-sensor floor), no suspect, or three (three unknowns fit the parity
+/// space exactly) — and never estimates a sensor outside the usable set.
+#[test]
+fn the_joint_estimate_gives_back_planted_errors_and_declines_what_it_cannot_solve() {
+    let ug = icd::UG_MPS2;
+    let residual = |ip: &SMatrix<f64, ACCELS, ACCELS>, b: &[f64; ACCELS]| -> [f64; ACCELS] {
+        let r = ip * nalgebra::SVector::<f64, ACCELS>::from_row_slice(b);
+        std::array::from_fn(|i| r[i])
+    };
+    let close = |got: [f64; ACCELS], want: [f64; ACCELS]| (0..ACCELS).all(|i| (got[i] - want[i]).abs() < 1e-12);
+    let all = icd::frames::ALL_ACCELS;
+    let ip6 = icd::geometry::residual_projector(all).unwrap();
+    let pair = [250.0 * ug, 400.0 * ug, 0.0, 0.0, 0.0, 0.0];
+    let got = Calibrator::joint_estimates(&ip6, all, &residual(&ip6, &pair), 0b000011).unwrap();
+    assert!(close(got, pair), "{got:?}");
+    let five = all & !(1 << 5);
+    let ip5 = icd::geometry::residual_projector(five).unwrap();
+    let single = [0.0, 0.0, 0.0, 700.0 * ug, 0.0, 0.0];
+    let got = Calibrator::joint_estimates(&ip5, five, &residual(&ip5, &single), 0b001000).unwrap();
+    assert!(close(got, single), "five sensors: {got:?}");
+    // Sensor 6 is out: tracked or not, it is neither estimated nor counted.
+    let got = Calibrator::joint_estimates(&ip5, five, &residual(&ip5, &single), 0b101000).unwrap();
+    assert!(close(got, single), "the unusable sensor is left out: {got:?}");
+    let four = five & !(1 << 4);
+    let ip4 = icd::geometry::residual_projector(four).unwrap();
+    assert_eq!(Calibrator::joint_estimates(&ip4, four, &residual(&ip4, &single), 0b001000), None, "four sensors");
+    assert_eq!(Calibrator::joint_estimates(&ip6, all, &residual(&ip6, &pair), 0), None, "no suspect");
+    assert_eq!(Calibrator::joint_estimates(&ip6, all, &residual(&ip6, &pair), 0b000111), None, "three suspects");
+}

@@ -111,9 +111,11 @@ impl Compensator {
         Compensator {
             ground: ground.clone(),
             current: CoeffSet::from_ground(ground),
-            pending: VecDeque::new(),
+            // Made before the flight (no allocation in it): updates wait at most a
+            // calibration latency, and a flight accepts tens of them.
+            pending: VecDeque::with_capacity(64),
             newest_version: 0,
-            accepted: Vec::new(),
+            accepted: Vec::with_capacity(1024),
             guard: FrameGuard::default(),
             watermark: 0,
             loop_latency: None,

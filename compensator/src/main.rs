@@ -1,7 +1,7 @@
 //! hexad-compensator: raw (+ coeff) in, comp out. All logic is in the library; this loop
 //! holds the raw frames that wait for the calibrator's watermark (closed loop only).
 
-use bus::{ReplayOutbox, SeqInbox, StageContext, Work, answer_replays};
+use bus::{EVENTS_PER_PASS, ReplayOutbox, SeqInbox, StageContext, Work, answer_replays};
 use compensator::Compensator;
 use icd::frames::ControlKind;
 use icd::frames::{CoeffUpdate, CompFrame, RawFrame};
@@ -9,6 +9,10 @@ use icd::services::{COEFF, COMP, RAW};
 use icd::stage::Stage;
 use std::collections::VecDeque;
 use std::process::ExitCode;
+
+/// Counted, so that the report shows this stage allocates nothing in flight.
+#[global_allocator]
+static ALLOCATOR: bus::alloc::CountingAllocator = bus::alloc::CountingAllocator;
 
 fn main() -> ExitCode {
     let ctx = match StageContext::start(Stage::Compensator) {
@@ -39,7 +43,11 @@ fn main() -> ExitCode {
     if let Some(r) = &ctx.resume {
         comp = comp.resumed(first, &r.coeff_updates, r.watermark_seq);
     }
-    let mut waiting: VecDeque<RawFrame> = VecDeque::new();
+    // Made once, reused on every pass: no allocation in flight. At most twice a batch waits
+    // (below), so at most that many go out in a pass.
+    let mut waiting: VecDeque<RawFrame> = VecDeque::with_capacity(2 * batch.max(1));
+    let mut out: Vec<CompFrame> = Vec::with_capacity(2 * batch.max(1));
+    let mut events = Vec::with_capacity(EVENTS_PER_PASS);
     ctx.run(&[&raw_in, &coeff_in, &comp_out], |tick| {
         answer_replays(tick, &comp_out)?;
         if tick.controls.iter().any(|c| c.kind() == ControlKind::CalibrationOff) {
@@ -47,7 +55,7 @@ fn main() -> ExitCode {
             comp.release_loop();
         }
         let c = &mut *tick.counters;
-        let mut events = Vec::new();
+        events.clear();
         coeff_in.drain(|u| comp.offer_logged(u, &mut events))?;
         // Take raw frames only while few wait: back-pressure must reach the emulator.
         if waiting.len() < 2 * batch {
@@ -57,7 +65,7 @@ fn main() -> ExitCode {
                 waiting.len() < 2 * batch
             })?;
         }
-        let mut out = Vec::with_capacity(waiting.len());
+        out.clear();
         comp.step_ready(&mut waiting, &mut out, &mut events);
         comp_out.send(&out)?;
         tick.events.send(&events)?;

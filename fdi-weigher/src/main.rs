@@ -1,11 +1,15 @@
 //! hexad-fdi-weigher: comp in, est out. All logic is in the library.
 
-use bus::{ReplayOutbox, SeqInbox, StageContext, pump};
+use bus::{PumpBuffers, ReplayOutbox, SeqInbox, StageContext, pump};
 use fdi_weigher::{Weigher, WeigherConfig};
 use icd::frames::{CompFrame, ControlKind, EstFrame, OperatorCommand};
 use icd::services::{COMP, EST};
 use icd::stage::Stage;
 use std::process::ExitCode;
+
+/// Counted, so that the report shows this stage allocates nothing in flight.
+#[global_allocator]
+static ALLOCATOR: bus::alloc::CountingAllocator = bus::alloc::CountingAllocator;
 
 fn main() -> ExitCode {
     let ctx = match StageContext::start(Stage::FdiWeigher) {
@@ -34,6 +38,7 @@ fn main() -> ExitCode {
         scenario.scheme.weighted_lse = false;
     }
     let mut weigher = Weigher::new(WeigherConfig::from_scenario(&scenario)).resumed(first);
+    let mut buffers = PumpBuffers::new(batch);
     ctx.run(&[&comp_in, &est_out], |tick| {
         for c in tick.controls.iter().filter(|c| c.kind() == ControlKind::Operator) {
             match OperatorCommand::from_code(c.arg) {
@@ -41,6 +46,6 @@ fn main() -> ExitCode {
                 None => tracing::error!(code = c.arg, "unknown operator command ignored"),
             }
         }
-        pump(tick, &comp_in, &est_out, batch, total, |c, ev| weigher.step(c, ev))
+        pump(tick, &comp_in, &est_out, &mut buffers, total, |c, ev| weigher.step(c, ev))
     })
 }

@@ -233,7 +233,7 @@ impl StageState {
 /// Every stage's periodic sign of life.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("hexad.Heartbeat.v1")]
+#[type_name("hexad.Heartbeat.v2")]
 pub struct Heartbeat {
     /// [`crate::stage::Stage`] code.
     pub stage: u32,
@@ -255,6 +255,9 @@ pub struct Heartbeat {
     /// and its consumer, the consumer is late to take its frames (slow, or stopped).
     pub input_frames: u64,
     pub input_frames_old: u64,
+    /// Heap allocations the process has made so far (`bus::alloc`): over the steady state
+    /// of a flight it must not move (DESIGN §12).
+    pub allocations: u64,
 }
 
 /// Age at receipt past which an input frame counts as old (see [`Heartbeat`]): ten
@@ -499,7 +502,7 @@ assert_layout!(CompFrame, 112, 8);
 assert_layout!(EstFrame, 192, 8);
 assert_layout!(NavFrame, 168, 8);
 assert_layout!(CoeffUpdate, 176, 8);
-assert_layout!(Heartbeat, 72, 8);
+assert_layout!(Heartbeat, 80, 8);
 assert_layout!(ControlFrame, 24, 8);
 assert_layout!(EventFrame, 48, 8);
 

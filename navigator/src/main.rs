@@ -1,11 +1,15 @@
 //! hexad-navigator: est in, nav out. All logic is in the library.
 
-use bus::{ReplayOutbox, SeqInbox, StageContext, pump};
+use bus::{PumpBuffers, ReplayOutbox, SeqInbox, StageContext, pump};
 use icd::frames::{EstFrame, NavFrame};
 use icd::services::{EST, NAV};
 use icd::stage::Stage;
 use navigator::Navigator;
 use std::process::ExitCode;
+
+/// Counted, so that the report shows this stage allocates nothing in flight.
+#[global_allocator]
+static ALLOCATOR: bus::alloc::CountingAllocator = bus::alloc::CountingAllocator;
 
 fn main() -> ExitCode {
     let ctx = match StageContext::start(Stage::Navigator) {
@@ -26,5 +30,6 @@ fn main() -> ExitCode {
         Some(last) => Navigator::restore(&last),
         None => Navigator::new(&ctx.run.alignment),
     };
-    ctx.run(&[&est_in, &nav_out], |tick| pump(tick, &est_in, &nav_out, batch, total, |e, ev| nav.step(e, ev)))
+    let mut buffers = PumpBuffers::new(batch);
+    ctx.run(&[&est_in, &nav_out], |tick| pump(tick, &est_in, &nav_out, &mut buffers, total, |e, ev| nav.step(e, ev)))
 }

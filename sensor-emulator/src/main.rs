@@ -2,13 +2,17 @@
 //! (fast pace) or on the wall clock at the sensor rate (realtime pace). All physics is in
 //! the library; this loop only paces, stamps and sends.
 
-use bus::{ReplayOutbox, StageContext, Work, answer_replays};
+use bus::{EVENTS_PER_PASS, ReplayOutbox, StageContext, Work, answer_replays};
 use icd::frames::{EventFrame, EventKind, RawFrame, TruthFrame, monotonic_ns};
 use icd::services::{RAW, TRUTH};
 use icd::stage::Stage;
 use sensor_emulator::Emulator;
 use sensor_emulator::pace::{Pacer, Release};
 use std::process::ExitCode;
+
+/// Counted, so that the report shows this stage allocates nothing in flight.
+#[global_allocator]
+static ALLOCATOR: bus::alloc::CountingAllocator = bus::alloc::CountingAllocator;
 
 fn main() -> ExitCode {
     let ctx = match StageContext::start(Stage::SensorEmulator) {
@@ -33,6 +37,7 @@ fn main() -> ExitCode {
     let dt_ns = ctx.run.scenario.dt_ns();
     let mut raws = Vec::with_capacity(batch);
     let mut truths = Vec::with_capacity(batch);
+    let mut events = Vec::with_capacity(EVENTS_PER_PASS);
     // A restart keeps the flight's schedule (the outage's samples are then late).
     let mut pacer = Pacer::new(pace, dt_ns, ctx.resume.as_ref().map(|r| r.schedule_t0_ns));
     ctx.run(&[&raw_out, &truth_out], |tick| {
@@ -40,7 +45,7 @@ fn main() -> ExitCode {
         answer_replays(tick, &truth_out)?;
         let c = &mut *tick.counters;
         let now = monotonic_ns();
-        let mut events = Vec::new();
+        events.clear();
         while raws.len() < batch.max(1) {
             match pacer.release(c.frames_done, now) {
                 Release::NotYet => break,

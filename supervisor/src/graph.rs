@@ -278,8 +278,8 @@ struct Flight<'a> {
     started: Instant,
     /// The service manager, when there is one (sd_notify).
     service: crate::service::ServiceManager,
-    /// The stages' page faults over the steady state (the report's `target`).
-    steady_faults: crate::target::SteadyFaults,
+    /// The stages' page faults and allocations over the steady state (the report's `target`).
+    steady: crate::target::SteadyState,
 }
 
 fn supervise(
@@ -342,7 +342,7 @@ impl<'a> Flight<'a> {
             cpu_at_go: (Instant::now(), BTreeMap::new(), 0.0),
             started: Instant::now(),
             service: crate::service::ServiceManager::from_env(),
-            steady_faults: crate::target::SteadyFaults::default(),
+            steady: crate::target::SteadyState::default(),
         })
     }
 
@@ -380,7 +380,8 @@ impl Flight<'_> {
     /// Takes in everything that arrived.
     fn drain(&mut self) -> Result<(), FlightError> {
         let now = Instant::now();
-        let (rec, health, watermark) = (&mut self.recorder, &mut self.health, &mut self.watermark);
+        let (rec, health, watermark, steady) = (&mut self.recorder, &mut self.health, &mut self.watermark, &mut self.steady);
+        let total = self.plan.run.frames_total();
         self.truth_in.drain(|t| rec.on_truth(t))?;
         self.nav_in.drain(|n| rec.on_nav(n))?;
         self.ev_in.drain(|e| rec.on_event(e))?;
@@ -388,7 +389,10 @@ impl Flight<'_> {
             *watermark = (*watermark).max(u.watermark_seq);
             rec.on_coeff(u)
         })?;
-        self.hb_in.drain(|h| health.on(h, now))?;
+        self.hb_in.drain(|h| {
+            health.on(h, now);
+            steady.on_heartbeat(h, total);
+        })?;
         Ok(())
     }
 
@@ -506,7 +510,7 @@ impl Flight<'_> {
             let now = Instant::now();
             let healthy = self.hung.is_empty() && self.health.silent(&self.live, now, crate::service::HEALTHY_SILENCE).is_empty();
             let (navigated, isolated) = (self.recorder.navigated(), self.recorder.last_nav().map_or(0, |n| n.isolated));
-            self.steady_faults.sample(navigated, total, self.children.procs.iter().filter(|p| p.exit.is_none()).map(|p| p.child.id()));
+            self.steady.sample(navigated, total, self.children.procs.iter().filter(|p| p.exit.is_none()).map(|p| p.child.id()));
             self.service.tick(now, healthy, || crate::service::status_line("flying", navigated, total, isolated));
             let n = self.recorder.navigated();
             progress.set(n);
@@ -554,7 +558,10 @@ impl Flight<'_> {
         // What each process got, from the kernel, while all are still there.
         let mut target_stages = vec![crate::target::read(Stage::Supervisor.name(), std::process::id(), None)];
         for p in self.children.procs.iter().filter(|p| p.exit.is_none()) {
-            target_stages.push(crate::target::read(p.stage.name(), p.child.id(), self.steady_faults.steady(p.child.id())));
+            let pid = p.child.id();
+            let mut t = crate::target::read(p.stage.name(), pid, self.steady.steady(pid));
+            t.allocations_total = self.health.heartbeat(p.stage).filter(|h| h.pid == pid).map(|h| h.allocations);
+            target_stages.push(t);
         }
         let target = crate::report::Target { rt: self.plan.run.rt.name().into(), stages: target_stages };
         let mut error = ended_by;

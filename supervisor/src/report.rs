@@ -223,6 +223,15 @@ pub struct TargetStage {
     /// Minor page faults over the steady state (from a third to two thirds of the frames),
     /// or `None` when the process was restarted in between.
     pub minor_faults_steady: Option<u64>,
+    /// Heap allocations over the same steady state, as the process counted them itself
+    /// (`bus::alloc`); `None` for the supervisor and a restarted stage.
+    pub allocations_steady: Option<u64>,
+    /// Over how many of the stage's own frames `allocations_steady` was counted (between
+    /// its first and last heartbeat inside the steady state).
+    pub allocations_steady_frames: Option<u64>,
+    /// Allocations the process had made by its last heartbeat (its start-up's, mostly): a
+    /// figure above 0 shows its counter is live, so that a steady 0 means something.
+    pub allocations_total: Option<u64>,
 }
 
 impl Report {
