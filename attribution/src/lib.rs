@@ -247,7 +247,8 @@ pub fn select(
     let mut explanations = [(f64::INFINITY, Hypothesis::none()); EXPLANATIONS];
     let mut len = 0;
     for set in 1..(1u8 << ACCELS) {
-        if set.count_ones() as usize > MAX_SUSPECTS || set & !usable != 0 {
+        // Sets of more than two sensors have no hypothesis (`hypothesis` declines them).
+        if set & !usable != 0 {
             continue;
         }
         let Some((l, h)) = unexplained(residual_projector, set, &r) else { continue };
@@ -512,5 +513,46 @@ mod tests {
         let (behind, moved, _) = keep(0.4);
         assert!(behind > STICKINESS_CHI2, "{behind}");
         assert_ne!(moved, 0b101, "{behind} χ² behind: given up");
+    }
+
+    /// `Hypothesis::of`: the least squares of a suspect set alone gives a planted error back
+    /// exactly, for one sensor and for two; no set, or three, has none.
+    #[test]
+    fn the_hypothesis_of_a_set_gives_its_planted_errors_back() {
+        let ug = icd::UG_MPS2;
+        for b in [[0.0, 0.0, 0.0, 0.0, 800.0 * ug, 0.0], [250.0 * ug, 0.0, 400.0 * ug, 0.0, 0.0, 0.0]] {
+            let suspects = (0..ACCELS).filter(|&i| b[i] != 0.0).fold(0, |m, i| m | (1 << i));
+            let e = Hypothesis::of(&ip(), suspects).unwrap().errors(&residual(&b));
+            assert!((0..ACCELS).all(|i| (e[i] - b[i]).abs() < 1e-12), "{e:?}");
+        }
+        assert_eq!(Hypothesis::of(&ip(), 0), None);
+        assert_eq!(Hypothesis::of(&ip(), 0b111), None, "three unknowns fit the parity space exactly");
+    }
+
+    /// One sensor explains the residual while what it leaves is within the selection
+    /// quantile of χ² with n − 3 − 1 degrees of freedom: with six sensors that is 2 dof
+    /// (SEL[1] = 13.8), not 1 (SEL[0] = 10.8). A single fault with 12 χ² left beside it in a
+    /// parity direction orthogonal to its own is one suspect; 15 χ² left is more than one
+    /// sensor explains, and a pair is sought.
+    #[test]
+    fn one_sensor_explains_what_leaves_up_to_the_quantile_of_its_degrees_of_freedom() {
+        let ug = icd::UG_MPS2;
+        let sigma = 10.0 * ug;
+        let ip = ip();
+        let mut b = [0.0; ACCELS];
+        b[0] = 2000.0 * ug;
+        let r0 = SVector::<f64, ACCELS>::from_row_slice(&residual(&b));
+        // A parity direction orthogonal to sensor 1's column: sensor 4's (opposite), less
+        // its part along sensor 1's.
+        let (c0, c3) = (ip.column(0).into_owned(), ip.column(3).into_owned());
+        let orthogonal = (c3 - c0 * (c0.dot(&c3) / c0.norm_squared())).normalize();
+        let with_left = |chi2: f64| -> [f64; ACCELS] {
+            let r = r0 + orthogonal * (chi2.sqrt() * sigma);
+            std::array::from_fn(|i| r[i])
+        };
+        let h = select(&ip, ALL_ACCELS, &with_left(12.0), sigma, &TH, &SEL, &Hypothesis::none(), AMBIGUITY_CHI2);
+        assert_eq!((h.suspects, h.ambiguity), (1, None), "12 χ² left ≤ SEL[1]: one suspect");
+        let h = select(&ip, ALL_ACCELS, &with_left(15.0), sigma, &TH, &SEL, &Hypothesis::none(), AMBIGUITY_CHI2);
+        assert_ne!((h.suspects, h.ambiguity), (1, None), "15 χ² left > SEL[1]: not sensor 1 alone");
     }
 }

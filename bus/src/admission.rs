@@ -74,7 +74,8 @@ pub struct Admission {
 
 impl Admission {
     pub fn new(membership: Membership) -> Admission {
-        Admission { membership, known: Mutex::new(Vec::new()) }
+        // Room for every port a flight sees (restarts included) before it grows (BU-9).
+        Admission { membership, known: Mutex::new(Vec::with_capacity(256)) }
     }
 
     pub fn membership(&self) -> Membership {

@@ -189,6 +189,31 @@ unsafe impl GlobalAlloc for CountingAllocator {
     }
 }
 
+/// Fills every size class's free list with `per_class` blocks from the system, before the
+/// flight: in flight a stage may hold more than one small block at once (a loaned sample
+/// while a send waits on a full consumer and a heartbeat is loaned meanwhile), and the
+/// first time it does, the block would otherwise come from the system — once, mid-flight
+/// (seen: one allocation in the emulator's steady state, under back-pressure).
+pub fn reserve_small_blocks(per_class: usize) {
+    for (class, list) in FREE_LISTS.iter().enumerate() {
+        for _ in 0..per_class.min(KEPT_PER_CLASS) {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+            // SAFETY: a valid, non-zero layout.
+            let block = unsafe { System.alloc(class_layout(class)) };
+            if block.is_null() || !list.push(block) {
+                if !block.is_null() {
+                    // SAFETY: just allocated with this layout.
+                    unsafe { System.dealloc(block, class_layout(class)) };
+                }
+                break;
+            }
+        }
+    }
+}
+
+/// Blocks of each size class a stage reserves before its flight.
+pub const RESERVED_PER_CLASS: usize = 64;
+
 /// Calls that reached the system allocator so far in this process (0 forever where
 /// [`CountingAllocator`] is not the global allocator — every stage binary installs it,
 /// and `tests/tests/no_allocation.rs` would see a stage's count never move at start).
@@ -240,6 +265,18 @@ mod tests {
             assert_eq!(o as usize % 64, 0, "alignment beyond the pool's goes to the system");
             assert_eq!(allocations() - allocs, 4);
             a.dealloc(o, over_aligned);
+        }
+        // Reserved blocks come from the system once, then serve without it.
+        let before = allocations();
+        reserve_small_blocks(2);
+        assert_eq!(allocations() - before, 2 * CLASS_BYTES.len() as u64);
+        // SAFETY: as above.
+        unsafe {
+            let blocks: Vec<*mut u8> = (0..2).map(|_| a.alloc(Layout::from_size_align(200, 8).unwrap())).collect();
+            assert_eq!(allocations() - before, 2 * CLASS_BYTES.len() as u64, "two 256-byte blocks held at once, none from the system");
+            for b in blocks {
+                a.dealloc(b, Layout::from_size_align(200, 8).unwrap());
+            }
         }
     }
 }

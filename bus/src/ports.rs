@@ -35,6 +35,26 @@ fn subscriber_pid<T: ZeroCopySend + Debug + Copy + 'static>(factory: &PubSubFact
     pid
 }
 
+/// Judges every subscriber of a service now (BU-8, BU-9): when a stage attaches its ports,
+/// not in flight, where the first wait on a full consumer would otherwise list the
+/// service's subscribers (iceoryx2 allocates to list them).
+fn judge_subscribers<T: ZeroCopySend + Debug + Copy + 'static>(factory: &PubSubFactory<T>, admission: &Admission) {
+    factory.dynamic_config().list_subscribers(|d| {
+        let pid = d.node_id.pid::<Svc>().ok().map(|p| p.value() as u32);
+        admission.verdict(d.subscriber_id.value(), || pid);
+        CallbackProgression::Continue
+    });
+}
+
+/// Judges every publisher of a service now, as [`judge_subscribers`] does subscribers.
+fn judge_publishers<T: ZeroCopySend + Debug + Copy + 'static>(factory: &PubSubFactory<T>, admission: &Admission) {
+    factory.dynamic_config().list_publishers(|d| {
+        let pid = d.node_id.pid::<Svc>().ok().map(|p| p.value() as u32);
+        admission.verdict(d.publisher_id.value(), || pid);
+        CallbackProgression::Continue
+    });
+}
+
 /// The process holding publisher `port_id` of a service (None: no such port now).
 fn publisher_pid<T: ZeroCopySend + Debug + Copy + 'static>(factory: &PubSubFactory<T>, port_id: u128) -> Option<u32> {
     let mut pid = None;
@@ -219,7 +239,15 @@ impl Bus {
                 Ok(Wake { notifier, lazy })
             })
             .collect::<Result<Vec<_>, BusError>>()?;
-        Ok(Outbox { publisher, wake, max_frames: max_frames.max(1), topic: spec.topic, waits: !spec.safe_overflow })
+        Ok(Outbox {
+            publisher,
+            wake,
+            max_frames: max_frames.max(1),
+            topic: spec.topic,
+            waits: !spec.safe_overflow,
+            factory: self.pubsub::<T>(spec)?,
+            admission: self.admission.clone(),
+        })
     }
 
     pub fn inbox<T: ZeroCopySend + Debug + Copy + 'static>(&self, spec: &ServiceSpec) -> Result<Inbox<T>, BusError> {
@@ -393,6 +421,9 @@ pub struct Outbox<T: ZeroCopySend + Debug + Copy + 'static> {
     topic: &'static str,
     /// A frame stream (it waits on full consumers), not a status stream.
     waits: bool,
+    /// The service, to judge its subscribers when the ports attach.
+    factory: PubSubFactory<T>,
+    admission: Arc<Admission>,
 }
 
 impl<T: ZeroCopySend + Debug + Copy + 'static> Outbox<T> {
@@ -454,13 +485,17 @@ pub trait Connect {
 
 impl<T: ZeroCopySend + Debug + Copy + 'static> Connect for Outbox<T> {
     fn connect(&self) -> Result<(), BusError> {
-        self.publisher.update_connections().map_err(on_topic("connections of the publisher on", self.topic))
+        self.publisher.update_connections().map_err(on_topic("connections of the publisher on", self.topic))?;
+        judge_subscribers(&self.factory, &self.admission);
+        Ok(())
     }
 }
 
 impl<T: ZeroCopySend + Debug + Copy + 'static> Connect for Inbox<T> {
     fn connect(&self) -> Result<(), BusError> {
-        self.subscriber.update_connections().map_err(on_topic("connections of the subscriber on", self.topic))
+        self.subscriber.update_connections().map_err(on_topic("connections of the subscriber on", self.topic))?;
+        judge_publishers(&self.factory, &self.admission);
+        Ok(())
     }
 }
 

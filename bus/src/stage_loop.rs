@@ -174,6 +174,8 @@ impl StageContext {
         }
         // Before any port exists: memory locked, cores, priority (DESIGN §12).
         crate::rt::apply(stage, run.rt, &run.cores).map_err(|e| format!("--rt {}: {e}", run.rt.name()))?;
+        // Small blocks for the flight, made now (BU-9: no allocation in flight).
+        crate::alloc::reserve_small_blocks(crate::alloc::RESERVED_PER_CLASS);
         let bus = Bus::open(&run.run_id, &run.run_dir, stage.name()).map_err(|e| e.to_string())?;
         let heartbeat = Rc::new(bus.outbox::<Heartbeat>(&services::HEARTBEAT, 1).map_err(|e| e.to_string())?);
         BLOCKED_BEAT.with_borrow_mut(|b| *b = Some((heartbeat.clone(), stage)));

@@ -14,15 +14,25 @@
 //! * [`restart`] — the restart policy (pure state machine).
 //! * [`benchmark`] — `supervisor bench`: the graph against the in-process pipeline and the
 //!   bare iceoryx2 chain.
+//!
+//! Flight and ground apart (DESIGN §1, §12): `benchmark`, `campaign`, `compare`, `drill` and
+//! `plot` are ground tools, behind the default feature `ground`; the target's build
+//! (`--no-default-features`) is the launcher, health, restarts, recovery, recorder, report,
+//! sd_notify and the real-time profile alone, and links no plotting or campaign code.
 
+#[cfg(feature = "ground")]
 pub mod benchmark;
+#[cfg(feature = "ground")]
 pub mod campaign;
+#[cfg(feature = "ground")]
 pub mod compare;
+#[cfg(feature = "ground")]
 pub mod drill;
 pub mod graph;
 pub mod health;
 pub mod inproc;
 pub mod plan;
+#[cfg(feature = "ground")]
 pub mod plot;
 pub mod record;
 pub mod report;

@@ -7,6 +7,7 @@ use icd::run::Pace;
 use icd::scenario::{DEFAULT_SCENARIO, InputError, Scenario};
 use std::path::PathBuf;
 use std::process::ExitCode;
+#[cfg(feature = "ground")]
 use supervisor::compare::{self, CASES, Comparison};
 use supervisor::graph::{self, GraphOptions};
 use supervisor::plan::FlightPlan;
@@ -68,6 +69,7 @@ enum Command {
         #[arg(long, value_enum, default_value = "off")]
         rt: RtArg,
     },
+    #[cfg(feature = "ground")]
     /// Fly a scenario twice — classical scheme, then proposed — and print the paper-style
     /// table; writes compare.json = {"without": report, "with": report}.
     Compare {
@@ -76,12 +78,14 @@ enum Command {
         #[command(flatten)]
         common: Common,
     },
+    #[cfg(feature = "ground")]
     /// Every case of the paper (tables 1, 2, 3, 5 and figure 4), ours beside the paper's
     /// numbers; writes paper.md and compare-<case>.json for each.
     Paper {
         #[command(flatten)]
         common: Common,
     },
+    #[cfg(feature = "ground")]
     /// Fault-injection drills: the built-in catalogue (all, or the ones named), or your own
     /// drill scenarios (TOML files with [[process_fault]]); a verdict with evidence per
     /// drill, a summary table, drills.json. Exit 0 only if every drill passed.
@@ -98,6 +102,7 @@ enum Command {
         #[arg(long, value_enum, default_value_t = PaceArg::Fast)]
         pace: PaceArg,
     },
+    #[cfg(feature = "ground")]
     /// Latency and throughput of the graph against the in-process pipeline and the bare
     /// iceoryx2 chain; a table and bench.json.
     Bench {
@@ -110,6 +115,7 @@ enum Command {
     },
     /// Validate a scenario file and say what it would fly.
     Check { scenario: String },
+    #[cfg(feature = "ground")]
     /// Monte Carlo campaign (DESIGN §10): runs drawn from FILE, each flown without, with and
     /// as a fault-free twin; runs.jsonl, summary.json/.md, plots, timing.json. Or `merge` the
     /// folders of its shards.
@@ -138,6 +144,7 @@ enum Command {
     },
 }
 
+#[cfg(feature = "ground")]
 #[derive(Subcommand)]
 enum CampaignCommand {
     /// Join the shards of one campaign: every run once; runs.jsonl and summary.json as the
@@ -197,6 +204,7 @@ fn fly(plan: &FlightPlan, transport: TransportArg, log_dir: PathBuf, quiet: bool
     }
 }
 
+#[cfg(feature = "ground")]
 /// Flies a scenario under both schemes. A flight that ends early is reported in
 /// `<out>/report-<scenario>-<side>.json` before the command gives up (exit 1).
 fn compare(s: &Scenario, dir: Option<&std::path::Path>, c: &Common, out: &std::path::Path) -> Result<Comparison, ExitCode> {
@@ -220,6 +228,7 @@ fn compare(s: &Scenario, dir: Option<&std::path::Path>, c: &Common, out: &std::p
     Ok(Comparison { without, with })
 }
 
+#[cfg(feature = "ground")]
 /// Coefficient plots of a calibrated flight: a line per file written, or why none was.
 fn plots(with: &Report, out: &std::path::Path, stem: &str) -> Vec<String> {
     match supervisor::plot::coefficient_plots(with, out, stem) {
@@ -231,6 +240,7 @@ fn plots(with: &Report, out: &std::path::Path, stem: &str) -> Vec<String> {
     }
 }
 
+#[cfg(feature = "ground")]
 fn drill_command(names: &[String], list: bool, out: Option<PathBuf>, pace: Pace) -> ExitCode {
     use supervisor::drill::{self, Drill, DrillKind};
     let catalogue = drill::catalogue();
@@ -312,6 +322,7 @@ fn drill_command(names: &[String], list: bool, out: Option<PathBuf>, pace: Pace)
     if passed == verdicts.len() && !bus::signals::terminated() { ExitCode::SUCCESS } else { ExitCode::from(1) }
 }
 
+#[cfg(feature = "ground")]
 fn bench_command(out: Option<PathBuf>, quick: bool) -> ExitCode {
     use supervisor::benchmark::{self, BenchOptions};
     let out = match prepare_out(out.unwrap_or_else(|| default_out("bench"))) {
@@ -343,6 +354,7 @@ fn bench_command(out: Option<PathBuf>, quick: bool) -> ExitCode {
     ExitCode::SUCCESS
 }
 
+#[cfg(feature = "ground")]
 fn campaign_command(
     merge: Option<CampaignCommand>,
     file: Option<PathBuf>,
@@ -386,6 +398,7 @@ fn campaign_command(
     }
 }
 
+#[cfg(feature = "ground")]
 fn write_json(path: &std::path::Path, value: &serde_json::Value) -> Result<(), ExitCode> {
     let write = || -> std::io::Result<()> {
         std::fs::create_dir_all(path.parent().unwrap_or(std::path::Path::new(".")))?;
@@ -483,6 +496,7 @@ fn main() -> ExitCode {
     bus::init_tracing();
     let cli = Cli::parse();
     match cli.command {
+        #[cfg(feature = "ground")]
         Command::Compare { scenario, common } => {
             let (s, dir) = match load(&scenario, common.seed) {
                 Ok(x) => x,
@@ -509,6 +523,7 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
+        #[cfg(feature = "ground")]
         Command::Paper { common } => {
             let out = match prepare_out(common.out.clone().unwrap_or_else(|| default_out("paper"))) {
                 Ok(o) => o,
@@ -552,8 +567,11 @@ fn main() -> ExitCode {
             println!("  paper: {}", out.join("paper.md").display());
             ExitCode::SUCCESS
         }
+        #[cfg(feature = "ground")]
         Command::Drill { drills, list, out, pace } => drill_command(&drills, list, out, pace.into()),
+        #[cfg(feature = "ground")]
         Command::Campaign { merge, file, out, shard, jobs, run, quiet } => campaign_command(merge, file, out, shard, jobs, run, quiet),
+        #[cfg(feature = "ground")]
         Command::Bench { out, quick } => bench_command(out, quick),
         Command::Check { scenario } => match load(&scenario, None) {
             Ok((s, dir)) => match FlightPlan::new(s, dir.as_deref(), Pace::Fast) {
