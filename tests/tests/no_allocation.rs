@@ -6,6 +6,15 @@
 mod common;
 
 use common::*;
+
+/// One flight of this file at a time: a `--rt strict` flight's stages lock their memory and
+/// run at SCHED_FIFO on the stages' core, and while they start they can starve another
+/// flight's stages there past the hang timeout (seen: all five of a best-effort flight
+/// killed as hung at once).
+fn fly_alone() -> std::sync::MutexGuard<'static, ()> {
+    static ONE_FLIGHT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    ONE_FLIGHT.lock().unwrap_or_else(|p| p.into_inner())
+}
 use serde_json::Value;
 
 /// Flies `scenario` and returns the report's `target.stages`, the supervisor left out.
@@ -46,6 +55,7 @@ fn assert_no_allocation(stages: &[Value], min_frames: u64) {
 /// seen from below, hence ≥ 10 000 of the 160 000.
 #[test]
 fn no_stage_allocates_in_the_steady_state_of_a_fast_flight_with_two_faults() {
+    let _alone = fly_alone();
     let scenario = "name = \"table-5\"\nprofile = \"gto\"\n\
         [[fault]]\nsensor = 1\nkind = \"bias\"\nmagnitude = 250e-6\nstart_s = 100.0\n\
         [[fault]]\nsensor = 2\nkind = \"bias\"\nmagnitude = 400e-6\nstart_s = 100.0\n";
@@ -59,6 +69,7 @@ fn no_stage_allocates_in_the_steady_state_of_a_fast_flight_with_two_faults() {
 /// (unlocked memory may be reclaimed and faulted back by the kernel's choice).
 #[test]
 fn at_1_khz_no_stage_allocates_and_under_strict_none_faults_a_page() {
+    let _alone = fly_alone();
     let strict = unsafe { libc::geteuid() } == 0;
     let rt = if strict { "strict" } else { "off" };
     let scenario = "name = \"stand\"\nprofile = \"static\"\nduration_s = 15.0\nrate_hz = 1000\n";

@@ -6,6 +6,15 @@
 mod common;
 
 use common::*;
+
+/// One flight of this file at a time: a `--rt strict` flight's stages lock their memory and
+/// run at SCHED_FIFO on the stages' core, and while they start they can starve another
+/// flight's stages there past the hang timeout (seen: all five of a best-effort flight
+/// killed as hung at once).
+fn fly_alone() -> std::sync::MutexGuard<'static, ()> {
+    static ONE_FLIGHT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    ONE_FLIGHT.lock().unwrap_or_else(|p| p.into_inner())
+}
 use std::os::unix::fs::PermissionsExt;
 use std::process::Command;
 
@@ -35,6 +44,7 @@ fn as_nobody(tmp: &TempDir) -> Command {
 
 #[test]
 fn strict_gives_each_stage_its_priority_cores_and_locked_memory() {
+    let _alone = fly_alone();
     if !is_root() {
         eprintln!("skipped: needs CAP_SYS_NICE and CAP_IPC_LOCK (root here)");
         return;
@@ -72,6 +82,7 @@ fn strict_gives_each_stage_its_priority_cores_and_locked_memory() {
 
 #[test]
 fn strict_without_the_capabilities_exits_2_naming_them_and_best_effort_flies() {
+    let _alone = fly_alone();
     if !is_root() {
         eprintln!("skipped: needs root to become nobody");
         return;
