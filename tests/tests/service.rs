@@ -8,6 +8,21 @@ use common::*;
 use std::os::unix::net::UnixDatagram;
 use std::time::{Duration, Instant};
 
+/// The supervisor under test, stopped (SIGINT: it stops its stages and cleans up) if an
+/// assertion fails while it flies — else it would fly on and write into the test's folder
+/// after the folder was removed.
+struct KillOnDrop(std::process::Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            // SAFETY: signalling the child we started.
+            unsafe { libc::kill(self.0.id() as i32, libc::SIGINT) };
+            let _ = self.0.wait();
+        }
+    }
+}
+
 /// Everything the supervisor sent, with when it arrived.
 fn listen(socket: UnixDatagram, until: Instant) -> Vec<(Instant, String)> {
     let mut got = Vec::new();
@@ -51,14 +66,16 @@ fn the_supervisor_speaks_sd_notify_and_feeds_the_watchdog_only_while_healthy() {
     }
     std::fs::write(&scenario, text).unwrap();
     let started = Instant::now();
-    let mut child = supervisor_cmd(tmp.path())
-        .args(["run", scenario.to_str().unwrap(), "--pace", "realtime", "--quiet", "--out"])
-        .arg(tmp.path().join("out"))
-        .env("NOTIFY_SOCKET", &socket_path)
-        .env("WATCHDOG_USEC", "400000")
-        .spawn()
-        .unwrap();
-    let pid = child.id() as i32;
+    let mut child = KillOnDrop(
+        supervisor_cmd(tmp.path())
+            .args(["run", scenario.to_str().unwrap(), "--pace", "realtime", "--quiet", "--out"])
+            .arg(tmp.path().join("out"))
+            .env("NOTIFY_SOCKET", &socket_path)
+            .env("WATCHDOG_USEC", "400000")
+            .spawn()
+            .unwrap(),
+    );
+    let pid = child.0.id() as i32;
     let listener = std::thread::spawn(move || listen(socket, started + Duration::from_secs(40)));
 
     // Once the stages run: their environment, then the supervisor stopped for a second.
@@ -80,7 +97,7 @@ fn the_supervisor_speaks_sd_notify_and_feeds_the_watchdog_only_while_healthy() {
     let resumed_at = Instant::now();
     unsafe { libc::kill(pid, libc::SIGCONT) };
 
-    let status = child.wait().unwrap();
+    let status = child.0.wait().unwrap();
     let got = listener.join().unwrap();
     assert_eq!(status.code(), Some(1), "the fourth hang stops the flight: {got:?}");
 
