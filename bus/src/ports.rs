@@ -196,12 +196,13 @@ impl Bus {
     /// Publisher of a stream; `max_frames` is the largest slice sent at once.
     pub fn outbox<T: ZeroCopySend + Debug + Copy + 'static>(&self, spec: &ServiceSpec, max_frames: usize) -> Result<Outbox<T>, BusError> {
         let strategy = if spec.safe_overflow { BackpressureStrategy::DiscardData } else { BackpressureStrategy::RetryUntilDelivered };
-        // The handler tells the graph's consumers from a foreign one by the process that
-        // holds the full receiver: its own handle on the service to look that up.
-        let (factory, admission) = (self.pubsub::<T>(spec)?, self.admission.clone());
+        // One handle on the service: the publisher's, the handler's (it tells the graph's
+        // consumers from a foreign one by the process that holds the full receiver) and the
+        // outbox's (it judges the subscribers when the ports attach).
+        let service = Arc::new(self.pubsub::<T>(spec)?);
+        let (factory, admission) = (service.clone(), self.admission.clone());
         let topic = spec.topic;
-        let publisher = self
-            .pubsub::<T>(spec)?
+        let publisher = service
             .publisher_builder()
             .initial_max_slice_len(max_frames.max(1))
             .allocation_strategy(AllocationStrategy::Static)
@@ -245,7 +246,7 @@ impl Bus {
             max_frames: max_frames.max(1),
             topic: spec.topic,
             waits: !spec.safe_overflow,
-            factory: self.pubsub::<T>(spec)?,
+            factory: service,
             admission: self.admission.clone(),
         })
     }
@@ -422,7 +423,7 @@ pub struct Outbox<T: ZeroCopySend + Debug + Copy + 'static> {
     /// A frame stream (it waits on full consumers), not a status stream.
     waits: bool,
     /// The service, to judge its subscribers when the ports attach.
-    factory: PubSubFactory<T>,
+    factory: Arc<PubSubFactory<T>>,
     admission: Arc<Admission>,
 }
 

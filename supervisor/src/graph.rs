@@ -556,12 +556,11 @@ impl Flight<'_> {
             .collect();
         self.recorder.set_supervisor_cpu_percent((bench::cpu::thread_cpu_s() - supervisor_at_go) / flown_s * 100.0);
         // What each process got, from the kernel, while all are still there.
-        let mut target_stages = vec![crate::target::read(Stage::Supervisor.name(), std::process::id(), None)];
+        let mut target_stages = vec![crate::target::read(Stage::Supervisor.name(), std::process::id(), None, None)];
         for p in self.children.procs.iter().filter(|p| p.exit.is_none()) {
             let pid = p.child.id();
-            let mut t = crate::target::read(p.stage.name(), pid, self.steady.steady(pid));
-            t.allocations_total = self.health.heartbeat(p.stage).filter(|h| h.pid == pid).map(|h| h.allocations);
-            target_stages.push(t);
+            let allocations_total = self.health.heartbeat(p.stage).filter(|h| h.pid == pid).map(|h| h.allocations);
+            target_stages.push(crate::target::read(p.stage.name(), pid, self.steady.steady(pid), allocations_total));
         }
         let target = crate::report::Target { rt: self.plan.run.rt.name().into(), stages: target_stages };
         let mut error = ended_by;

@@ -20,10 +20,7 @@ fn policy_name(policy: i32) -> String {
 
 /// Minor faults of a process so far (`/proc/PID/stat`, field 10).
 pub fn minor_faults(pid: u32) -> Option<u64> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    // The command may hold spaces and parentheses: fields count from the last ')'.
-    let after = &stat[stat.rfind(')')? + 2..];
-    after.split_whitespace().nth(7)?.parse().ok()
+    bench::cpu::stat_fields(pid, [10]).map(|[minflt]| minflt)
 }
 
 fn locked_kb(pid: u32) -> u64 {
@@ -33,8 +30,9 @@ fn locked_kb(pid: u32) -> u64 {
         .unwrap_or(0)
 }
 
-/// One process as the kernel sees it now, with its steady-state figures.
-pub fn read(name: &str, pid: u32, steady: Option<Steady>) -> TargetStage {
+/// One process as the kernel sees it now, with its steady-state figures and the allocations
+/// its last heartbeat told (none for the supervisor).
+pub fn read(name: &str, pid: u32, steady: Option<Steady>, allocations_total: Option<u64>) -> TargetStage {
     // SAFETY: plain queries of another process's scheduling.
     let policy = unsafe { libc::sched_getscheduler(pid as i32) };
     let mut param = libc::sched_param { sched_priority: 0 };
@@ -48,7 +46,7 @@ pub fn read(name: &str, pid: u32, steady: Option<Steady>) -> TargetStage {
         minor_faults_steady: steady.map(|s| s.minor_faults),
         allocations_steady: steady.and_then(|s| s.allocations).map(|a| a.0),
         allocations_steady_frames: steady.and_then(|s| s.allocations).map(|a| a.1),
-        allocations_total: None,
+        allocations_total,
     }
 }
 
@@ -136,7 +134,7 @@ mod tests {
     #[test]
     fn this_process_reads_back_as_the_kernel_has_it() {
         let me = std::process::id();
-        let t = read("test", me, None);
+        let t = read("test", me, None, None);
         assert_eq!(t.policy, "SCHED_OTHER");
         assert_eq!(t.priority, 0);
         assert_eq!(t.cpus, bus::rt::usable_cores());

@@ -73,11 +73,9 @@ pub fn children_of(parent: i32) -> Vec<(i32, String)> {
     rd.flatten()
         .filter_map(|e| {
             let pid = e.file_name().to_string_lossy().parse::<i32>().ok()?;
-            let stat = std::fs::read_to_string(e.path().join("stat")).ok()?;
-            // `pid (comm) state ppid ...`: comm may hold spaces and parentheses, so split after the last ')'.
-            let ppid: i32 = stat.rsplit_once(')')?.1.split_whitespace().nth(1)?.parse().ok()?;
+            let [ppid] = bench::cpu::stat_fields(pid as u32, [4])?;
             let cmdline = std::fs::read(e.path().join("cmdline")).ok()?;
-            (ppid == parent).then(|| (pid, String::from_utf8_lossy(&cmdline).replace('\0', " ")))
+            (ppid == parent as u64).then(|| (pid, String::from_utf8_lossy(&cmdline).replace('\0', " ")))
         })
         .collect()
 }
