@@ -74,6 +74,20 @@ pub fn tie_and_place_child(cmd: &mut std::process::Command, cpu: Option<usize>) 
     }
 }
 
+/// Places a child as [`tie_and_place_child`] does, without tying its life to ours (a stage
+/// that a supervisor started again may adopt watches for the supervisor's death itself).
+pub fn place_child(cmd: &mut std::process::Command, cpu: Option<usize>) {
+    use std::os::unix::process::CommandExt;
+    let cpus = cpu_set(cpu);
+    // SAFETY: only an async-signal-safe call between fork and exec.
+    unsafe {
+        cmd.pre_exec(move || {
+            libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &cpus);
+            Ok(())
+        });
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -18,10 +18,12 @@
 
 pub mod admission;
 pub mod alloc;
+pub mod event_log;
 pub mod ports;
 pub mod rt;
 pub mod signals;
 pub mod stage_loop;
+pub mod supervisor_watch;
 
 pub use ports::{Bus, BusError, Connect, Inbox, Outbox, ReplayOutbox, SeqInbox, Waker};
 pub use stage_loop::{Counters, EVENTS_PER_PASS, PumpBuffers, StageContext, Tick, Work, answer_replays, pump};

@@ -2,6 +2,7 @@
 
 use crate::admission::{Admission, Membership, Verdict};
 use crate::signals;
+use crate::supervisor_watch;
 use icd::frames::Sequenced;
 use icd::services::{self, LazyWake, ServiceSpec};
 use icd::stage::Stage;
@@ -221,6 +222,10 @@ impl Bus {
                     // Never wait for a process outside the graph (BU-8): to it the stream
                     // is safe-overflow.
                     tracing::trace!(topic, pid, "a full foreign subscriber: the frame is not delivered to it");
+                    BackpressureAction::DiscardData
+                } else if admission.holder(info.receiver_port_id).is_some_and(supervisor_watch::is_gone_supervisor) {
+                    // The supervisor is gone (BU-10): the one that adopts the flight is
+                    // given what it missed from the replay rings.
                     BackpressureAction::DiscardData
                 } else {
                     // Still alive while waiting: the supervisor must not take a stage held
@@ -649,12 +654,24 @@ pub struct SeqInbox<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> {
     next: std::cell::Cell<u64>,
     /// Age at receipt past which a frame counts as old (see `Heartbeat::input_frames_old`).
     old_after_ns: u64,
+    /// Waiting for the frame `next` itself (a replay asked for): later ones that come
+    /// first are not taken — they are in the replay, which follows them.
+    resync: std::cell::Cell<bool>,
 }
 
 impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> SeqInbox<T> {
     /// Frames before `next` are taken as already had.
     pub fn new(inbox: Inbox<T>, next: u64) -> Self {
-        SeqInbox { inbox, next: std::cell::Cell::new(next), old_after_ns: icd::frames::OLD_INPUT_NS }
+        SeqInbox { inbox, next: std::cell::Cell::new(next), old_after_ns: icd::frames::OLD_INPUT_NS, resync: std::cell::Cell::new(false) }
+    }
+
+    /// Takes nothing until the frame `next` comes (BU-10): for a consumer that joins a
+    /// running stream and asks its producer for a replay from `next`. The producer's new
+    /// frames can reach it before the replay does (a publisher connects to a new subscriber
+    /// on its next send); the replay sends them again, in order, after the missed ones.
+    pub fn awaiting_replay(self) -> Self {
+        self.resync.set(true);
+        self
     }
 
     /// For a stage that waits longer by design (woken lazily, see
@@ -678,6 +695,12 @@ impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> SeqInbox<T> {
         self.inbox.drain_while(|frame| {
             if frame.seq() < self.next.get() {
                 return true;
+            }
+            if self.resync.get() {
+                if frame.seq() != self.next.get() {
+                    return true;
+                }
+                self.resync.set(false);
             }
             if frame.t_emit_ns() != 0 {
                 aged += 1;

@@ -2,8 +2,10 @@
 //! wait for Shutdown → release ports and exit. Heartbeats tell the supervisor where the
 //! stage is; SIGTERM/SIGINT end the loop cleanly at any point.
 
+use crate::event_log::EventLog;
 use crate::ports::{Bus, BusError, Connect, Inbox, Outbox, ReplayOutbox, SeqInbox, Waker};
 use crate::signals;
+use crate::supervisor_watch::{self, Watch};
 use icd::frames::{ControlFrame, ControlKind, EventFrame, Heartbeat, Sequenced, StageState, monotonic_ns};
 use icd::run::{Resume, RunConfig};
 use icd::services;
@@ -51,7 +53,7 @@ pub struct Tick<'a> {
     /// Control frames received since the last call.
     pub controls: &'a [ControlFrame],
     /// Where the stage raises events.
-    pub events: &'a Outbox<EventFrame>,
+    pub events: &'a EventLog,
 }
 
 impl Work {
@@ -100,6 +102,12 @@ pub fn beat_while_blocked() {
         return;
     }
     LAST_BEAT_NS.set(now);
+    // A send waiting on a supervisor that is gone gives up on it (see the handler); past
+    // the grace period, on everything.
+    if let Watch::Expired { .. } = supervisor_watch::check(now) {
+        tracing::error!("no supervisor came back within the grace period: stopping");
+        signals::request_termination();
+    }
     BLOCKED_BEAT.with_borrow(|b| {
         if let Some((hb, stage)) = b {
             let _ = hb.send(&[heartbeat(*stage, StageState::Blocked, &LAST_COUNTERS.get(), now)]);
@@ -133,7 +141,7 @@ pub struct StageContext {
     heartbeat: Rc<Outbox<Heartbeat>>,
     control: Inbox<ControlFrame>,
     waker: Waker,
-    events: Outbox<EventFrame>,
+    events: EventLog,
 }
 
 impl StageContext {
@@ -181,7 +189,12 @@ impl StageContext {
         BLOCKED_BEAT.with_borrow_mut(|b| *b = Some((heartbeat.clone(), stage)));
         let control = bus.inbox::<ControlFrame>(&services::CONTROL).map_err(|e| e.to_string())?;
         let waker = bus.waker(stage).map_err(|e| e.to_string())?;
-        let events = bus.outbox::<EventFrame>(&services::EVENTS, 64).map_err(|e| e.to_string())?;
+        let events = EventLog::new(bus.outbox::<EventFrame>(&services::EVENTS, 64).map_err(|e| e.to_string())?);
+        if let Some(grace_s) = run.supervisor_grace_s {
+            // Not killed with the supervisor (DESIGN §12): watched, and given this long to
+            // come back. The one in charge is the last in the run folder's list.
+            supervisor_watch::watch(bus.membership().supervisor_pid(), Duration::from_secs_f64(grace_s.max(0.0)));
+        }
         Ok(StageContext { stage, run, resume, bus, heartbeat, control, waker, events })
     }
 
@@ -198,6 +211,24 @@ impl StageContext {
         LAST_COUNTERS.set(*c);
         LAST_BEAT_NS.set(t_mono_ns);
         self.heartbeat.send(&[heartbeat(self.stage, state, c, t_mono_ns)])
+    }
+
+    /// Whether the supervisor has been gone for longer than its grace period (then the
+    /// stage stops and releases its ports: no orphan is left flying).
+    fn supervisor_expired(&self) -> bool {
+        match supervisor_watch::check(monotonic_ns()) {
+            Watch::Present => false,
+            Watch::Away { for_ns } => {
+                if for_ns == 0 {
+                    tracing::warn!(stage = %self.stage, "the supervisor is gone: flying on, waiting for one to adopt the flight");
+                }
+                false
+            }
+            Watch::Expired { for_ns } => {
+                tracing::error!(stage = %self.stage, gone_ms = for_ns / 1_000_000, "no supervisor came back within the grace period: stopping");
+                true
+            }
+        }
     }
 
     /// Commands for this stage since the last call, added to `into`.
@@ -243,6 +274,9 @@ impl StageContext {
                 p.connect()?;
             }
             self.beat_stamped(StageState::Ready, &counters, stamp)?;
+            if self.supervisor_expired() {
+                return Ok(());
+            }
             controls.clear();
             self.controls(&mut controls)?;
             if controls.iter().any(|c| c.kind() == ControlKind::Shutdown) {
@@ -270,6 +304,12 @@ impl StageContext {
             if controls.iter().any(|c| c.kind() == ControlKind::Shutdown) {
                 break;
             }
+            // A supervisor started again: watched from now on, its ports members of the
+            // graph (the Attach that follows judges them).
+            if let Some(adopt) = controls.iter().rfind(|c| c.kind() == ControlKind::Adopt) {
+                tracing::info!(stage = %self.stage, supervisor = adopt.arg, "adopted by a supervisor started again");
+                supervisor_watch::adopted_by(adopt.arg as u32);
+            }
             if let Some(generation) = controls.iter().filter(|c| c.kind() == ControlKind::Attach).map(|c| c.seq as u32).max() {
                 for p in ports.iter().copied().chain([&*self.heartbeat as &dyn Connect, &self.control, &self.events]) {
                     p.connect()?;
@@ -282,13 +322,28 @@ impl StageContext {
                 tracing::info!(stage = %self.stage, "holding: a consumer is being restarted");
                 held = true;
             }
+            for c in controls.iter().filter(|c| c.kind() == ControlKind::ReplayEvents) {
+                match self.events.replay_from(c.seq as u32)? {
+                    Ok(n) => tracing::info!(stage = %self.stage, from = c.seq, events = n, "events replayed to the supervisor"),
+                    Err(oldest) => tracing::error!(stage = %self.stage, from = c.seq, oldest, "events before {oldest} are no longer kept"),
+                }
+            }
             let replay = controls.iter().any(|c| c.kind() == ControlKind::Replay);
             if replay {
                 held = false;
             }
+            // In fast pace nothing but its consumers paces the source: while no supervisor
+            // is there it holds, so the graph drains what is in flight and the replay rings
+            // reach back to where the supervisor lost the flight.
+            // Looked at every pass (one poll, ~1 µs against a 64-frame pass): the frames it
+            // emits after the supervisor's death must stay within the rings.
+            let source_waits = self.stage == Stage::SensorEmulator
+                && self.run.pace == icd::run::Pace::Fast
+                && supervisor_watch::watching()
+                && supervisor_watch::check(monotonic_ns()) != Watch::Present;
             let before = state;
             // A stage that is done still answers a replay.
-            let next = if held {
+            let next = if held || source_waits {
                 // Commands for the work wait with it (the hold itself and attaches are done).
                 pending.extend(controls.iter().copied().filter(|c| !matches!(c.kind(), ControlKind::Hold | ControlKind::Attach)));
                 Work::Idle
@@ -317,6 +372,9 @@ impl StageContext {
             if state != before || last_beat.elapsed() >= HEARTBEAT_PERIOD {
                 self.beat(state, &counters)?;
                 last_beat = Instant::now();
+                if self.supervisor_expired() {
+                    break;
+                }
             }
         }
         self.beat(state, &counters)?;

@@ -36,7 +36,7 @@ pub struct RawFrame {
 
 /// What really happened, for the report only (no stage but the supervisor reads it).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[type_name("hexad.TruthFrame.v1")]
 pub struct TruthFrame {
     pub seq: u64,
@@ -287,6 +287,12 @@ pub enum ControlKind {
     /// Operator command for the weigher: `seq` the frame it takes effect at, `arg` the
     /// [`OperatorCommand`] code.
     Operator = 7,
+    /// A supervisor started again has taken the flight over (DESIGN §12): `arg` its pid,
+    /// the process the stages now watch. An Attach follows.
+    Adopt = 8,
+    /// Send every event kept from number `seq` on again (the supervisor that adopted the
+    /// flight missed them while it was away).
+    ReplayEvents = 9,
 }
 
 impl ControlKind {
@@ -299,6 +305,8 @@ impl ControlKind {
             5 => ControlKind::Attach,
             6 => ControlKind::Hold,
             7 => ControlKind::Operator,
+            8 => ControlKind::Adopt,
+            9 => ControlKind::ReplayEvents,
             _ => ControlKind::None,
         }
     }
@@ -447,8 +455,8 @@ impl EventKind {
 
 /// Something a stage noticed, for the flight's event log.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("hexad.Event.v1")]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
+#[type_name("hexad.Event.v2")]
 pub struct EventFrame {
     pub seq: u64,
     pub t_ns: u64,
@@ -458,7 +466,10 @@ pub struct EventFrame {
     pub kind: u32,
     /// Sensor concerned (1..6), 0 if none.
     pub sensor: u32,
-    pub _pad: u32,
+    /// How many events the raising process sent before this one (0, 1, 2, …): a consumer
+    /// that missed some sees the gap, and a replay's repeats are told apart (DESIGN §12: a
+    /// supervisor started again asks each stage for the events it missed).
+    pub number: u32,
     /// Kind-specific figures (see the raising stage's design note).
     pub value: f64,
     pub value2: f64,

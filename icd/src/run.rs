@@ -53,6 +53,11 @@ pub struct RunConfig {
     /// The cores the graph may use (the supervisor's affinity at launch).
     #[serde(default)]
     pub cores: Vec<usize>,
+    /// How long the stages fly on without a supervisor, waiting for one started again to
+    /// adopt them (`--state`, DESIGN §12), before they stop and clean up. `None`: the
+    /// supervisor cannot come back (no state folder), and its stages die with it.
+    #[serde(default)]
+    pub supervisor_grace_s: Option<f64>,
 }
 
 impl RunConfig {

@@ -27,6 +27,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitStatus;
 use std::time::{Duration, Instant};
 
+mod adoption;
 mod children;
 mod recovery;
 mod run_files;
@@ -55,6 +56,9 @@ pub struct GraphOptions {
     /// The core each stage process is pinned to (none: the scheduler decides); the
     /// benchmark's placements.
     pub cpu_of: Vec<(Stage, usize)>,
+    /// `--state`: where the flight in progress is kept for a supervisor started again
+    /// (DESIGN §12); the plan's `supervisor_grace_s` must be set with it.
+    pub state: Option<crate::snapshot::StateDir>,
 }
 
 impl GraphOptions {
@@ -69,6 +73,7 @@ impl GraphOptions {
             hang_timeout: Duration::from_millis(500),
             restart: RestartPolicy::default(),
             cpu_of: Vec::new(),
+            state: None,
         }
     }
 }
@@ -195,6 +200,13 @@ pub fn fly_to_end(plan: &FlightPlan, opts: &GraphOptions) -> (Report, Option<Fli
             crate::plan::MAX_RUNS_ROOT_LEN
         )));
     }
+    if let Some(state) = &opts.state {
+        match adoption::look(state, plan) {
+            Ok(adoption::Found::Flight(file, snapshot, procs)) => return adoption::take_over(plan, opts, file, *snapshot, procs),
+            Ok(adoption::Found::Nothing) => {}
+            Err(e) => return not_launched(e),
+        }
+    }
     for stale in clean_stale_runs() {
         tracing::info!(run = %stale, "removed the files of a crashed earlier run");
     }
@@ -280,6 +292,10 @@ struct Flight<'a> {
     service: crate::service::ServiceManager,
     /// The stages' page faults and allocations over the steady state (the report's `target`).
     steady: crate::target::SteadyState,
+    /// When the state folder's snapshot was last written (`--state`), and at how many
+    /// navigation outputs.
+    last_snapshot: Instant,
+    last_snapshot_frames: u64,
 }
 
 fn supervise(
@@ -329,7 +345,7 @@ impl<'a> Flight<'a> {
             waker: bus.waker(Stage::Supervisor)?,
             recorder: FlightRecorder::new(run, plan.injection_s),
             health: Health::default(),
-            children: Children::spawn(run_json, opts, run.pace)?,
+            children: Children::spawn(run_json, opts, run.pace, opts.state.is_some())?,
             tracker: RestartTracker::new(opts.restart),
             live: Stage::GRAPH.to_vec(),
             watermark: 0,
@@ -343,6 +359,8 @@ impl<'a> Flight<'a> {
             started: Instant::now(),
             service: crate::service::ServiceManager::from_env(),
             steady: crate::target::SteadyState::default(),
+            last_snapshot: Instant::now(),
+            last_snapshot_frames: 0,
         })
     }
 
@@ -355,6 +373,8 @@ impl<'a> Flight<'a> {
         tracing::debug!(run = %self.plan.run.run_id, scenario = %self.plan.run.scenario.name, "go");
         let status = self.status_line("flying");
         self.service.ready(Instant::now(), &status);
+        self.write_flight_file();
+        self.save_state(true);
         Ok(())
     }
 }
@@ -384,7 +404,7 @@ impl Flight<'_> {
         let total = self.plan.run.frames_total();
         self.truth_in.drain(|t| rec.on_truth(t))?;
         self.nav_in.drain(|n| rec.on_nav(n))?;
-        self.ev_in.drain(|e| rec.on_event(e))?;
+        self.ev_in.drain(|e| rec.on_numbered_event(e))?;
         self.coeff_in.drain(|u| {
             *watermark = (*watermark).max(u.watermark_seq);
             rec.on_coeff(u)
@@ -507,10 +527,11 @@ impl Flight<'_> {
                 return Err(FlightError::Transport(format!("stage {stage} reported a failure")));
             }
             self.note_slowness();
+            self.save_state(false);
             let now = Instant::now();
             let healthy = self.hung.is_empty() && self.health.silent(&self.live, now, crate::service::HEALTHY_SILENCE).is_empty();
             let (navigated, isolated) = (self.recorder.navigated(), self.recorder.last_nav().map_or(0, |n| n.isolated));
-            self.steady.sample(navigated, total, self.children.procs.iter().filter(|p| p.exit.is_none()).map(|p| p.child.id()));
+            self.steady.sample(navigated, total, self.children.procs.iter().filter(|p| p.exit.is_none()).map(|p| p.pid));
             self.service.tick(now, healthy, || crate::service::status_line("flying", navigated, total, isolated));
             let n = self.recorder.navigated();
             progress.set(n);
@@ -550,15 +571,15 @@ impl Flight<'_> {
             .procs
             .iter()
             .filter_map(|p| {
-                let now = bench::cpu::process_cpu_s(p.child.id())?;
-                Some((p.stage, (now - at_go.get(&p.child.id()).copied().unwrap_or(0.0)) / flown_s * 100.0))
+                let now = bench::cpu::process_cpu_s(p.pid)?;
+                Some((p.stage, (now - at_go.get(&p.pid).copied().unwrap_or(0.0)) / flown_s * 100.0))
             })
             .collect();
         self.recorder.set_supervisor_cpu_percent((bench::cpu::thread_cpu_s() - supervisor_at_go) / flown_s * 100.0);
         // What each process got, from the kernel, while all are still there.
         let mut target_stages = vec![crate::target::read(Stage::Supervisor.name(), std::process::id(), None, None)];
         for p in self.children.procs.iter().filter(|p| p.exit.is_none()) {
-            let pid = p.child.id();
+            let pid = p.pid;
             let allocations_total = self.health.heartbeat(p.stage).filter(|h| h.pid == pid).map(|h| h.allocations);
             target_stages.push(crate::target::read(p.stage.name(), pid, self.steady.steady(pid), allocations_total));
         }
@@ -570,14 +591,14 @@ impl Flight<'_> {
         // A flight that ended early does not wait for its stages to finish their frames.
         self.children.stop(if error.is_none() { Duration::from_secs(5) } else { Duration::from_millis(200) });
         let late = (|| -> Result<(), BusError> {
-            self.ev_in.drain(|e| self.recorder.on_event(e))?;
+            self.ev_in.drain(|e| self.recorder.on_numbered_event(e))?;
             self.coeff_in.drain(|u| self.recorder.on_coeff(u))?;
             Ok(())
         })();
         if let Err(e) = late {
             error.get_or_insert(e.into());
         }
-        for p in &self.children.procs {
+        for p in self.children.procs.iter().filter(|p| !p.adopted()) {
             if let Some(status) = p.exit.filter(|s| !s.success()) {
                 tracing::warn!(stage = %p.stage, %status, "stage exited with an error after the flight");
             }
@@ -589,6 +610,10 @@ impl Flight<'_> {
         }
         let mut report = self.recorder.report(&counters, TRANSPORT, self.plan.notes.clone());
         report.target = Some(target);
+        // The flight is over, whatever ended it: nothing is left to take over.
+        if let Some(state) = &self.opts.state {
+            state.clear();
+        }
         match error {
             None => (report, None),
             Some(e) => (report.ended_early(e.to_string()), Some(e)),

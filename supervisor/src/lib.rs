@@ -38,6 +38,7 @@ pub mod record;
 pub mod report;
 pub mod restart;
 pub mod service;
+pub mod snapshot;
 pub mod target;
 
 use plan::FlightPlan;

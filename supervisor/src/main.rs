@@ -68,6 +68,15 @@ enum Command {
         /// have; `best-effort` warns and flies on.
         #[arg(long, value_enum, default_value = "off")]
         rt: RtArg,
+        /// Keep the flight in progress here: started again with the same command line (as a
+        /// service manager's Restart= does), the supervisor takes the flight over from its
+        /// stages, which fly on without it (DESIGN §12).
+        #[arg(long, value_name = "DIR")]
+        state: Option<PathBuf>,
+        /// With --state: how long the stages fly on without a supervisor before they stop
+        /// and clean up.
+        #[arg(long, value_name = "SECONDS", default_value_t = 5.0)]
+        supervisor_grace_s: f64,
     },
     #[cfg(feature = "ground")]
     /// Fly a scenario twice — classical scheme, then proposed — and print the paper-style
@@ -202,6 +211,35 @@ fn fly(plan: &FlightPlan, transport: TransportArg, log_dir: PathBuf, quiet: bool
             (report, error.map(|e| format!("flight {} not completed: {e}", plan.run.scenario.name)))
         }
     }
+}
+
+/// `--state DIR`: made if need be; bad input (exit 2) if it cannot be, if the grace is not
+/// a positive number of seconds, or if the flight does not go through the process graph.
+fn state_dir(dir: PathBuf, grace_s: f64, common: &Common) -> Result<supervisor::snapshot::StateDir, ExitCode> {
+    let bad = |m: String| {
+        eprintln!("error: {m}");
+        ExitCode::from(2)
+    };
+    if !(grace_s.is_finite() && grace_s > 0.0) {
+        return Err(bad(format!("--supervisor-grace-s {grace_s}: must be a positive number of seconds")));
+    }
+    if !matches!(common.transport, TransportArg::Graph) {
+        return Err(bad("--state: only a flight of the process graph outlives its supervisor (--transport graph)".into()));
+    }
+    if let Err(e) = std::fs::create_dir_all(&dir) {
+        return Err(bad(format!("--state {}: cannot be made: {e}", dir.display())));
+    }
+    Ok(supervisor::snapshot::StateDir { dir })
+}
+
+/// [`fly`] through the process graph with a state folder (`--state`).
+fn fly_adoptable(plan: &FlightPlan, state: supervisor::snapshot::StateDir, log_dir: PathBuf, quiet: bool) -> (Report, Option<String>) {
+    let mut opts = GraphOptions::new(graph::default_bin_dir());
+    opts.log_dir = Some(log_dir);
+    opts.progress = !quiet;
+    opts.state = Some(state);
+    let (report, error) = graph::fly_to_end(plan, &opts);
+    (report, error.map(|e| format!("flight {} not completed: {e}", plan.run.scenario.name)))
 }
 
 #[cfg(feature = "ground")]
@@ -586,7 +624,7 @@ fn main() -> ExitCode {
             },
             Err(e) => bad_input(&e),
         },
-        Command::Run { scenario, common, rt } => {
+        Command::Run { scenario, common, rt, state, supervisor_grace_s } => {
             let (s, dir) = match load(&scenario, common.seed) {
                 Ok(x) => x,
                 Err(e) => return bad_input(&e),
@@ -598,12 +636,22 @@ fn main() -> ExitCode {
             if let Err(code) = apply_rt(&mut plan, rt.into(), &common) {
                 return code;
             }
+            let state = match state.map(|dir| state_dir(dir, supervisor_grace_s, &common)).transpose() {
+                Ok(s) => s,
+                Err(code) => return code,
+            };
+            if state.is_some() {
+                plan.run.supervisor_grace_s = Some(supervisor_grace_s);
+            }
             let out = match prepare_out(common.out.clone().unwrap_or_else(|| default_out(&plan.run.scenario.name))) {
                 Ok(o) => o,
                 Err(code) => return code,
             };
             bus::signals::install();
-            let (report, error) = fly(&plan, common.transport, out.join("logs"), common.quiet);
+            let (report, error) = match state {
+                None => fly(&plan, common.transport, out.join("logs"), common.quiet),
+                Some(state) => fly_adoptable(&plan, state, out.join("logs"), common.quiet),
+            };
             // Every flight writes its report, also one that ended early.
             if let Err(e) = write_report(&out, &report) {
                 eprintln!("error: {}: cannot write the report: {e}", out.display());

@@ -61,6 +61,7 @@ impl FlightPlan {
             ground,
             rt: Default::default(),
             cores: Vec::new(),
+            supervisor_grace_s: None,
         };
         Ok(FlightPlan { injection_s: emu.injection_s(), run, notes })
     }

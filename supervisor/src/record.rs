@@ -11,7 +11,11 @@ use icd::stage::Stage;
 use icd::{ACCELS, MG_MPS2};
 use nalgebra::Vector3;
 
+/// Serializable whole (DESIGN §12): a supervisor keeps it in its state folder, and the
+/// one started again takes the flight up from it.
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct FlightRecorder {
+    #[serde(with = "crate::snapshot::as_json")]
     run: RunConfig,
     injection: Option<(u64, f64)>,
     truth_at_injection: Option<TruthFrame>,
@@ -27,6 +31,7 @@ pub struct FlightRecorder {
     /// What the supervisor itself observed (restarts, hangs), ready for the report.
     supervision: Vec<Event>,
     restarts: Vec<RestartReport>,
+    #[serde(with = "crate::snapshot::histogram")]
     latency_ns: hdrhistogram::Histogram<u64>,
     /// Realtime pace: navigation outputs later than a sample period after their emission.
     frames_late: u64,
@@ -37,9 +42,11 @@ pub struct FlightRecorder {
     /// frames' emission time less their due offset).
     schedule_t0_ns: Option<u64>,
     /// When the first output came and how many had come by then; when the last came.
+    #[serde(with = "crate::snapshot::instant_and_count")]
     first_nav_at: Option<(std::time::Instant, u64)>,
     /// Realtime pace: the latest the emitter sent a sample after it was due.
     emitter_late_max_ns: u64,
+    #[serde(with = "crate::snapshot::instant_and_count")]
     last_nav_at: Option<(std::time::Instant, u64)>,
     /// The supervisor's (or the pipeline's caller's) own CPU use, % of one core.
     supervisor_cpu_percent: f64,
@@ -47,12 +54,18 @@ pub struct FlightRecorder {
     /// Whether the navigation outputs are digested (a campaign's bulk flights are not).
     digesting: bool,
     /// The streams a frame with numbers that are not finite came on (said once each).
+    #[serde(with = "crate::snapshot::static_names")]
     not_finite_said: std::collections::BTreeSet<&'static str>,
+    #[serde(with = "crate::snapshot::instant")]
     started: std::time::Instant,
+    /// The process graph's numbered events: per raising stage, the number expected next
+    /// (a repeat of a replay is dropped, a gap said).
+    #[serde(default)]
+    next_event_number: std::collections::BTreeMap<u32, u32>,
 }
 
 /// What the navigation outputs of one outage were like (realtime pace).
-#[derive(Debug, Default)]
+#[derive(Debug, Default, serde::Serialize, serde::Deserialize)]
 struct Outage {
     late: u64,
     latest_ns: u64,
@@ -119,6 +132,7 @@ impl FlightRecorder {
             digesting: true,
             not_finite_said: Default::default(),
             started: std::time::Instant::now(),
+            next_event_number: Default::default(),
         }
     }
 
@@ -128,6 +142,11 @@ impl FlightRecorder {
     pub fn without_digest(mut self) -> FlightRecorder {
         self.digesting = false;
         self
+    }
+
+    /// The run it records.
+    pub fn run_config(&self) -> &RunConfig {
+        &self.run
     }
 
     pub fn navigated(&self) -> u64 {
@@ -229,11 +248,46 @@ impl FlightRecorder {
             self.refuse_not_finite(Stage::Calibrator, "coefficient update", u.effective_seq, 0);
             return;
         }
-        self.coeff_updates.push(CoeffUpdate { sensors: u.sensors & ALL_ACCELS, condemn: u.condemn & ALL_ACCELS, ..*u });
+        let kept = CoeffUpdate { sensors: u.sensors & ALL_ACCELS, condemn: u.condemn & ALL_ACCELS, ..*u };
+        // The calibrator sends every update again when asked to replay (a restarted
+        // compensator, a supervisor started again): a repeat is not a new decision.
+        if self.coeff_updates.iter().rev().any(|k| *k == kept) {
+            return;
+        }
+        self.coeff_updates.push(kept);
     }
 
     pub fn on_event(&mut self, e: &EventFrame) {
         self.events.push(*e);
+    }
+
+    /// An event of the process graph, numbered by the stage that raised it: a repeat (a
+    /// replay to a supervisor that adopted the flight) is dropped; a gap in the numbers is
+    /// said, naming how many were lost.
+    pub fn on_numbered_event(&mut self, e: &EventFrame) {
+        let next = self.next_event_number.entry(e.stage).or_insert(0);
+        if e.number < *next {
+            return;
+        }
+        let lost = e.number - *next;
+        *next = e.number.wrapping_add(1);
+        if lost > 0 {
+            let stage = Stage::from_code(e.stage);
+            self.supervision.push(Event {
+                t_s: e.t_ns as f64 * 1e-9,
+                kind: "events_lost".into(),
+                sensor: None,
+                process: stage.map(|s| s.name().to_string()),
+                detail: format!("{lost} event(s) of this stage before number {} never reached the supervisor", e.number),
+                seq: e.seq,
+            });
+        }
+        self.events.push(*e);
+    }
+
+    /// Per stage code, the number of the next event expected from it.
+    pub fn next_event_numbers(&self) -> &std::collections::BTreeMap<u32, u32> {
+        &self.next_event_number
     }
 
     /// An event the supervisor raised itself.

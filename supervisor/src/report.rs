@@ -7,16 +7,16 @@ pub const SCHEMA: &str = "hexad.report.v1";
 
 /// Event kinds the supervisor raises itself (the stages raise `icd::frames::EventKind`):
 /// `restart` and `deadline_miss` as DESIGN §7 names them, and hexad's additions.
-pub const SUPERVISOR_EVENT_KINDS: [&str; 4] = ["restart", "deadline_miss", "slow_stage", "foreign_port"];
+pub const SUPERVISOR_EVENT_KINDS: [&str; 5] = ["restart", "deadline_miss", "slow_stage", "foreign_port", "events_lost"];
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct Frames {
     pub emitted: u64,
     pub navigated: u64,
     pub dropped: u64,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct Elements {
     pub apogee_km: f64,
     pub perigee_km: f64,
@@ -25,7 +25,7 @@ pub struct Elements {
     pub v_eci_mps: [f64; 3],
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct InjectionError {
     pub apogee_km: f64,
     pub perigee_km: f64,
@@ -34,7 +34,7 @@ pub struct InjectionError {
     pub velocity_mps: f64,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct Injection {
     pub t_s: f64,
     pub truth: Elements,
@@ -42,13 +42,13 @@ pub struct Injection {
     pub error: InjectionError,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct NavError {
     pub position_m: f64,
     pub velocity_mps: f64,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct SensorReport {
     pub id: u32,
     pub weight: f64,
@@ -61,7 +61,7 @@ pub struct SensorReport {
     pub c2_est_per_mps2: f64,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct Event {
     pub t_s: f64,
     pub kind: String,
@@ -74,7 +74,7 @@ pub struct Event {
 
 /// A correction the calibrator decided (hexad addition): totals against the ground
 /// calibration, for all six sensors.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct CoefficientUpdate {
     /// When it was decided (end of the frame it was fitted up to) and when it took effect.
     pub decided_t_s: f64,
@@ -91,7 +91,7 @@ pub struct CoefficientUpdate {
 /// The true coefficient errors (truth minus ground calibration, all six sensors) from a
 /// time on (hexad addition): a point wherever they changed, at most every quarter second
 /// while they change continuously (a drift) — what the estimates are plotted against.
-#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+#[derive(Debug, Clone, Copy, Serialize, serde::Deserialize, PartialEq)]
 pub struct CoefficientTruth {
     pub t_s: f64,
     pub c0_mps2: [f64; 6],
@@ -99,7 +99,7 @@ pub struct CoefficientTruth {
 }
 
 /// A stage restart, with its evidence (hexad addition).
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct RestartReport {
     pub process: String,
     /// "exited (…)" or "hung: …".
@@ -119,7 +119,7 @@ pub struct RestartReport {
 }
 
 /// A stage seen slow (realtime pace).
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct SlowReport {
     pub process: String,
     /// What showed it.
@@ -130,7 +130,7 @@ pub struct SlowReport {
     pub seq: u64,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct ProcessReport {
     pub name: String,
     pub restarts: u32,
@@ -148,7 +148,7 @@ pub struct Percentiles {
     pub max: f64,
 }
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct Report {
     pub schema: String,
     pub scenario: String,
@@ -203,7 +203,7 @@ pub struct Report {
 }
 
 /// The report's `target` section.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct Target {
     /// The profile asked for: `off`, `best-effort` or `strict`.
     pub rt: String,
@@ -211,7 +211,7 @@ pub struct Target {
 }
 
 /// One process as the kernel saw it at the end of the flight.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct TargetStage {
     pub name: String,
     /// `SCHED_FIFO`, `SCHED_OTHER`, …

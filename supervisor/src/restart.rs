@@ -16,7 +16,7 @@
 use icd::stage::Stage;
 use std::collections::{BTreeMap, VecDeque};
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RestartPolicy {
     pub max_restarts: u32,
     pub global_max_restarts: u32,
@@ -32,7 +32,7 @@ impl Default for RestartPolicy {
 }
 
 /// How a stage can go on with less when restarting it no longer helps.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Degraded {
     /// No in-flight calibration: the compensator keeps the coefficients it has and stops
     /// waiting for the calibrator.
@@ -63,7 +63,7 @@ pub enum Decision {
     Stop { reason: String },
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct RestartTracker {
     policy: RestartPolicy,
     per_stage: BTreeMap<Stage, VecDeque<f64>>,

@@ -56,6 +56,7 @@ impl Base {
             alignment: self.alignment,
             rt: Default::default(),
             cores: Vec::new(),
+            supervisor_grace_s: None,
         }
     }
 }

@@ -132,7 +132,10 @@ impl Flight<'_> {
         let t_s = self.started.elapsed().as_secs_f64();
         let last_heard = self.health.heartbeat(stage).map(|h| h.t_mono_ns);
         let silent_ms = last_heard.map_or(0.0, |t| icd::frames::monotonic_ns().saturating_sub(t) as f64 / 1e6);
+        let adopted = self.children.procs.iter().any(|p| p.stage == stage && p.adopted());
         let cause = match failure {
+            // Its status went to the process that reaped it, not to us.
+            Failure::Exited if adopted => "exited (an adopted stage: its exit status is not ours to see)".to_string(),
             Failure::Exited => format!("exited ({status})"),
             Failure::Hung { silent } => format!("hung: no heartbeat for {} ms, killed", silent.as_millis()),
         };
@@ -221,6 +224,7 @@ impl Flight<'_> {
         }
         let pid = self.children.respawn(stage, &[self.run_json, &resume_path], self.opts, restart_no)?;
         self.health.expect(stage, pid);
+        self.write_flight_file();
         self.reattach(stage)?;
         let mut replayed = Vec::new();
         for &p in &producers {

@@ -29,6 +29,16 @@ impl RunFiles {
         std::fs::write(run_dir.join("supervisor.pid"), std::process::id().to_string())?;
         Ok(RunFiles { run_id: run_id.to_string(), run_dir: run_dir.to_path_buf() })
     }
+
+    /// The files of a run an earlier supervisor launched, taken over: this process is added
+    /// to the run's supervisors (the stages take its ports for the graph's).
+    pub(crate) fn adopt(run_id: &str, run_dir: &Path) -> std::io::Result<RunFiles> {
+        use std::io::Write;
+        let mut f = std::fs::OpenOptions::new().append(true).open(run_dir.join("supervisor.pid"))?;
+        writeln!(f)?;
+        write!(f, "{}", std::process::id())?;
+        Ok(RunFiles { run_id: run_id.to_string(), run_dir: run_dir.to_path_buf() })
+    }
 }
 
 impl Drop for RunFiles {
@@ -53,8 +63,9 @@ pub fn leftover_shm_files(run_id: &str) -> Vec<PathBuf> {
         .unwrap_or_default()
 }
 
-/// Removes what earlier runs left when their supervisor was killed: a run folder whose
-/// supervisor pid is no longer alive, with its shared memory.
+/// Removes what earlier runs left when their supervisor was killed: a run folder none of
+/// whose supervisors and stages (`supervisor.pid`, `stages.pid`) is alive, with its shared
+/// memory. A run whose stages fly on, waiting for a supervisor to adopt them, is not stale.
 pub fn clean_stale_runs() -> Vec<String> {
     let mut cleaned = Vec::new();
     let Ok(entries) = std::fs::read_dir(runs_root()) else {
@@ -63,11 +74,15 @@ pub fn clean_stale_runs() -> Vec<String> {
     for e in entries.flatten() {
         let dir = e.path();
         let run_id = e.file_name().to_string_lossy().to_string();
-        let alive = std::fs::read_to_string(dir.join("supervisor.pid"))
-            .ok()
-            .and_then(|p| p.trim().parse::<i32>().ok())
+        let pids = ["supervisor.pid", "stages.pid"]
+            .iter()
+            .flat_map(|f| std::fs::read_to_string(dir.join(f)).unwrap_or_default().lines().map(str::to_string).collect::<Vec<_>>())
+            .filter_map(|l| l.trim().parse::<i32>().ok())
+            .collect::<Vec<_>>();
+        let alive = pids
+            .iter()
             // SAFETY: kill with signal 0 only checks that the process exists.
-            .is_some_and(|pid| unsafe { libc::kill(pid, 0) } == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM));
+            .any(|&pid| unsafe { libc::kill(pid, 0) } == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM));
         let young = e.metadata().and_then(|m| m.modified()).is_ok_and(|t| t.elapsed().unwrap_or_default() < Duration::from_secs(2));
         if !alive && !young {
             remove_run_files(&run_id, &dir);
