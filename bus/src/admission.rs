@@ -37,7 +37,11 @@ pub struct Membership {
 /// The pids in a file, one per line (none: no file).
 fn pids_in(path: &std::path::Path) -> Result<Vec<u32>, String> {
     match std::fs::read_to_string(path) {
-        Ok(text) => text.lines().filter(|l| !l.trim().is_empty()).map(|l| l.trim().parse().map_err(|e| format!("{}: {e}", path.display()))).collect(),
+        Ok(text) => text
+            .lines()
+            .filter(|l| !l.trim().is_empty())
+            .map(|l| l.trim().parse().map_err(|e| format!("{}: {e}", path.display())))
+            .collect(),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
         Err(e) => Err(format!("{}: {e}", path.display())),
     }

@@ -339,7 +339,6 @@ impl StageContext {
             // emits after the supervisor's death must stay within the rings.
             let source_waits = self.stage == Stage::SensorEmulator
                 && self.run.pace == icd::run::Pace::Fast
-                && supervisor_watch::watching()
                 && supervisor_watch::check(monotonic_ns()) != Watch::Present;
             let before = state;
             // A stage that is done still answers a replay.

@@ -37,10 +37,21 @@ pub enum Watch {
     Expired { for_ns: u64 },
 }
 
-fn pidfd_open(pid: u32) -> std::io::Result<i32> {
+/// A descriptor that becomes readable once process `pid` has exited (a zombie included);
+/// the caller owns it. Any process's, not only a child's (the supervisor watches the stages
+/// it adopted with it).
+pub fn pidfd_open(pid: u32) -> std::io::Result<i32> {
     // SAFETY: a plain system call on an integer; the descriptor returned is ours.
     let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid as libc::c_int, 0 as libc::c_uint) };
     if fd < 0 { Err(std::io::Error::last_os_error()) } else { Ok(fd as i32) }
+}
+
+/// Whether the process of pidfd `fd` has exited (a poll, no wait, no allocation).
+pub fn pidfd_exited(fd: i32) -> bool {
+    let mut p = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+    // SAFETY: one pollfd on the stack, no wait.
+    let ready = unsafe { libc::poll(&mut p, 1, 0) };
+    ready > 0 && p.revents != 0
 }
 
 /// Watches supervisor `pid`, allowing it `grace` to come back once gone. A supervisor that
@@ -83,10 +94,7 @@ pub fn check(now_ns: u64) -> Watch {
     }
     if GONE_SINCE_NS.load(Ordering::SeqCst) == 0 {
         let fd = PIDFD.load(Ordering::SeqCst);
-        let mut p = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
-        // SAFETY: one pollfd on the stack, no wait.
-        let ready = unsafe { libc::poll(&mut p, 1, 0) };
-        if fd < 0 || (ready > 0 && p.revents != 0) {
+        if fd < 0 || pidfd_exited(fd) {
             let _ = GONE_SINCE_NS.compare_exchange(0, now_ns.max(1), Ordering::SeqCst, Ordering::SeqCst);
         }
     }

@@ -28,6 +28,7 @@ use std::process::ExitStatus;
 use std::time::{Duration, Instant};
 
 mod adoption;
+mod assembly;
 mod children;
 mod recovery;
 mod run_files;
@@ -328,40 +329,17 @@ impl<'a> Flight<'a> {
         let run = &plan.run;
         let mut process_faults = run.scenario.process_faults.clone();
         process_faults.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
-        Ok(Flight {
-            plan,
-            opts,
-            bus,
-            services,
-            foreign_seen: BTreeSet::new(),
-            last_foreign_scan: Instant::now(),
-            run_json,
-            truth_in: SeqInbox::new(bus.inbox::<TruthFrame>(&TRUTH)?, 0),
-            nav_in: SeqInbox::new(bus.inbox::<NavFrame>(&NAV)?, 0),
-            hb_in: bus.inbox::<Heartbeat>(&HEARTBEAT)?,
-            ev_in: bus.inbox::<EventFrame>(&EVENTS)?,
-            coeff_in: bus.inbox::<CoeffUpdate>(&COEFF)?,
-            control: bus.outbox::<ControlFrame>(&CONTROL, 4)?,
-            waker: bus.waker(Stage::Supervisor)?,
+        let fresh = crate::snapshot::Snapshot {
             recorder: FlightRecorder::new(run, plan.injection_s),
-            health: Health::default(),
-            children: Children::spawn(run_json, opts, run.pace, opts.state.is_some())?,
             tracker: RestartTracker::new(opts.restart),
             live: Stage::GRAPH.to_vec(),
             watermark: 0,
-            hung: BTreeMap::new(),
             attach_generation: 0,
-            injected: BTreeMap::new(),
             process_faults,
-            slow: BTreeSet::new(),
-            slow_quiet_until: Instant::now(),
-            cpu_at_go: (Instant::now(), BTreeMap::new(), 0.0),
             started: Instant::now(),
-            service: crate::service::ServiceManager::from_env(),
-            steady: crate::target::SteadyState::default(),
-            last_snapshot: Instant::now(),
-            last_snapshot_frames: 0,
-        })
+        };
+        let spawn = || Ok((Children::spawn(run_json, opts, run.pace, opts.state.is_some())?, Health::default()));
+        Flight::assemble(plan, opts, bus, services, run_json, fresh, assembly::Joining::Launch, spawn).map_err(|(e, _)| e)
     }
 
     /// Waits until every stage has attached, then starts the flight.

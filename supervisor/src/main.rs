@@ -197,9 +197,16 @@ impl Common {
     }
 }
 
-/// Flies a plan by the chosen transport; stage logs go to `log_dir`. A flight that ended
-/// early still gives its report (what flew, `completed: false`), with the reason.
-fn fly(plan: &FlightPlan, transport: TransportArg, log_dir: PathBuf, quiet: bool) -> (Report, Option<String>) {
+/// Flies a plan by the chosen transport; stage logs go to `log_dir`; with `state` (the
+/// process graph only) a supervisor started again can take the flight over. A flight that
+/// ended early still gives its report (what flew, `completed: false`), with the reason.
+fn fly(
+    plan: &FlightPlan,
+    transport: TransportArg,
+    log_dir: PathBuf,
+    quiet: bool,
+    state: Option<supervisor::snapshot::StateDir>,
+) -> (Report, Option<String>) {
     match transport {
         TransportArg::Inproc => (supervisor::fly_inproc(plan), None),
         TransportArg::Lockstep => (supervisor::fly_lockstep(plan), None),
@@ -207,6 +214,7 @@ fn fly(plan: &FlightPlan, transport: TransportArg, log_dir: PathBuf, quiet: bool
             let mut opts = GraphOptions::new(graph::default_bin_dir());
             opts.log_dir = Some(log_dir);
             opts.progress = !quiet;
+            opts.state = state;
             let (report, error) = graph::fly_to_end(plan, &opts);
             (report, error.map(|e| format!("flight {} not completed: {e}", plan.run.scenario.name)))
         }
@@ -232,16 +240,6 @@ fn state_dir(dir: PathBuf, grace_s: f64, common: &Common) -> Result<supervisor::
     Ok(supervisor::snapshot::StateDir { dir })
 }
 
-/// [`fly`] through the process graph with a state folder (`--state`).
-fn fly_adoptable(plan: &FlightPlan, state: supervisor::snapshot::StateDir, log_dir: PathBuf, quiet: bool) -> (Report, Option<String>) {
-    let mut opts = GraphOptions::new(graph::default_bin_dir());
-    opts.log_dir = Some(log_dir);
-    opts.progress = !quiet;
-    opts.state = Some(state);
-    let (report, error) = graph::fly_to_end(plan, &opts);
-    (report, error.map(|e| format!("flight {} not completed: {e}", plan.run.scenario.name)))
-}
-
 #[cfg(feature = "ground")]
 /// Flies a scenario under both schemes. A flight that ends early is reported in
 /// `<out>/report-<scenario>-<side>.json` before the command gives up (exit 1).
@@ -250,7 +248,7 @@ fn compare(s: &Scenario, dir: Option<&std::path::Path>, c: &Common, out: &std::p
     let mut reports = Vec::new();
     for (side, scn) in [("without", without), ("with", with)] {
         let plan = FlightPlan::new(scn, dir, c.pace()).map_err(|e| bad_input(&e))?;
-        let (report, error) = fly(&plan, c.transport, out.join("logs").join(format!("{}-{side}", s.name)), c.quiet);
+        let (report, error) = fly(&plan, c.transport, out.join("logs").join(format!("{}-{side}", s.name)), c.quiet, None);
         if let Some(e) = error {
             eprintln!("error: {e}");
             let path = out.join(format!("report-{}-{side}.json", s.name));
@@ -648,10 +646,7 @@ fn main() -> ExitCode {
                 Err(code) => return code,
             };
             bus::signals::install();
-            let (report, error) = match state {
-                None => fly(&plan, common.transport, out.join("logs"), common.quiet),
-                Some(state) => fly_adoptable(&plan, state, out.join("logs"), common.quiet),
-            };
+            let (report, error) = fly(&plan, common.transport, out.join("logs"), common.quiet, state);
             // Every flight writes its report, also one that ended early.
             if let Err(e) = write_report(&out, &report) {
                 eprintln!("error: {}: cannot write the report: {e}", out.display());

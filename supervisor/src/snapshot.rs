@@ -92,7 +92,9 @@ impl StateDir {
         write_whole(&self.flight_path(), text.as_bytes())
     }
 
-    pub fn write_snapshot(&self, s: &Snapshot) -> std::io::Result<()> {
+    /// `s`: a [`Snapshot`], or the same fields by reference (the flight writes it five
+    /// times a second without copying its recorder).
+    pub fn write_snapshot(&self, s: &impl Serialize) -> std::io::Result<()> {
         let bytes = postcard::to_stdvec(s).map_err(std::io::Error::other)?;
         write_whole(&self.snapshot_path(), &bytes)
     }
@@ -219,7 +221,8 @@ mod tests {
         let plan = crate::plan::FlightPlan::new(s, None, icd::run::Pace::Fast).unwrap();
         let mut rec = FlightRecorder::new(&plan.run, None);
         for seq in 0..100 {
-            let n = icd::frames::NavFrame { seq, t_ns: seq * 10_000_000, t_emit_ns: icd::frames::monotonic_ns() - 1000, ..Default::default() };
+            let n =
+                icd::frames::NavFrame { seq, t_ns: seq * 10_000_000, t_emit_ns: icd::frames::monotonic_ns() - 1000, ..Default::default() };
             rec.on_nav(&n);
         }
         rec.on_numbered_event(&icd::frames::EventFrame { stage: 3, number: 0, kind: 1, ..Default::default() });

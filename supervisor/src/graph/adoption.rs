@@ -47,18 +47,14 @@ impl Flight<'_> {
             process_faults: &self.process_faults,
             started: self.started,
         };
-        let written = postcard::to_stdvec(&snapshot).map_err(std::io::Error::other).and_then(|bytes| {
-            let tmp = state.snapshot_path().with_extension("tmp");
-            std::fs::write(&tmp, bytes)?;
-            std::fs::rename(&tmp, state.snapshot_path())
-        });
-        if let Err(e) = written {
+        if let Err(e) = state.write_snapshot(&snapshot) {
             tracing::warn!("{}: {e}", state.snapshot_path().display());
         }
     }
 }
 
-/// [`Snapshot`] by reference: written five times a second without copying the recorder.
+/// [`Snapshot`] by reference, field for field in its order (postcard is positional):
+/// written five times a second without copying the recorder.
 #[derive(serde::Serialize)]
 struct SnapshotRef<'a> {
     recorder: &'a FlightRecorder,
@@ -173,59 +169,17 @@ impl<'a> Flight<'a> {
         s: Snapshot,
         procs: Vec<StageProcess>,
     ) -> Result<Flight<'a>, (FlightError, Box<FlightRecorder>)> {
-        let ports = (|| -> Result<_, BusError> {
-            Ok((
-                SeqInbox::new(bus.inbox::<TruthFrame>(&TRUTH)?, s.recorder.truths()).awaiting_replay(),
-                SeqInbox::new(bus.inbox::<NavFrame>(&NAV)?, s.recorder.navigated()).awaiting_replay(),
-                bus.inbox::<Heartbeat>(&HEARTBEAT)?,
-                bus.inbox::<EventFrame>(&EVENTS)?,
-                bus.inbox::<CoeffUpdate>(&COEFF)?,
-                bus.outbox::<ControlFrame>(&CONTROL, 8)?,
-                bus.waker(Stage::Supervisor)?,
-            ))
-        })();
-        let (truth_in, nav_in, hb_in, ev_in, coeff_in, control, waker) = match ports {
-            Ok(p) => p,
-            Err(e) => return Err((e.into(), Box::new(s.recorder))),
+        let stages = || {
+            let mut health = Health::default();
+            for p in &procs {
+                health.expect(p.stage, p.pid);
+            }
+            Ok((Children::adopt(procs, opts, plan.run.pace), health))
         };
-        let mut health = Health::default();
-        for p in &procs {
-            health.expect(p.stage, p.pid);
-        }
-        Ok(Flight {
-            plan,
-            opts,
-            bus,
-            services,
-            foreign_seen: BTreeSet::new(),
-            last_foreign_scan: Instant::now(),
-            run_json,
-            truth_in,
-            nav_in,
-            hb_in,
-            ev_in,
-            coeff_in,
-            control,
-            waker,
-            recorder: s.recorder,
-            health,
-            children: Children::adopt(procs, opts, plan.run.pace),
-            tracker: s.tracker,
-            live: s.live,
-            watermark: s.watermark,
-            hung: BTreeMap::new(),
-            attach_generation: s.attach_generation,
-            injected: BTreeMap::new(),
-            process_faults: s.process_faults,
-            slow: BTreeSet::new(),
-            slow_quiet_until: Instant::now() + crate::health::SLOW_WINDOW,
-            cpu_at_go: (Instant::now(), BTreeMap::new(), bench::cpu::thread_cpu_s()),
-            started: s.started,
-            service: crate::service::ServiceManager::from_env(),
-            steady: crate::target::SteadyState::default(),
-            last_snapshot: Instant::now(),
-            last_snapshot_frames: 0,
-        })
+        let mut f = Flight::assemble(plan, opts, bus, services, run_json, s, super::assembly::Joining::TakeOver, stages)
+            .map_err(|(e, s)| (e, Box::new(s.recorder)))?;
+        f.cpu_at_go.2 = bench::cpu::thread_cpu_s();
+        Ok(f)
     }
 
     /// Tells the stages who is in charge now, attaches them to our ports, and has them
@@ -304,24 +258,19 @@ impl<'a> Flight<'a> {
         );
         tracing::info!("{detail}");
         self.recorder.on_failure();
-        self.recorder.on_restart(RestartReport {
-            process: Stage::Supervisor.name().into(),
-            cause: "gone: started again with the same command line and --state".into(),
-            detection_ms: None,
-            restart_ms: gone_for_ms,
-            resumed_seq: navigated,
-            mode: format!("adopted {} stages", self.live.len()),
-            frames_late: 0,
-            latest_late_ms: 0.0,
-        });
-        self.recorder.on_supervision(Event {
-            t_s: self.t_ns(navigated) as f64 * 1e-9,
-            kind: "restart".into(),
-            sensor: None,
-            process: Some(Stage::Supervisor.name().into()),
+        self.record_restart(
+            RestartReport {
+                process: Stage::Supervisor.name().into(),
+                cause: "gone: started again with the same command line and --state".into(),
+                detection_ms: None,
+                restart_ms: gone_for_ms,
+                resumed_seq: navigated,
+                mode: format!("adopted {} stages", self.live.len()),
+                frames_late: 0,
+                latest_late_ms: 0.0,
+            },
             detail,
-            seq: navigated,
-        });
+        );
         self.write_flight_file();
         self.save_state(true);
         let status = self.status_line("flying (adopted)");

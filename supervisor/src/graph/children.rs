@@ -78,7 +78,9 @@ fn spawn_one(stage: Stage, args: &[&Path], opts: &GraphOptions, pace: Pace, rest
 pub(super) enum Tie<'a> {
     DiesWithSupervisor,
     /// A supervisor started again may adopt them (`--state`).
-    Adoptable { run_dir: &'a Path },
+    Adoptable {
+        run_dir: &'a Path,
+    },
 }
 
 pub(super) struct StageProcess {
@@ -102,13 +104,9 @@ impl StageProcess {
     /// A stage an earlier supervisor started (`None`: it is gone already).
     pub(super) fn adopt(stage: Stage, pid: u32, log: Option<PathBuf>, restarts: u32) -> Option<StageProcess> {
         use std::os::fd::FromRawFd;
-        // SAFETY: a plain system call; the descriptor returned is ours alone.
-        let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid as libc::c_int, 0 as libc::c_uint) };
-        if fd < 0 {
-            return None;
-        }
+        let fd = bus::supervisor_watch::pidfd_open(pid).ok()?;
         // SAFETY: fd was just opened and is owned by nothing else.
-        let pidfd = unsafe { std::os::fd::OwnedFd::from_raw_fd(fd as i32) };
+        let pidfd = unsafe { std::os::fd::OwnedFd::from_raw_fd(fd) };
         Some(StageProcess { stage, pid, child: None, pidfd: Some(pidfd), log, exit: None, restarts })
     }
 
@@ -124,10 +122,7 @@ impl StageProcess {
             return c.try_wait().ok().flatten();
         }
         let fd = self.pidfd.as_ref()?.as_raw_fd();
-        let mut p = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
-        // SAFETY: one pollfd on the stack, no wait.
-        let exited = unsafe { libc::poll(&mut p, 1, 0) } > 0 && p.revents != 0;
-        exited.then(|| ExitStatus::from_raw(ADOPTED_EXIT_UNKNOWN))
+        bus::supervisor_watch::pidfd_exited(fd).then(|| ExitStatus::from_raw(ADOPTED_EXIT_UNKNOWN))
     }
 }
 

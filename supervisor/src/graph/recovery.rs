@@ -176,26 +176,21 @@ impl Flight<'_> {
                 // Released with nothing to replay: there is no successor to feed.
                 self.control.send(&[ControlFrame::command(ControlKind::Replay, Some(p), u64::MAX)])?;
             }
-            self.recorder.on_supervision(Event {
-                t_s: self.t_ns(self.recorder.navigated()) as f64 * 1e-9,
-                kind: "restart".into(),
-                sensor: None,
-                process: Some(stage.name().into()),
-                detail: format!(
-                    "{cause}; restart intensity exceeded: degraded mode, calibration off (the compensator keeps its coefficients)"
-                ),
-                seq: self.recorder.navigated(),
-            });
-            self.recorder.on_restart(RestartReport {
-                process: stage.name().into(),
-                cause,
-                detection_ms,
-                restart_ms: 0.0,
-                resumed_seq: self.recorder.navigated(),
-                mode: "degraded: calibration off".into(),
-                frames_late: 0,
-                latest_late_ms: 0.0,
-            });
+            let detail =
+                format!("{cause}; restart intensity exceeded: degraded mode, calibration off (the compensator keeps its coefficients)");
+            self.record_restart(
+                RestartReport {
+                    process: stage.name().into(),
+                    cause,
+                    detection_ms,
+                    restart_ms: 0.0,
+                    resumed_seq: self.recorder.navigated(),
+                    mode: "degraded: calibration off".into(),
+                    frames_late: 0,
+                    latest_late_ms: 0.0,
+                },
+                detail,
+            );
             return Ok(());
         }
         let from_seq = match stage {
@@ -250,25 +245,36 @@ impl Flight<'_> {
             if replayed.is_empty() { "nothing".to_string() } else { replayed.join(", ") }
         );
         tracing::info!(%stage, "{detail}");
-        self.recorder.on_restart(RestartReport {
-            process: stage.name().into(),
-            cause: cause.clone(),
-            detection_ms,
-            restart_ms: took.as_secs_f64() * 1e3,
-            resumed_seq: from_seq,
-            mode: if mode == Some(Degraded::PlainLse) { "degraded: plain LSE".into() } else { "normal".into() },
-            frames_late: 0,
-            latest_late_ms: 0.0,
-        });
+        self.record_restart(
+            RestartReport {
+                process: stage.name().into(),
+                cause,
+                detection_ms,
+                restart_ms: took.as_secs_f64() * 1e3,
+                resumed_seq: from_seq,
+                mode: if mode == Some(Degraded::PlainLse) { "degraded: plain LSE".into() } else { "normal".into() },
+                frames_late: 0,
+                latest_late_ms: 0.0,
+            },
+            detail,
+        );
+        Ok(())
+    }
+
+    /// A restart (of a stage, or of the supervisor itself) goes into the report twice:
+    /// its row in `restarts` and a `restart` event at the frame it resumed at.
+    pub(super) fn record_restart(&mut self, restart: RestartReport, detail: String) {
+        let seq = restart.resumed_seq;
+        let process = restart.process.clone();
+        self.recorder.on_restart(restart);
         self.recorder.on_supervision(Event {
-            t_s: self.t_ns(from_seq) as f64 * 1e-9,
+            t_s: self.t_ns(seq) as f64 * 1e-9,
             kind: "restart".into(),
             sensor: None,
-            process: Some(stage.name().into()),
+            process: Some(process),
             detail,
-            seq: from_seq,
+            seq,
         });
-        Ok(())
     }
 
     /// Connects a restarted stage with its peers before any frame flows between them:

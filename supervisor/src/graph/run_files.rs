@@ -74,15 +74,14 @@ pub fn clean_stale_runs() -> Vec<String> {
     for e in entries.flatten() {
         let dir = e.path();
         let run_id = e.file_name().to_string_lossy().to_string();
-        let pids = ["supervisor.pid", "stages.pid"]
-            .iter()
-            .flat_map(|f| std::fs::read_to_string(dir.join(f)).unwrap_or_default().lines().map(str::to_string).collect::<Vec<_>>())
-            .filter_map(|l| l.trim().parse::<i32>().ok())
-            .collect::<Vec<_>>();
-        let alive = pids
-            .iter()
-            // SAFETY: kill with signal 0 only checks that the process exists.
-            .any(|&pid| unsafe { libc::kill(pid, 0) } == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM));
+        // The run's own lists (a folder whose lists cannot be read is stale).
+        let alive = bus::admission::Membership::of_run(&dir).is_ok_and(|m| {
+            m.supervisor_pids.iter().chain(&m.stage_pids).any(|&pid| {
+                // SAFETY: kill with signal 0 only checks that the process exists.
+                let found = unsafe { libc::kill(pid as i32, 0) } == 0;
+                found || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+            })
+        });
         let young = e.metadata().and_then(|m| m.modified()).is_ok_and(|t| t.elapsed().unwrap_or_default() < Duration::from_secs(2));
         if !alive && !young {
             remove_run_files(&run_id, &dir);
