@@ -548,6 +548,30 @@ mod tests {
     }
 
     #[test]
+    fn control_kinds_round_trip_through_a_control_frame() {
+        // Every command the supervisor sends must reach the stage as itself: a kind that
+        // decodes as None is silently ignored by the stage loop (an Adopt lost so would leave
+        // the stages watching a dead supervisor until their grace ran out).
+        let all = [
+            ControlKind::Go,
+            ControlKind::Shutdown,
+            ControlKind::Replay,
+            ControlKind::CalibrationOff,
+            ControlKind::Attach,
+            ControlKind::Hold,
+            ControlKind::Operator,
+            ControlKind::Adopt,
+            ControlKind::ReplayEvents,
+        ];
+        for (code, kind) in (1u32..).zip(all) {
+            assert_eq!(kind as u32, code);
+            assert_eq!(ControlFrame::command(kind, None, 7).kind(), kind);
+        }
+        assert_eq!(ControlKind::from_code(0), ControlKind::None);
+        assert_eq!(ControlKind::from_code(all.len() as u32 + 1), ControlKind::None);
+    }
+
+    #[test]
     fn operator_commands_round_trip_through_a_control_frame() {
         for cmd in (0..6)
             .flat_map(|k| [OperatorCommand::Isolate(k), OperatorCommand::Reinstate(k)])
