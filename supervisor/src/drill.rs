@@ -5,8 +5,9 @@
 //! The catalogue: SIGKILL, SIGSTOP and slow-down of each of the five stages early, mid and
 //! late in a GTO ascent with a 10 mg fault; two sensor faults at once; a fault beyond the
 //! isolation limit; a sensor that goes dead, then one that sticks; the supervisor itself
-//! killed; a second process publishing on a stage's service; and in realtime pace, each
-//! stage killed (its outage counted and bridged) and slowed (named).
+//! killed, hung and gone for good (`supervisor_death`); a second process publishing on a
+//! stage's service; and in realtime pace, each stage killed (its outage counted and bridged)
+//! and slowed (named).
 
 use crate::graph::{self, GraphOptions};
 use crate::plan::{FlightPlan, runs_root};
@@ -17,6 +18,8 @@ use icd::stage::Stage;
 use serde_json::{Value, json};
 use std::path::Path;
 use std::time::{Duration, Instant};
+
+mod supervisor_death;
 
 /// The flight every process drill disturbs (the default scenario's, the paper's table 1).
 const BASE: &str = "profile = \"gto\"\n[[fault]]\nsensor = 3\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 10.0\n";
@@ -48,8 +51,17 @@ pub enum DrillKind {
     BeyondIsolationLimit,
     /// Sensor 5 dead from 200 s, sensor 2 stuck from 600 s: both out, the flight on four.
     DeadThenStuck,
-    /// The supervisor SIGKILLed mid-flight: no stage outlives it, the next run is clean.
-    SupervisorKilled,
+    /// The supervisor SIGKILLed mid-flight with `--state` and started again: the flight goes
+    /// on to its end, nothing lost, the undisturbed navigation.
+    SupervisorKilled { pace: Pace },
+    /// The supervisor SIGSTOPped under a watchdog: the pings stop, it is killed once the
+    /// watchdog expires and started again; the flight goes on.
+    SupervisorHung,
+    /// The supervisor SIGKILLed with no supervisor back: the stages stop after the grace
+    /// period; the next start is a new flight and cleans up.
+    SupervisorGone,
+    /// The supervisor SIGKILLed without `--state`: no stage outlives it, the next run is clean.
+    SupervisorKilledStateless,
     /// A second process tries to publish raw frames: refused.
     SecondPublisher,
 }
@@ -81,7 +93,11 @@ pub fn catalogue() -> Vec<Drill> {
         ("two-sensor-faults", DrillKind::TwoSensorFaults),
         ("beyond-isolation-limit", DrillKind::BeyondIsolationLimit),
         ("dead-then-stuck", DrillKind::DeadThenStuck),
-        ("supervisor-killed", DrillKind::SupervisorKilled),
+        ("supervisor-killed", DrillKind::SupervisorKilled { pace: Pace::Fast }),
+        ("supervisor-killed-realtime", DrillKind::SupervisorKilled { pace: Pace::Realtime }),
+        ("supervisor-hung", DrillKind::SupervisorHung),
+        ("supervisor-gone", DrillKind::SupervisorGone),
+        ("supervisor-killed-stateless", DrillKind::SupervisorKilledStateless),
         ("second-publisher", DrillKind::SecondPublisher),
     ] {
         out.push(Drill { name: name.into(), kind });
@@ -175,7 +191,10 @@ pub fn run(drill: &Drill, opts: &GraphOptions, undisturbed_apogee_km: f64) -> Ve
         DrillKind::TwoSensorFaults => two_sensor_faults(opts),
         DrillKind::BeyondIsolationLimit => beyond_isolation_limit(opts),
         DrillKind::DeadThenStuck => dead_then_stuck(opts),
-        DrillKind::SupervisorKilled => supervisor_killed(),
+        DrillKind::SupervisorKilled { pace } => supervisor_death::killed(&drill.name, *pace, opts),
+        DrillKind::SupervisorHung => supervisor_death::hung(&drill.name, opts),
+        DrillKind::SupervisorGone => supervisor_death::gone(&drill.name, opts),
+        DrillKind::SupervisorKilledStateless => supervisor_death::killed_stateless(opts),
         DrillKind::SecondPublisher => second_publisher(opts),
     };
     match outcome {
@@ -381,62 +400,6 @@ pub fn processes_mentioning(needle: &str) -> Vec<i32> {
             String::from_utf8_lossy(&cmdline).contains(needle).then_some(pid)
         })
         .collect()
-}
-
-fn supervisor_killed() -> Outcome {
-    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
-    let dir = std::env::temp_dir().join(format!("hexad-drill-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
-    let scenario = dir.join("long.toml");
-    std::fs::write(&scenario, "name = \"long\"\nprofile = \"static\"\nduration_s = 60.0\n").map_err(|e| e.to_string())?;
-    let before: std::collections::BTreeSet<_> =
-        std::fs::read_dir(runs_root()).map(|rd| rd.flatten().map(|e| e.file_name()).collect()).unwrap_or_default();
-    let mut child = std::process::Command::new(&exe)
-        .args(["run", scenario.to_str().unwrap_or_default(), "--pace", "realtime", "--quiet", "--out"])
-        .arg(dir.join("out"))
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .map_err(|e| e.to_string())?;
-    // Its run folder, and its five stages running.
-    let started = Instant::now();
-    let run_id = loop {
-        let found = std::fs::read_dir(runs_root())
-            .ok()
-            .and_then(|rd| rd.flatten().find(|e| !before.contains(&e.file_name()) && e.path().join("run.json").exists()))
-            .map(|e| e.file_name().to_string_lossy().to_string());
-        if let Some(id) = found.filter(|id| processes_mentioning(id).len() == 5) {
-            break id;
-        }
-        if started.elapsed() > Duration::from_secs(15) {
-            let _ = child.kill();
-            return Err("the flight to kill did not start".into());
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    std::thread::sleep(Duration::from_millis(300));
-    let killed_at = Instant::now();
-    child.kill().map_err(|e| e.to_string())?;
-    let _ = child.wait();
-    let mut orphans = processes_mentioning(&run_id);
-    while !orphans.is_empty() && killed_at.elapsed() < Duration::from_secs(5) {
-        std::thread::sleep(Duration::from_millis(10));
-        orphans = processes_mentioning(&run_id);
-    }
-    let gone_ms = killed_at.elapsed().as_secs_f64() * 1e3;
-    let stale_before = !graph::leftover_shm_files(&run_id).is_empty();
-    // The next run removes what the killed one left (once its folder is 2 s old).
-    std::thread::sleep(Duration::from_millis(2100));
-    let cleaned = graph::clean_stale_runs();
-    let clean = !runs_root().join(&run_id).exists() && graph::leftover_shm_files(&run_id).is_empty();
-    let _ = std::fs::remove_dir_all(&dir);
-    let passed = orphans.is_empty() && clean;
-    Ok((
-        passed,
-        json!({ "run_id": run_id, "orphans": orphans, "stages_gone_after_ms": gone_ms, "stale_shm_left": stale_before,
-                "cleaned_by_next_run": cleaned.contains(&run_id), "clean_afterwards": clean }),
-        format!("no orphan {} ms after the kill; stale files removed by the next run: {clean}", gone_ms.round()),
-    ))
 }
 
 fn second_publisher(opts: &GraphOptions) -> Outcome {
