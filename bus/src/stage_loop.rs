@@ -322,6 +322,14 @@ impl StageContext {
                 tracing::info!(stage = %self.stage, "holding: a consumer is being restarted");
                 held = true;
             }
+            if controls.iter().any(|c| c.kind() == ControlKind::Spin) {
+                // A drill's runaway: this thread spins at its priority and beats no more,
+                // as a stage caught in an endless loop would, until it is killed.
+                tracing::warn!(stage = %self.stage, "spinning without end (a process fault injected by a drill)");
+                loop {
+                    std::hint::spin_loop();
+                }
+            }
             for c in controls.iter().filter(|c| c.kind() == ControlKind::ReplayEvents) {
                 match self.events.replay_from(c.seq as u32)? {
                     Ok(n) => tracing::info!(stage = %self.stage, from = c.seq, events = n, "events replayed to the supervisor"),

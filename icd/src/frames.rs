@@ -293,6 +293,10 @@ pub enum ControlKind {
     /// Send every event kept from number `seq` on again (the supervisor that adopted the
     /// flight missed them while it was away).
     ReplayEvents = 9,
+    /// Fault injection (a scenario's `spin` process fault, the `spin-<stage>-rt` drills):
+    /// the stage's thread spins without end at its priority, as a stage caught in an
+    /// endless loop would. Only a scenario's process fault sends it.
+    Spin = 10,
 }
 
 impl ControlKind {
@@ -307,6 +311,7 @@ impl ControlKind {
             7 => ControlKind::Operator,
             8 => ControlKind::Adopt,
             9 => ControlKind::ReplayEvents,
+            10 => ControlKind::Spin,
             _ => ControlKind::None,
         }
     }
@@ -562,6 +567,7 @@ mod tests {
             ControlKind::Operator,
             ControlKind::Adopt,
             ControlKind::ReplayEvents,
+            ControlKind::Spin,
         ];
         for (code, kind) in (1u32..).zip(all) {
             assert_eq!(kind as u32, code);

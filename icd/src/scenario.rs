@@ -277,6 +277,8 @@ pub enum ProcessAction {
     Hang,
     /// The stage is slowed down.
     Slow,
+    /// The stage's thread spins without end at its priority (a runaway loop).
+    Spin,
 }
 
 /// `[[process_fault]]`: a process fault, for drills.

@@ -6,6 +6,7 @@
 //! target is a ratio between two of them (the VM is shared and noisy).
 
 mod bare;
+mod interference;
 mod table;
 
 use crate::graph::{self, GraphOptions};
@@ -19,6 +20,7 @@ use serde::Serialize;
 use std::path::PathBuf;
 
 pub use bare::{BareRun, fly_bare};
+pub use interference::Interference;
 pub use table::{machine, render};
 
 /// Hops from the emitter to the navigator's output at the supervisor: raw, comp, est, nav.
@@ -41,6 +43,8 @@ pub struct BenchOptions {
     pub cpu_run_s: f64,
     /// The long realtime run at 10 kHz (s; 0: none).
     pub long_s: f64,
+    /// Each 1 kHz flight of the interference rows (s; 0: none).
+    pub interference_s: f64,
 }
 
 impl BenchOptions {
@@ -55,6 +59,7 @@ impl BenchOptions {
             latency_s: 3.0,
             cpu_run_s: 10.0,
             long_s: 60.0,
+            interference_s: 3.0,
         }
     }
 
@@ -66,6 +71,7 @@ impl BenchOptions {
             latency_s: 0.5,
             cpu_run_s: 1.0,
             long_s: 1.0,
+            interference_s: 0.5,
             ..BenchOptions::full(bin_dir)
         }
     }
@@ -154,6 +160,10 @@ pub struct BenchReport {
     pub latency: Vec<Latency>,
     pub cpu_percent: Cpu,
     pub long_run: Option<LongRun>,
+    /// hexad additions (issue 14): 1 kHz with a CPU hog on every core, `--rt off` against
+    /// `--rt strict`, each beside the quiet flight; and why a profile was left out.
+    pub interference: Vec<Interference>,
+    pub interference_skipped: Vec<String>,
     pub targets: Vec<Target>,
     pub machine: String,
     pub wall_s: f64,
@@ -315,6 +325,7 @@ pub fn run(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<BenchR
     } else {
         None
     };
+    let (interference, interference_skipped) = interference::measure(opts, &mut progress)?;
     let cpu_percent = cpu.unwrap_or(Cpu {
         graph_total_at_1khz: 0.0,
         bare_total_at_1khz: 0.0,
@@ -329,6 +340,8 @@ pub fn run(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<BenchR
         latency,
         cpu_percent,
         long_run,
+        interference,
+        interference_skipped,
         targets,
         machine: table::machine(),
         wall_s: started.elapsed().as_secs_f64(),

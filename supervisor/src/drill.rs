@@ -7,7 +7,7 @@
 //! isolation limit; a sensor that goes dead, then one that sticks; the supervisor itself
 //! killed, hung and gone for good (`supervisor_death`); a second process publishing on a
 //! stage's service; and in realtime pace, each stage killed (its outage counted and bridged)
-//! and slowed (named).
+//! and slowed (named), and under `--rt strict` each made to spin at its priority (`spin`).
 
 use crate::graph::{self, GraphOptions};
 use crate::plan::{FlightPlan, runs_root};
@@ -19,6 +19,7 @@ use serde_json::{Value, json};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+mod spin;
 mod supervisor_death;
 
 /// The flight every process drill disturbs (the default scenario's, the paper's table 1).
@@ -42,6 +43,9 @@ pub enum DrillKind {
     /// A short flight in realtime pace with one process fault: a kill's outage is counted
     /// (outputs late) and bridged (none lost); a slow-down is noticed and its stage named.
     Realtime { stage: Stage, action: &'static str },
+    /// Under `--rt strict`, a stage's thread spinning at its SCHED_FIFO priority: found by
+    /// the CPU it uses while silent, killed and restarted alone; the supervisor responsive.
+    Spin { stage: Stage },
     /// A stage killed four times within the restart window: past the intensity, it goes on
     /// in its degraded mode (the calibrator dropped, or the weigher on plain LSE).
     KeepsDying { stage: Stage },
@@ -86,6 +90,9 @@ pub fn catalogue() -> Vec<Drill> {
         for action in ["kill", "slow"] {
             out.push(Drill { name: format!("{action}-{}-realtime", stage.name()), kind: DrillKind::Realtime { stage, action } });
         }
+    }
+    for stage in [Stage::Compensator, Stage::FdiWeigher, Stage::Calibrator, Stage::Navigator, Stage::SensorEmulator] {
+        out.push(Drill { name: format!("spin-{}-rt", stage.name()), kind: DrillKind::Spin { stage } });
     }
     for (name, kind) in [
         ("calibrator-keeps-dying", DrillKind::KeepsDying { stage: Stage::Calibrator }),
@@ -187,6 +194,7 @@ pub fn run(drill: &Drill, opts: &GraphOptions, undisturbed_apogee_km: f64) -> Ve
     let outcome = match &drill.kind {
         DrillKind::Process { stage, action, at_s } => process_drill(drill, *stage, action, *at_s, opts, undisturbed_apogee_km),
         DrillKind::Realtime { stage, action } => realtime_drill(&drill.name, *stage, action, opts),
+        DrillKind::Spin { stage } => spin::spin_drill(&drill.name, *stage, opts),
         DrillKind::KeepsDying { stage } => keeps_dying(&drill.name, *stage, opts, undisturbed_apogee_km),
         DrillKind::TwoSensorFaults => two_sensor_faults(opts),
         DrillKind::BeyondIsolationLimit => beyond_isolation_limit(opts),

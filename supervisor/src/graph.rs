@@ -245,7 +245,7 @@ enum Failure {
     /// Its process exited (or was killed) on its own.
     Exited,
     /// It was silent past the hang timeout and was killed for it.
-    Hung { silent: Duration },
+    Hung(crate::health::Silence),
 }
 
 /// A flight through the graph, from spawn to report.
@@ -274,8 +274,14 @@ struct Flight<'a> {
     live: Vec<Stage>,
     /// The calibrator's latest watermark (a restarted compensator needs it).
     watermark: u64,
-    /// Stages killed for silence, with how long they had been silent.
-    hung: BTreeMap<Stage, Duration>,
+    /// Stages killed for silence, with how long they had been silent and what CPU they used.
+    hung: BTreeMap<Stage, crate::health::Silence>,
+    /// Each stage silent past half the hang timeout: when, and its CPU time then (s) — what
+    /// tells a spinning stage from the stopped or starved ones.
+    silence_cpu: BTreeMap<Stage, (Instant, f64)>,
+    /// When a spinning stage was last killed: the silence of the stages it starved counts
+    /// from then.
+    spinner_killed_at: Option<Instant>,
     /// Generation of the last Attach command.
     attach_generation: u32,
     /// When the supervisor injected a process fault into each stage (for the evidence).
@@ -497,7 +503,7 @@ impl Flight<'_> {
                 None
             };
             if let Some((stage, status, log)) = exited {
-                let failure = self.hung.remove(&stage).map_or(Failure::Exited, |silent| Failure::Hung { silent });
+                let failure = self.hung.remove(&stage).map_or(Failure::Exited, Failure::Hung);
                 self.recover(stage, failure, status, &log)?;
                 last_progress.1 = Instant::now();
             }

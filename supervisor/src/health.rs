@@ -235,9 +235,77 @@ impl Health {
     }
 }
 
+/// A silent stage that used at least this share of a core over its silence is spinning (a
+/// runaway loop), not stopped: a spinner alone on its core at SCHED_FIFO takes the kernel's
+/// real-time share (`sched_rt_runtime_us`, 95 % here), two sharing one core half each; a
+/// stopped, blocked or starved stage takes none. A quarter is clear of both.
+pub const RUNAWAY_CPU_SHARE: f64 = 0.25;
+
+/// One stage silent for a while (past half the hang timeout), as the hang watch sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Silence {
+    pub stage: Stage,
+    pub silent: Duration,
+    /// The share of a core it used while silent, once read over some time.
+    pub cpu_share: Option<f64>,
+}
+
+impl Silence {
+    pub fn spinning(&self) -> bool {
+        self.cpu_share.is_some_and(|c| c >= RUNAWAY_CPU_SHARE)
+    }
+}
+
+/// Which of the silent stages are hung, to be killed now. A stage that spins at its
+/// SCHED_FIFO priority starves every stage beside it on its core at that priority or below,
+/// which fall silent with it but use no CPU — and may pass the hang `timeout` first, their
+/// last beat having come before the spinner's: while any silent stage spins, only spinners
+/// past the timeout are killed (the starved beat again once they are gone); with none
+/// spinning, every stage silent past the timeout is hung (stopped, or blocked for good).
+pub fn hung_among(silent: &[Silence], timeout: Duration) -> Vec<Stage> {
+    let any_spinning = silent.iter().any(Silence::spinning);
+    silent.iter().filter(|s| s.silent > timeout && (s.spinning() || !any_spinning)).map(|s| s.stage).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn silence(stage: Stage, cpu_share: Option<f64>) -> Silence {
+        Silence { stage, silent: Duration::from_millis(600), cpu_share }
+    }
+
+    #[test]
+    fn a_spinning_stage_is_the_hung_one_and_the_starved_beside_it_are_spared() {
+        use Stage::*;
+        let timeout = Duration::from_millis(500);
+        // The navigator spins on the core it shares with three others: only it is killed.
+        let starved = [silence(SensorEmulator, Some(0.0)), silence(Compensator, Some(0.01)), silence(FdiWeigher, None)];
+        let mut all = starved.to_vec();
+        all.push(silence(Navigator, Some(0.95)));
+        assert_eq!(hung_among(&all, timeout), [Navigator]);
+        // The starved passed the timeout first (their last beat came before the spinner's):
+        // spared still; the spinner is killed once past it itself.
+        let mut early = all.clone();
+        early[3].silent = Duration::from_millis(450);
+        assert!(hung_among(&early, timeout).is_empty());
+        early[3].silent = Duration::from_millis(501);
+        assert_eq!(hung_among(&early, timeout), [Navigator]);
+        // Two spinners sharing a core, half of it each: both.
+        let two = [silence(Compensator, Some(0.47)), silence(Navigator, Some(0.48)), silence(FdiWeigher, Some(0.0))];
+        assert_eq!(hung_among(&two, timeout), [Compensator, Navigator]);
+        // None spinning (stopped, or CPU unknown): every stage silent past the timeout is
+        // hung, and only those.
+        assert_eq!(hung_among(&starved, timeout), [SensorEmulator, Compensator, FdiWeigher]);
+        let mut one_short = starved;
+        one_short[1].silent = timeout;
+        assert_eq!(hung_among(&one_short, timeout), [SensorEmulator, FdiWeigher]);
+        assert!(hung_among(&[], timeout).is_empty());
+        // The threshold itself counts as spinning; just under it does not.
+        assert!(silence(Navigator, Some(RUNAWAY_CPU_SHARE)).spinning());
+        assert!(!silence(Navigator, Some(RUNAWAY_CPU_SHARE - 0.01)).spinning());
+        assert!(!silence(Navigator, None).spinning());
+    }
 
     #[test]
     fn a_stage_its_inputs_wait_for_is_slow_and_the_emitter_when_it_emits_late() {

@@ -247,6 +247,26 @@ fn bench_measures_every_figure_and_keeps_the_contract() {
     let total = cpu["graph_total_at_1khz"].as_f64().unwrap();
     assert!((total - shares.iter().sum::<f64>()).abs() < 1.0 && total > 0.0 && total <= 100.0 * cores * 1.05, "{cpu}");
     assert_eq!(j["long_run"]["lost"], 0);
+    // Under interference: quiet and hogged flights at 1 kHz for each profile had (strict
+    // only where it can be had, else said why), every frame navigated; a hog on each usable
+    // core that really ran through the flight — at least a quarter of a core each: it can
+    // lose no more than what the graph (≤ 20 % of a core at 1 kHz) and the tests running
+    // beside this one (the other core's worth at most) take from it, and a hog never
+    // started reads 0.
+    let rows = j["interference"].as_array().unwrap();
+    let skipped = j["interference_skipped"].as_array().unwrap();
+    let profiles: Vec<&str> = rows.iter().map(|r| r["rt"].as_str().unwrap()).collect();
+    assert!(profiles == ["off", "off", "strict", "strict"] || (profiles == ["off", "off"] && skipped.len() == 1), "{rows:?} {skipped:?}");
+    let cores = bus::rt::usable_cores();
+    for r in rows {
+        assert_eq!(r["frames_lost"], 0, "{r}");
+        let hogs = r["hog_cores"].as_array().unwrap().len();
+        assert!(hogs == 0 || hogs == cores.len(), "{r}");
+        let hog_cpu = r["hog_cpu_percent"].as_f64().unwrap();
+        assert!(if hogs == 0 { hog_cpu == 0.0 } else { hog_cpu >= 25.0 * hogs as f64 }, "{r}");
+    }
+    assert_eq!(rows.iter().filter(|r| r["hog_cores"].as_array().unwrap().is_empty()).count(), rows.len() / 2);
+    assert!(processes_mentioning("hexad-cpu-hog").is_empty(), "a hog left running");
     let targets = j["targets"].as_array().unwrap();
     assert!(targets.iter().all(|t| t["met"].as_bool().unwrap() || t["bound"].is_string()), "an unmet target says what bounds it");
     // Only this test runs bare chains.

@@ -169,6 +169,28 @@ pub fn render(r: &BenchReport) -> String {
             l.latency_us.max
         );
     }
+    if !r.interference.is_empty() || !r.interference_skipped.is_empty() {
+        s += "\nunder interference: 1 kHz, a CPU hog on every core (µs; emission → navigator output at the supervisor)\n";
+        s += "  rt       hogs      |   p50     p99   p99.9     max | deadline misses | emitter late max | lost\n";
+        for i in &r.interference {
+            let hogs = if i.hog_cores.is_empty() { "none".to_string() } else { format!("{:?}", i.hog_cores) };
+            s += &format!(
+                "  {:<8} {:<9} | {:>5.0} {:>7.0} {:>7.0} {:>7.0} | {:>15} | {:>13.0} µs | {}\n",
+                i.rt,
+                hogs,
+                i.graph_us.p50,
+                i.graph_us.p99,
+                i.graph_us.p999,
+                i.graph_us.max,
+                i.deadline_misses,
+                i.emitter_late_max_us,
+                i.frames_lost
+            );
+        }
+        for why in &r.interference_skipped {
+            s += &format!("  left out: {why}\n");
+        }
+    }
     s += "\ntargets\n";
     for t in &r.targets {
         s += &format!("  {} {:<28} {:<44} {}\n", if t.met { "met    " } else { "NOT MET" }, t.name, t.goal, t.measured);

@@ -75,6 +75,8 @@ impl<'a> Flight<'a> {
             live,
             watermark,
             hung: BTreeMap::new(),
+            silence_cpu: BTreeMap::new(),
+            spinner_killed_at: None,
             attach_generation,
             injected: BTreeMap::new(),
             process_faults,

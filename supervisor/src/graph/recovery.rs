@@ -27,7 +27,8 @@ fn slow_down(pid: i32, how_long: Duration) {
 
 impl Flight<'_> {
     /// The scenario's process faults whose time has come (flight time of the frames
-    /// navigated so far): kill → SIGKILL, hang → SIGSTOP, slow → not yet injected (noted).
+    /// navigated so far): kill → SIGKILL, hang → SIGSTOP, slow → stopped 8 ms of every 10 for
+    /// [`SLOW_FOR`], spin → the Spin command (its thread spins at its priority).
     pub(super) fn inject_process_faults(&mut self) {
         let now_s = self.recorder.navigated() as f64 / self.plan.run.scenario.rate_hz as f64;
         while self.process_faults.first().is_some_and(|p| p.at_s <= now_s) {
@@ -41,6 +42,14 @@ impl Flight<'_> {
                         tracing::info!(%stage, at_s = pf.at_s, "injecting a process fault: slowed to a fifth for {SLOW_FOR:?}");
                         slow_down(pid, SLOW_FOR);
                         self.injected.insert(stage, Instant::now());
+                    }
+                    continue;
+                }
+                icd::scenario::ProcessAction::Spin => {
+                    tracing::info!(%stage, at_s = pf.at_s, "injecting a process fault: its thread made to spin without end");
+                    self.injected.insert(stage, Instant::now());
+                    if let Err(e) = self.control.send(&[ControlFrame::command(ControlKind::Spin, Some(stage), 0)]) {
+                        tracing::error!(%stage, "the spin command was not sent: {e}");
                     }
                     continue;
                 }
@@ -114,15 +123,49 @@ impl Flight<'_> {
     }
 
     /// A stage silent past the hang timeout is killed (SIGKILL works on a stopped process
-    /// too); its exit is then handled as a failure, with the silence as the cause.
+    /// too); its exit is then handled as a failure, with the silence as the cause. Which of
+    /// several silent stages is hung is told by the CPU each used while silent
+    /// ([`crate::health::hung_among`]): one spinning at its priority starves the others on
+    /// its core, and their silence counts only from its death.
     pub(super) fn watch_for_hangs(&mut self) {
-        for (stage, silent) in self.health.silent(&self.live, Instant::now(), self.opts.hang_timeout) {
-            if self.hung.contains_key(&stage) {
+        let now = Instant::now();
+        let timeout = self.opts.hang_timeout;
+        let quiet = self.health.silent(&self.live, now, timeout / 2);
+        self.silence_cpu.retain(|stage, _| quiet.iter().any(|(s, _)| s == stage));
+        for (stage, _) in &quiet {
+            if !self.silence_cpu.contains_key(stage)
+                && let Some(cpu_s) = self.children.pid(*stage).and_then(|pid| bench::cpu::process_cpu_s(pid as u32))
+            {
+                self.silence_cpu.insert(*stage, (now, cpu_s));
+            }
+        }
+        let since_spinner = self.spinner_killed_at.map(|t| now.saturating_duration_since(t));
+        let silent: Vec<crate::health::Silence> = quiet
+            .into_iter()
+            .filter(|(stage, _)| !self.hung.contains_key(stage))
+            .map(|(stage, silent)| {
+                let cpu_share = self.silence_cpu.get(&stage).and_then(|(at, cpu_s)| {
+                    let now_cpu_s = bench::cpu::process_cpu_s(self.children.pid(stage)? as u32)?;
+                    let wall_s = now.saturating_duration_since(*at).as_secs_f64();
+                    (wall_s > 0.0).then(|| (now_cpu_s - cpu_s) / wall_s)
+                });
+                crate::health::Silence { stage, silent, cpu_share }
+            })
+            .collect();
+        for s in crate::health::hung_among(&silent, timeout) {
+            let silence = silent.iter().find(|x| x.stage == s).copied().expect("among the silent");
+            if !silence.spinning() && since_spinner.is_some_and(|d| d <= timeout) {
+                // Starved by a spinner killed since: not its own silence.
                 continue;
             }
-            tracing::warn!(%stage, ?silent, "no heartbeat: hung; killing it");
-            self.hung.insert(stage, silent);
-            self.children.signal(stage, libc::SIGKILL);
+            if silence.spinning() {
+                tracing::warn!(stage = %s, silent = ?silence.silent, cpu_share = silence.cpu_share, "no heartbeat and spinning: a runaway; killing it");
+                self.spinner_killed_at = Some(now);
+            } else {
+                tracing::warn!(stage = %s, silent = ?silence.silent, "no heartbeat: hung; killing it");
+            }
+            self.hung.insert(s, silence);
+            self.children.signal(s, libc::SIGKILL);
         }
     }
 
@@ -137,7 +180,12 @@ impl Flight<'_> {
             // Its status went to the process that reaped it, not to us.
             Failure::Exited if adopted => "exited (an adopted stage: its exit status is not ours to see)".to_string(),
             Failure::Exited => format!("exited ({status})"),
-            Failure::Hung { silent } => format!("hung: no heartbeat for {} ms, killed", silent.as_millis()),
+            Failure::Hung(s) if s.spinning() => format!(
+                "hung: no heartbeat for {} ms, spinning ({:.0} % of a core), killed",
+                s.silent.as_millis(),
+                s.cpu_share.unwrap_or(0.0) * 100.0
+            ),
+            Failure::Hung(s) => format!("hung: no heartbeat for {} ms, killed", s.silent.as_millis()),
         };
         tracing::warn!(%stage, %cause, "stage failed");
         self.recorder.on_failure();

@@ -54,6 +54,7 @@ fn toml_value() -> impl Strategy<Value = String> {
         Just("kill"),
         Just("hang"),
         Just("slow"),
+        Just("spin"),
         Just("calibrator"),
         Just("navigator"),
         Just("isolate"),
