@@ -66,14 +66,17 @@ fn a_frame_whose_wake_up_never_comes_is_found_after_the_timeout() {
         let waker = bus.waker(Stage::Calibrator).unwrap();
         out.connect().unwrap();
         inbox.connect().unwrap();
-        // A first frame wakes it (a lazily woken consumer is woken for its first frame, and
-        // may hold an older wake-up): drained, and every wake-up swallowed.
+        // A first frame wakes it (a lazily woken consumer is woken for its first frame); the
+        // next, sent right after it, is not due a wake-up for 3 ms. Back to back, so that
+        // the gap between the two sends (the outbox's guess of the next one) is far inside
+        // the 3 ms on any machine: on an emulated aarch64 target a wait and a drain between
+        // them took longer than that, and the second send was rightly woken for.
         out.send(&[est(6)]).unwrap();
-        waker.wait(WAKE_TIMEOUT).unwrap();
-        inbox.drain(|_| {}).unwrap();
-        waker.wait(Duration::ZERO).unwrap();
-        // The next is not due a wake-up for 3 ms: none comes.
         out.send(&[est(7)]).unwrap();
+        // The first frame's wake-up, and every other one there may be, swallowed.
+        waker.wait(WAKE_TIMEOUT).unwrap();
+        waker.wait(Duration::ZERO).unwrap();
+        // None comes for the second: the wait ends at its timeout.
         let began = Instant::now();
         waker.wait(WAKE_TIMEOUT).unwrap();
         let waited = began.elapsed();
@@ -81,7 +84,7 @@ fn a_frame_whose_wake_up_never_comes_is_found_after_the_timeout() {
         assert!(waited < Duration::from_secs(1), "waited {waited:?}");
         let mut got = Vec::new();
         inbox.drain(|f| got.push(f.seq)).unwrap();
-        assert_eq!(got, [7]);
+        assert_eq!(got, [6, 7]);
     }
 }
 
