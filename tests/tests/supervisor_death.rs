@@ -108,6 +108,14 @@ fn assert_whole_flight(r: &serde_json::Value, reference: &serde_json::Value, rea
     }
     let allowed = |k: &String| k.starts_with("\"restart\" \"supervisor\"") || (realtime && k.starts_with("\"deadline_miss\""));
     assert!(extra.iter().all(allowed) && extra.iter().filter(|k| k.starts_with("\"restart\"")).count() == 1, "extra events: {extra:?}");
+    // CPU read from the kernel over the time this supervisor saw: a stage is one thread, so
+    // no more than a core (5 % for the clock ticks' rounding). (Too loose to catch the
+    // adopted stages' CPU from before the take-over counted over the time since it, which
+    // these short flights leave under a core: planted, it passed.)
+    for p in r["processes"].as_array().unwrap() {
+        let cpu = p["cpu_percent"].as_f64().unwrap();
+        assert!((0.0..=105.0).contains(&cpu), "{p}");
+    }
     if !reference["injection"].is_null() {
         let d = r["injection"]["error"]["apogee_km"].as_f64().unwrap() - reference["injection"]["error"]["apogee_km"].as_f64().unwrap();
         assert!(d.abs() < 1.0, "injection {d} km from the undisturbed flight's");

@@ -178,7 +178,9 @@ impl<'a> Flight<'a> {
         };
         let mut f = Flight::assemble(plan, opts, bus, services, run_json, s, super::assembly::Joining::TakeOver, stages)
             .map_err(|(e, s)| (e, Box::new(s.recorder)))?;
-        f.cpu_at_go.2 = bench::cpu::thread_cpu_s();
+        // CPU figures from the take-over on: the adopted stages' CPU before it was spent
+        // under the supervisor that died, over a time this one did not see.
+        f.cpu_at_go = (Instant::now(), f.children.cpu_s(), bench::cpu::thread_cpu_s());
         Ok(f)
     }
 
