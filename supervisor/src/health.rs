@@ -401,6 +401,8 @@ mod tests {
         h.on(&beat(Stage::Compensator, StageState::Blocked, 10), t0 + Duration::from_millis(900));
         let silent = h.silent(&Stage::GRAPH, t0 + Duration::from_millis(1000), Duration::from_millis(500));
         assert_eq!(silent, [(Stage::Navigator, Duration::from_millis(1000))]);
+        // Silent for exactly the timeout is not past it.
+        assert!(h.silent(&[Stage::Navigator], t0 + Duration::from_millis(500), Duration::from_millis(500)).is_empty());
         assert!(h.all_at_least(&[Stage::Compensator], StageState::Running));
         assert!(!h.all_at_least(&[Stage::Compensator], StageState::Done), "Blocked is not Done, whatever its code");
         h.expect(Stage::Navigator, 7);
@@ -418,6 +420,31 @@ mod tests {
         assert!(h.heartbeat(Stage::Navigator).is_none());
         h.on(&Heartbeat { pid: 200, ..beat(Stage::Navigator, StageState::Ready, 40) }, t0);
         assert_eq!(h.state(Stage::Navigator), Some(StageState::Ready));
+    }
+
+    /// A restarted stage's counters start again from 0: the report adds what each of its
+    /// predecessors had counted (two restarts here: the carry accumulates).
+    #[test]
+    fn a_restarted_stage_counts_on_from_what_its_predecessors_counted() {
+        let t0 = Instant::now();
+        let mut h = Health::default();
+        let counted = |pid, frames_in, frames_out, deadline_misses| Heartbeat {
+            pid,
+            frames_in,
+            frames_out,
+            deadline_misses,
+            ..beat(Stage::Compensator, StageState::Running, frames_out)
+        };
+        for (pid, frames_in, frames_out, misses) in [(100, 10, 9, 2), (200, 5, 4, 1), (300, 3, 2, 4)] {
+            h.expect(Stage::Compensator, pid);
+            h.on(&counted(pid, frames_in, frames_out, misses), t0);
+        }
+        let counters = h.counters(|s| if s == Stage::Compensator { 2 } else { 0 });
+        assert_eq!(counters.len(), Stage::GRAPH.len());
+        let (_, c) = counters.iter().find(|(s, _)| *s == Stage::Compensator).unwrap();
+        assert_eq!((c.restarts, c.frames_in, c.frames_out, c.deadline_misses), (2, 18, 15, 7));
+        let (_, other) = counters.iter().find(|(s, _)| *s == Stage::Navigator).unwrap();
+        assert_eq!((other.restarts, other.frames_in), (0, 0));
     }
 
     #[test]
