@@ -260,11 +260,13 @@ impl Silence {
 /// SCHED_FIFO priority starves every stage beside it on its core at that priority or below,
 /// which fall silent with it but use no CPU — and may pass the hang `timeout` first, their
 /// last beat having come before the spinner's: while any silent stage spins, only spinners
-/// past the timeout are killed (the starved beat again once they are gone); with none
+/// past the timeout are killed, and the silence of the others counts only from the last
+/// spinner's death (`since_spinner_killed`; they beat again once it is gone); with none
 /// spinning, every stage silent past the timeout is hung (stopped, or blocked for good).
-pub fn hung_among(silent: &[Silence], timeout: Duration) -> Vec<Stage> {
+pub fn hung_among(silent: &[Silence], timeout: Duration, since_spinner_killed: Option<Duration>) -> Vec<Stage> {
     let any_spinning = silent.iter().any(Silence::spinning);
-    silent.iter().filter(|s| s.silent > timeout && (s.spinning() || !any_spinning)).map(|s| s.stage).collect()
+    let starved_of_late = since_spinner_killed.is_some_and(|d| d <= timeout);
+    silent.iter().filter(|s| s.silent > timeout && (s.spinning() || !(any_spinning || starved_of_late))).map(|s| s.stage).collect()
 }
 
 #[cfg(test)]
@@ -283,24 +285,32 @@ mod tests {
         let starved = [silence(SensorEmulator, Some(0.0)), silence(Compensator, Some(0.01)), silence(FdiWeigher, None)];
         let mut all = starved.to_vec();
         all.push(silence(Navigator, Some(0.95)));
-        assert_eq!(hung_among(&all, timeout), [Navigator]);
+        assert_eq!(hung_among(&all, timeout, None), [Navigator]);
         // The starved passed the timeout first (their last beat came before the spinner's):
         // spared still; the spinner is killed once past it itself.
         let mut early = all.clone();
         early[3].silent = Duration::from_millis(450);
-        assert!(hung_among(&early, timeout).is_empty());
+        assert!(hung_among(&early, timeout, None).is_empty());
         early[3].silent = Duration::from_millis(501);
-        assert_eq!(hung_among(&early, timeout), [Navigator]);
+        assert_eq!(hung_among(&early, timeout, None), [Navigator]);
         // Two spinners sharing a core, half of it each: both.
         let two = [silence(Compensator, Some(0.47)), silence(Navigator, Some(0.48)), silence(FdiWeigher, Some(0.0))];
-        assert_eq!(hung_among(&two, timeout), [Compensator, Navigator]);
+        assert_eq!(hung_among(&two, timeout, None), [Compensator, Navigator]);
         // None spinning (stopped, or CPU unknown): every stage silent past the timeout is
         // hung, and only those.
-        assert_eq!(hung_among(&starved, timeout), [SensorEmulator, Compensator, FdiWeigher]);
+        assert_eq!(hung_among(&starved, timeout, None), [SensorEmulator, Compensator, FdiWeigher]);
         let mut one_short = starved;
         one_short[1].silent = timeout;
-        assert_eq!(hung_among(&one_short, timeout), [SensorEmulator, FdiWeigher]);
-        assert!(hung_among(&[], timeout).is_empty());
+        assert_eq!(hung_among(&one_short, timeout, None), [SensorEmulator, FdiWeigher]);
+        assert!(hung_among(&[], timeout, None).is_empty());
+        // A spinner was killed: the stages it starved are spared for a timeout from its
+        // death (their silence is not their own), then judged as any other.
+        let starved_of = |ms| hung_among(&starved, timeout, Some(Duration::from_millis(ms)));
+        assert!(starved_of(0).is_empty());
+        assert!(starved_of(500).is_empty());
+        assert_eq!(starved_of(501), [SensorEmulator, Compensator, FdiWeigher]);
+        // A spinner found meanwhile is killed still.
+        assert_eq!(hung_among(&all, timeout, Some(Duration::ZERO)), [Navigator]);
         // The threshold itself counts as spinning; just under it does not.
         assert!(silence(Navigator, Some(RUNAWAY_CPU_SHARE)).spinning());
         assert!(!silence(Navigator, Some(RUNAWAY_CPU_SHARE - 0.01)).spinning());

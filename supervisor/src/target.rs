@@ -127,6 +127,28 @@ pub fn missing_for_strict() -> Vec<String> {
     missing
 }
 
+/// Flies `plan` under the real-time profile `rt` placed as `run --rt` places it: the stages
+/// from run.json (their priorities and cores, which they apply to themselves), the
+/// supervisor's thread — the flight's loop — on its own core; the thread freed after. For
+/// the ground tools that fly many flights in one process (drills, the benchmark); whether
+/// `rt` can be had is the caller's to check ([`missing_for_strict`]).
+pub fn fly_with_rt(
+    mut plan: crate::plan::FlightPlan,
+    opts: &crate::graph::GraphOptions,
+    rt: icd::rt::RtProfile,
+) -> Result<crate::report::Report, String> {
+    let cores = bus::rt::usable_cores();
+    plan.run.rt = rt;
+    plan.run.cores = cores.clone();
+    if rt != icd::rt::RtProfile::Off {
+        let own = icd::rt::placement(icd::stage::Stage::Supervisor, &cores).cpus;
+        bus::rt::set_cpus(&own).map_err(|e| format!("--rt {}: {e}", rt.name()))?;
+    }
+    let flown = crate::graph::fly(&plan, opts).map_err(|e| e.to_string());
+    bench::placement::pin_current_thread(None).map_err(|e| format!("unpinning: {e}"))?;
+    flown
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

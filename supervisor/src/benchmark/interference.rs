@@ -10,10 +10,9 @@
 //! own wake-up. The emitter's deadline misses and timer lateness are the latency path's own.
 
 use super::{BenchOptions, plan};
-use crate::graph::{self, GraphOptions};
-use crate::plan::FlightPlan;
-use crate::report::{Percentiles, Report};
-use bench::placement::{pin_current_thread, tie_and_place_child};
+use crate::graph::GraphOptions;
+use crate::report::Percentiles;
+use bench::placement::tie_and_place_child;
 use icd::rt::RtProfile;
 use icd::run::Pace;
 use serde::Serialize;
@@ -59,8 +58,10 @@ impl Hogs {
             tie_and_place_child(&mut cmd, Some(core));
             hogs.0.push(cmd.spawn().map_err(|e| format!("{}: {e}", exe.display()))?);
         }
-        // Let them reach full speed (and their buffers be faulted in) before the flight.
-        std::thread::sleep(std::time::Duration::from_millis(300));
+        if !cores.is_empty() {
+            // Let them reach full speed (and their buffers be faulted in) before the flight.
+            std::thread::sleep(std::time::Duration::from_millis(300));
+        }
         Ok(hogs)
     }
 }
@@ -98,12 +99,10 @@ pub fn measure(opts: &BenchOptions, progress: &mut impl FnMut(&str)) -> Result<(
             ));
             let text =
                 format!("name = \"bench-interference\"\nprofile = \"gto\"\nduration_s = {}\nrate_hz = {RATE_HZ}\n", opts.interference_s);
-            let mut p = plan(&text, Pace::Realtime)?;
-            p.run.rt = rt;
-            p.run.cores = cores.clone();
+            let p = plan(&text, Pace::Realtime)?;
             let hogs = Hogs::start(opts, &hog_cores)?;
             let (started, hog_cpu_at_start) = (std::time::Instant::now(), hogs.cpu_s());
-            let flown = fly(&p, opts, rt, &cores);
+            let flown = crate::target::fly_with_rt(p, &GraphOptions::new(opts.bin_dir.clone()), rt);
             let hog_cpu_percent = (hogs.cpu_s() - hog_cpu_at_start) / started.elapsed().as_secs_f64() * 100.0;
             drop(hogs);
             let g = flown?;
@@ -121,16 +120,4 @@ pub fn measure(opts: &BenchOptions, progress: &mut impl FnMut(&str)) -> Result<(
         }
     }
     Ok((rows, skipped))
-}
-
-/// Flies as `run --rt` does: under strict the supervisor's thread (the flight's loop) on its
-/// own core, the stages placing themselves from run.json; freed after.
-fn fly(plan: &FlightPlan, opts: &BenchOptions, rt: RtProfile, cores: &[usize]) -> Result<Report, String> {
-    if rt == RtProfile::Strict {
-        let own = icd::rt::placement(icd::stage::Stage::Supervisor, cores).cpus;
-        bus::rt::set_cpus(&own).map_err(|e| format!("--rt strict: {e}"))?;
-    }
-    let flown = graph::fly(plan, &GraphOptions::new(opts.bin_dir.clone())).map_err(|e| e.to_string());
-    pin_current_thread(None).map_err(|e| format!("unpinning: {e}"))?;
-    flown
 }

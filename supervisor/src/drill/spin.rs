@@ -6,7 +6,7 @@
 //! used while silent, kill and restart it alone, and lose no frame.
 
 use super::{Outcome, realtime_scenario};
-use crate::graph::{self, GraphOptions};
+use crate::graph::GraphOptions;
 use crate::plan::FlightPlan;
 use icd::rt::RtProfile;
 use icd::run::Pace;
@@ -34,11 +34,15 @@ struct Probe {
 }
 
 impl Probe {
-    fn start() -> Probe {
+    /// On `cpus` (where the supervisor's loop runs).
+    fn start(cpus: Vec<usize>) -> Probe {
         let stop = Arc::new(AtomicBool::new(false));
         let worst_late_us = Arc::new(AtomicU64::new(0));
         let (s, w) = (stop.clone(), worst_late_us.clone());
         let thread = std::thread::spawn(move || {
+            if let Err(e) = bus::rt::set_cpus(&cpus) {
+                tracing::warn!("the responsiveness probe could not be placed on {cpus:?}: {e}");
+            }
             while !s.load(Ordering::Relaxed) {
                 let due = Instant::now() + PROBE_PERIOD;
                 std::thread::sleep(PROBE_PERIOD);
@@ -65,17 +69,11 @@ pub(super) fn spin_drill(name: &str, stage: Stage, opts: &GraphOptions) -> Outco
     }
     let text = realtime_scenario(name, stage, "spin");
     let s = Scenario::parse(&text, "drill").map_err(|e| super::one_line(&e))?;
-    let mut plan = FlightPlan::new(s, None, Pace::Realtime).map_err(|e| super::one_line(&e))?;
-    let cores = bus::rt::usable_cores();
-    plan.run.rt = RtProfile::Strict;
-    plan.run.cores = cores.clone();
-    // As `run --rt strict` does: the supervisor on its own core (the probe too).
-    let own = icd::rt::placement(Stage::Supervisor, &cores).cpus;
-    bus::rt::set_cpus(&own).map_err(|e| format!("--rt strict: {e}"))?;
-    let probe = Probe::start();
-    let flown = graph::fly(&plan, opts).map_err(|e| e.to_string());
+    let plan = FlightPlan::new(s, None, Pace::Realtime).map_err(|e| super::one_line(&e))?;
+    // The probe on the core `--rt strict` gives the supervisor.
+    let probe = Probe::start(icd::rt::placement(Stage::Supervisor, &bus::rt::usable_cores()).cpus);
+    let flown = crate::target::fly_with_rt(plan, opts, RtProfile::Strict);
     let supervisor_late_ms = probe.finish();
-    bench::placement::pin_current_thread(None).map_err(|e| format!("unpinning: {e}"))?;
     let r = flown?;
     let lost = r.frames.emitted.saturating_sub(r.frames.navigated);
     let restarted: Vec<&str> = r.restarts.iter().map(|x| x.process.as_str()).collect();

@@ -103,6 +103,8 @@ struct Launch {
     scenario: PathBuf,
     pace: &'static str,
     state: PathBuf,
+    /// `--state` given (all but the stateless drill).
+    keeps_state: bool,
     out: PathBuf,
     extra: Vec<String>,
     env: Vec<(String, String)>,
@@ -118,6 +120,7 @@ impl Launch {
             scenario,
             pace: if pace == Pace::Fast { "fast" } else { "realtime" },
             state: scratch.0.join("state"),
+            keeps_state: true,
             out: scratch.0.join("out"),
             extra: Vec::new(),
             env: Vec::new(),
@@ -128,12 +131,12 @@ impl Launch {
     /// Starts it (the `n`th start: its stderr kept apart for the evidence).
     fn start(&self, n: u32) -> Result<SupervisorProcess, String> {
         let log = std::fs::File::create(self.logs.join(format!("supervisor-{n}.log"))).map_err(|e| e.to_string())?;
-        Command::new(&self.exe)
-            .arg("run")
-            .arg(&self.scenario)
-            .args(["--pace", self.pace, "--quiet", "--state"])
-            .arg(&self.state)
-            .arg("--out")
+        let mut cmd = Command::new(&self.exe);
+        cmd.arg("run").arg(&self.scenario).args(["--pace", self.pace, "--quiet"]);
+        if self.keeps_state {
+            cmd.arg("--state").arg(&self.state);
+        }
+        cmd.arg("--out")
             .arg(&self.out)
             .args(&self.extra)
             .envs(self.env.iter().map(|(k, v)| (k, v)))
@@ -430,21 +433,11 @@ pub(super) fn gone(name: &str, opts: &GraphOptions) -> Outcome {
 /// Without `--state` (the desktop): no stage outlives its supervisor, the next run is clean.
 pub(super) fn killed_stateless(opts: &GraphOptions) -> Outcome {
     let scratch = Scratch::new("stateless")?;
-    let launch = Launch::new(&scratch, opts, "name = \"long\"\nprofile = \"static\"\nduration_s = 60.0\n", Pace::Realtime)?;
+    let mut launch = Launch::new(&scratch, opts, "name = \"long\"\nprofile = \"static\"\nduration_s = 60.0\n", Pace::Realtime)?;
+    launch.keeps_state = false;
     let before: std::collections::BTreeSet<_> =
         std::fs::read_dir(runs_root()).map(|rd| rd.flatten().map(|e| e.file_name()).collect()).unwrap_or_default();
-    let log = std::fs::File::create(scratch.0.join("supervisor-1.log")).map_err(|e| e.to_string())?;
-    let mut child = SupervisorProcess(
-        Command::new(&launch.exe)
-            .arg("run")
-            .arg(&launch.scenario)
-            .args(["--pace", "realtime", "--quiet", "--out"])
-            .arg(&launch.out)
-            .stdout(Stdio::null())
-            .stderr(log)
-            .spawn()
-            .map_err(|e| e.to_string())?,
-    );
+    let mut child = launch.start(1)?;
     // Its run folder, and its five stages running.
     let started = Instant::now();
     let run_id = loop {

@@ -144,20 +144,20 @@ impl Flight<'_> {
             .into_iter()
             .filter(|(stage, _)| !self.hung.contains_key(stage))
             .map(|(stage, silent)| {
+                // Over the time since its sample (none yet for one sampled on this pass).
                 let cpu_share = self.silence_cpu.get(&stage).and_then(|(at, cpu_s)| {
-                    let now_cpu_s = bench::cpu::process_cpu_s(self.children.pid(stage)? as u32)?;
                     let wall_s = now.saturating_duration_since(*at).as_secs_f64();
-                    (wall_s > 0.0).then(|| (now_cpu_s - cpu_s) / wall_s)
+                    if wall_s <= 0.0 {
+                        return None;
+                    }
+                    let now_cpu_s = bench::cpu::process_cpu_s(self.children.pid(stage)? as u32)?;
+                    Some((now_cpu_s - cpu_s) / wall_s)
                 });
                 crate::health::Silence { stage, silent, cpu_share }
             })
             .collect();
-        for s in crate::health::hung_among(&silent, timeout) {
+        for s in crate::health::hung_among(&silent, timeout, since_spinner) {
             let silence = silent.iter().find(|x| x.stage == s).copied().expect("among the silent");
-            if !silence.spinning() && since_spinner.is_some_and(|d| d <= timeout) {
-                // Starved by a spinner killed since: not its own silence.
-                continue;
-            }
             if silence.spinning() {
                 tracing::warn!(stage = %s, silent = ?silence.silent, cpu_share = silence.cpu_share, "no heartbeat and spinning: a runaway; killing it");
                 self.spinner_killed_at = Some(now);
