@@ -112,6 +112,13 @@ impl Hypothesis {
         Hypothesis { ambiguity: Some((a, b)), ..Hypothesis::none() }
     }
 
+    /// The ambiguity to be said now, `was` the one held before: an ambiguity is said once
+    /// per episode, until the sensors in question (the two explanations together) change.
+    /// The weigher and the calibrator say theirs by this one rule.
+    pub fn new_ambiguity(&self, was: Option<(SensorMask, SensorMask)>) -> Option<(SensorMask, SensorMask)> {
+        self.ambiguity.filter(|now| was.is_none_or(|w| (w.0 | w.1) != (now.0 | now.1)))
+    }
+
     /// Least-squares errors of the suspects for a residual, 0 for everyone else.
     pub fn errors(&self, r: &[f64; ACCELS]) -> [f64; ACCELS] {
         let mut out = [0.0; ACCELS];
@@ -359,6 +366,22 @@ mod tests {
         }
         // The adjacent pairs are the ones six sensors cannot tell apart at that noise.
         assert!(ambiguous.contains(&1), "{ambiguous:?}");
+    }
+
+    /// An ambiguity is said when it starts and when the sensors in question change — also
+    /// from one pair of pairs to a disjoint one — never while they stay: not for the same
+    /// two explanations in the other order, nor for other explanations of the same sensors
+    /// ({1,2} or {2,3} then {1,3} or {2,3}: sensors 1, 2, 3 in question both times).
+    #[test]
+    fn an_ambiguity_is_said_when_it_starts_and_when_its_sensors_change() {
+        let now = |a: SensorMask, b: SensorMask| Hypothesis::ambiguous(a, b);
+        assert_eq!(now(0b11, 0b1100).new_ambiguity(None), Some((0b11, 0b1100)));
+        assert_eq!(now(0b11, 0b1100).new_ambiguity(Some((0b11, 0b1100))), None);
+        assert_eq!(now(0b1100, 0b11).new_ambiguity(Some((0b11, 0b1100))), None);
+        assert_eq!(now(0b11_0000, 0b1100).new_ambiguity(Some((0b11, 0b1100))), Some((0b11_0000, 0b1100)));
+        assert_eq!(now(0b11_0000, 0b1100).new_ambiguity(Some((0b11, 0b11_0000))), Some((0b11_0000, 0b1100)));
+        assert_eq!(now(0b101, 0b110).new_ambiguity(Some((0b011, 0b110))), None);
+        assert_eq!(Hypothesis::none().new_ambiguity(Some((0b11, 0b1100))), None);
     }
 
     #[test]

@@ -40,19 +40,28 @@ fn clock_ticks_per_s() -> f64 {
 mod tests {
     use super::*;
 
+    /// Spinning until the thread's own clock says 0.2 s of CPU: that clock cannot run ahead
+    /// of the wall (one thread, one core at most), and the process's count in /proc sees
+    /// the same work less at most two clock ticks (utime and stime each truncated to 10 ms).
+    /// Timed by CPU, not wall time, so a loaded machine (the suite beside other builds)
+    /// slows it down without making it fail.
     #[test]
     fn a_busy_thread_uses_cpu_and_the_process_counts_it() {
         let before = (thread_cpu_s(), process_cpu_s(std::process::id()).unwrap());
         let t = std::time::Instant::now();
         let mut x = 0u64;
-        while t.elapsed().as_millis() < 300 {
-            x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+        while thread_cpu_s() - before.0 < 0.2 {
+            assert!(t.elapsed().as_secs() < 30, "the thread's CPU clock does not advance");
+            for _ in 0..10_000 {
+                x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+            }
         }
         std::hint::black_box(x);
         let used = thread_cpu_s() - before.0;
-        assert!(used > 0.1 && used < 0.5, "{used} s of CPU in 0.3 s of spinning");
-        // Clock ticks are 10 ms: the process saw at least most of it.
-        assert!(process_cpu_s(std::process::id()).unwrap() - before.1 >= 0.15);
+        assert!(used <= t.elapsed().as_secs_f64() + 1e-3, "{used} s of CPU in {:?} of wall", t.elapsed());
+        let tick = 1.0 / clock_ticks_per_s();
+        let counted = process_cpu_s(std::process::id()).unwrap() - before.1;
+        assert!(counted >= used - 2.0 * tick, "the process counted {counted} s of the thread's {used} s");
         assert_eq!(process_cpu_s(u32::MAX), None);
     }
 

@@ -472,6 +472,12 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Outbox<T> {
         Ok(())
     }
 
+    /// Subscribers attached to the stream now, the publisher's own process's included (for
+    /// a status stream: its observers).
+    pub fn subscribers(&self) -> usize {
+        self.factory.dynamic_config().number_of_subscribers()
+    }
+
     /// Wakes a lazily woken consumer at the latest when this many frames wait for it.
     pub fn lazy_wake_frames(self, frames: u64) -> Self {
         for l in self.wake.iter().filter_map(|w| w.lazy.as_ref()) {

@@ -310,13 +310,12 @@ impl StageContext {
                 tracing::info!(stage = %self.stage, supervisor = adopt.arg, "adopted by a supervisor started again");
                 supervisor_watch::adopted_by(adopt.arg as u32);
             }
-            if let Some(generation) = controls.iter().filter(|c| c.kind() == ControlKind::Attach).map(|c| c.seq as u32).max() {
+            let attach = controls.iter().filter(|c| c.kind() == ControlKind::Attach).map(|c| c.seq as u32).max();
+            if let Some(generation) = attach {
                 for p in ports.iter().copied().chain([&*self.heartbeat as &dyn Connect, &self.control, &self.events]) {
                     p.connect()?;
                 }
                 ATTACHED.set(generation);
-                self.beat(state, &counters)?;
-                last_beat = Instant::now();
             }
             if controls.iter().any(|c| c.kind() == ControlKind::Hold) {
                 tracing::info!(stage = %self.stage, "holding: a consumer is being restarted");
@@ -335,6 +334,12 @@ impl StageContext {
                     Ok(n) => tracing::info!(stage = %self.stage, from = c.seq, events = n, "events replayed to the supervisor"),
                     Err(oldest) => tracing::error!(stage = %self.stage, from = c.seq, oldest, "events before {oldest} are no longer kept"),
                 }
+            }
+            // The attach is acknowledged after the events' replay of the same batch: a
+            // supervisor that took over judges the replayed events once it reads this beat.
+            if attach.is_some() {
+                self.beat(state, &counters)?;
+                last_beat = Instant::now();
             }
             let replay = controls.iter().any(|c| c.kind() == ControlKind::Replay);
             if replay {

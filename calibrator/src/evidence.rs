@@ -149,8 +149,7 @@ impl Calibrator {
             if h.suspects != current.suspects {
                 tracing::debug!(seq, suspects = h.suspects, was = current.suspects, with_baseline, "attribution on the evidence");
             }
-            if let Some((a, b)) = h.ambiguity.filter(|now| current.ambiguity.is_none_or(|w| (w.0 | w.1) != (now.0 | now.1))) {
-                // Said once per episode: until the explanations in question change.
+            if let Some((a, b)) = h.new_ambiguity(current.ambiguity) {
                 self.raised
                     .push(EventFrame::new(icd::frames::EventKind::Ambiguous, Stage::Calibrator, seq, t_ns).with_values(a as f64, b as f64));
             }
@@ -212,5 +211,57 @@ impl Calibrator {
             return None;
         }
         Some(attribution::Hypothesis::of(ip, tracked & valid)?.errors(r))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use attribution::ResidualWindow;
+
+    /// A calibrator whose baseline over `valid` is `frames` frames of `level` on every
+    /// sensor of it (zero elsewhere).
+    fn with_baseline(valid: SensorMask, frames: usize, level: f64) -> Calibrator {
+        let mut cal = Calibrator::new(crate::tests::config(true));
+        cal.baseline_set = valid;
+        let r: [f64; ACCELS] = std::array::from_fn(|i| if valid & (1 << i) != 0 { level } else { 0.0 });
+        for _ in 0..frames {
+            cal.baseline.push(&r);
+        }
+        cal
+    }
+
+    fn window(r: [f64; ACCELS], frames: usize) -> ResidualWindow {
+        let mut w = ResidualWindow::new(frames.max(1));
+        for _ in 0..frames {
+            w.push(&r);
+        }
+        w
+    }
+
+    /// What the test of a window against the baseline needs, each alone: five sensors or
+    /// more (four leave one parity dimension, judged by the weigher alone), a window, a
+    /// baseline of at least `min_fit_frames`, of the same sensor set. And the change is
+    /// over the set's own sensors, from the baseline's mean (not its sum with it).
+    #[test]
+    fn a_window_stands_off_the_baseline_only_where_the_test_means_something() {
+        let cfg = crate::tests::config(true);
+        let (six, five, four) = (icd::frames::ALL_ACCELS, icd::frames::ALL_ACCELS & !(1 << 5), 0b001111);
+        let big = 5.0 * MG_MPS2;
+        let full = cfg.attribution_frames;
+        let off = |valid: SensorMask| window(std::array::from_fn(|i| if valid & (1 << i) != 0 { big } else { 0.0 }), 4000);
+        assert!(with_baseline(six, full, 0.0).stands_off_the_baseline(six, &off(six), 20_000));
+        assert!(with_baseline(five, full, 0.0).stands_off_the_baseline(five, &off(five), 20_000));
+        assert!(!with_baseline(four, full, 0.0).stands_off_the_baseline(four, &off(four), 20_000), "four sensors");
+        assert!(!with_baseline(six, full, 0.0).stands_off_the_baseline(six, &window([0.0; ACCELS], 0), 20_000), "no window");
+        let min = cfg.min_fit_frames;
+        assert!(with_baseline(six, min, 0.0).stands_off_the_baseline(six, &off(six), 20_000), "a baseline of min_fit_frames");
+        assert!(!with_baseline(six, min - 1, 0.0).stands_off_the_baseline(six, &off(six), 20_000), "a baseline too short");
+        assert!(!with_baseline(five, full, 0.0).stands_off_the_baseline(six, &off(six), 20_000), "a baseline of another set");
+        // A sensor outside the set does not count, however far off; nor does a level the
+        // baseline had already.
+        let outside = window(std::array::from_fn(|i| if i == 5 { big } else { 0.0 }), 4000);
+        assert!(!with_baseline(five, full, 0.0).stands_off_the_baseline(five, &outside, 20_000), "sensor 6 is out of the set");
+        assert!(!with_baseline(six, full, big).stands_off_the_baseline(six, &off(six), 20_000), "no change from the baseline");
     }
 }

@@ -193,4 +193,54 @@ mod tests {
         }
         assert!((f.solve(1e-3).unwrap()[0] + f.solve(1e-3).unwrap()[1] * 10.0 - 2.0).abs() < 1e-9);
     }
+
+    /// The regressor of e = c0 + c1·m + c2·m² is [1, m, m²].
+    #[test]
+    fn the_regressor_is_one_the_input_and_its_square() {
+        assert_eq!(regressor(3.0), Vector3::new(1.0, 3.0, 9.0));
+        assert_eq!(regressor(-0.5), Vector3::new(1.0, -0.5, 0.25));
+    }
+
+    /// A cleared fit (window or memory) is a new one: what it held before is gone from its
+    /// sums, not only from its samples.
+    #[test]
+    fn a_cleared_fit_is_a_new_one() {
+        let (mut w, mut fresh_w) = (WindowFit::new(50), WindowFit::new(50));
+        let (mut mem, mut fresh_mem) = (MemoryFit::new(1e4), MemoryFit::new(1e4));
+        assert!(w.is_empty());
+        for k in 0..40 {
+            let m = 5.0 + k as f64;
+            w.push(m, 0.5 + 0.01 * m);
+            mem.push(m, 0.5 + 0.01 * m);
+        }
+        assert!(!w.is_empty());
+        w.clear();
+        mem.clear();
+        assert!(w.is_empty());
+        for k in 0..30 {
+            let m = 8.0 + 0.5 * k as f64;
+            for (fit, fresh) in [(&mut w, &mut fresh_w)] {
+                fit.push(m, 0.002 * m);
+                fresh.push(m, 0.002 * m);
+            }
+            mem.push(m, 0.002 * m);
+            fresh_mem.push(m, 0.002 * m);
+        }
+        assert_eq!(w.solve(1e-4), fresh_w.solve(1e-4));
+        assert_eq!(mem.scale_terms(1e-5), fresh_mem.scale_terms(1e-5));
+    }
+
+    /// With a scale error beside it, a second-order error is believed too (noise-free data
+    /// over inputs 5–45 m/s²: 500 ppm and 2e-5 /(m/s²), both far past 8σ). (Without a c1 it
+    /// is not: `the_long_memory_learns_a_scale_error_from_a_slow_rise`, the pure bias.)
+    #[test]
+    fn a_second_order_term_is_believed_only_beside_a_scale_term() {
+        let mut both = MemoryFit::new(1e5);
+        for k in 0..20_000 {
+            let m = 5.0 + 40.0 * k as f64 / 20_000.0;
+            both.push(m, 5e-4 * m + 2e-5 * m * m);
+        }
+        let [c1, c2] = both.scale_terms(1e-5);
+        assert!((c1 - 5e-4).abs() < 1e-6 && (c2 - 2e-5).abs() < 1e-7, "{c1} {c2}");
+    }
 }

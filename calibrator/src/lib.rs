@@ -117,6 +117,16 @@ pub struct Calibrator {
     next_seq: u64,
     /// The watermark last sent on its own (without an update).
     watermark_sent: u64,
+    /// Every frame before this one was judged by an earlier process of this stage (a
+    /// restart's watermark): its decisions are in hand, and the compensator may already have
+    /// compensated up to it plus the latency, so no decision is taken on those frames again.
+    judged_before: u64,
+    /// The version whose frames must be seen before the next decision: the newest issued,
+    /// or after a refusal the one in force.
+    awaited_version: u32,
+    /// The frame from which the newest update applies: a frame from there on made with an
+    /// older set says the compensator refused it.
+    newest_effective_seq: u64,
     /// The last pair was refused (one `bad_frame` event per episode).
     pair_bad: bool,
     /// Events raised while working on a frame, handed out by the next drain.
@@ -175,6 +185,9 @@ impl Calibrator {
             paired: 0,
             next_seq: 0,
             watermark_sent: 0,
+            judged_before: 0,
+            awaited_version: 0,
+            newest_effective_seq: 0,
             pair_bad: false,
             raised: Vec::with_capacity(64),
             tracks,
@@ -213,16 +226,22 @@ impl Calibrator {
 
     /// A restarted calibrator: the corrections, versions and condemned sensors of every
     /// update decided before the restart are its own again; its fits and evidence start
-    /// afresh from `from_seq`.
-    pub fn resumed(mut self, from_seq: u64, updates: &[CoeffUpdate]) -> Calibrator {
-        for u in updates.iter().filter(|u| u.sensors != 0 || u.condemn != 0) {
+    /// afresh from `from_seq`. The frames before `watermark_seq` (the last watermark the
+    /// earlier process sent) it works on again but decides nothing on: the earlier process
+    /// had, and a decision of a fresh fit there could take effect at a frame the compensator
+    /// has already compensated.
+    pub fn resumed(mut self, from_seq: u64, updates: &[CoeffUpdate], watermark_seq: u64) -> Calibrator {
+        for u in updates.iter().filter(|u| u.is_decision()) {
             self.totals = Corrections { dc0_mps2: u.dc0_mps2, dc1: u.dc1, dc2_per_mps2: u.dc2_per_mps2 };
             self.version = u.version;
+            self.awaited_version = u.version;
             self.condemned = u.condemn;
+            self.newest_effective_seq = u.effective_seq;
             self.history.push((u.version, self.totals));
         }
         self.next_seq = from_seq;
         self.watermark_sent = from_seq;
+        self.judged_before = watermark_seq.min(MAX_FLIGHT_FRAMES);
         self
     }
 
@@ -326,6 +345,22 @@ impl Calibrator {
         self.history.iter().rev().find(|(v, _)| *v == version).map_or(self.totals, |(_, t)| *t)
     }
 
+    /// The newest update was not put in effect where it applied (the compensator refused
+    /// it): the set frame `c` was made with is in force, so it is the calibrator's again —
+    /// else it would wait for the refused version for good and decide nothing more. The
+    /// versions go on counting: the next decision is newer than any the compensator took.
+    fn take_up_refusal(&mut self, c: &CompFrame) {
+        tracing::warn!(
+            refused = self.version,
+            in_force = c.coeff_version,
+            seq = c.seq,
+            "a coefficient update was not put in effect: the set in force is taken up again"
+        );
+        self.totals = self.totals_of(c.coeff_version);
+        self.condemned = c.condemned;
+        self.awaited_version = c.coeff_version;
+    }
+
     fn step(&mut self, c: &CompFrame, e: &EstFrame) -> Option<CoeffUpdate> {
         // Errors are kept against the ground calibration, so a window survives every
         // update and keeps learning c1 from the whole burn's input variation.
@@ -378,7 +413,10 @@ impl Calibrator {
             track.memory.push(m, filtered);
             track.last_input = m;
         }
-        if c.seq % self.cfg.fit_every != 0 || c.coeff_version < self.version {
+        if c.coeff_version < self.awaited_version && c.seq >= self.newest_effective_seq {
+            self.take_up_refusal(c);
+        }
+        if c.seq % self.cfg.fit_every != 0 || c.coeff_version < self.awaited_version || c.seq < self.judged_before {
             // Judge only on frames made with the newest set: the effect of the last
             // update must be seen before the next is decided.
             return None;
@@ -441,6 +479,8 @@ impl Calibrator {
         self.totals = next;
         self.condemned |= condemn;
         self.version += 1;
+        self.awaited_version = self.version;
+        self.newest_effective_seq = c.seq + self.cfg.latency_frames;
         self.history.push((self.version, self.totals));
         tracing::debug!(version = self.version, seq = c.seq, sensors = changed, condemn, "coefficient update");
         Some(CoeffUpdate {
@@ -460,3 +500,5 @@ impl Calibrator {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_units;

@@ -92,4 +92,46 @@ mod tests {
         }
         assert!(sum2_out < sum2_in / 5.0, "in {sum2_in} out {sum2_out}");
     }
+
+    /// Two taps, step 0.5, by hand: the first two samples come out as they are; the third
+    /// is predicted from [2, 1] with the starting weights ½, ½ — 1.5 — its error 1.5 against
+    /// the history's power 5 moves the weights by 0.15·[2, 1] to [0.8, 0.65]; the fourth is
+    /// (0.8·3 + 0.65·2) / (0.8 + 0.65) = 3.7 / 1.45.
+    #[test]
+    fn the_prediction_and_the_adaptation_are_the_normalized_lms_step() {
+        let mut f = Nlms::new(2, 0.5);
+        let out: Vec<f64> = [1.0, 2.0, 3.0].iter().map(|x| f.step(*x)).collect();
+        assert_eq!(out, [1.0, 2.0, 1.5]);
+        assert!((f.weights[0] - 0.8).abs() < 1e-12 && (f.weights[1] - 0.65).abs() < 1e-12, "{:?}", f.weights);
+        assert!((f.step(4.0) - 3.7 / 1.45).abs() < 1e-12);
+    }
+
+    /// Weights that sum to ½ or less cannot be normalized by: the output is then the mean of
+    /// the history.
+    #[test]
+    fn weights_summing_to_half_or_less_give_the_mean_of_the_history() {
+        let mut f = Nlms::new(2, 0.5);
+        f.filled = 2;
+        // [0.4, 0.1] sums to ½ exactly: normalized by, it would give (0.4·4 + 0.1·2)/½ = 3.6.
+        for w in [[0.1, 0.1], [0.4, 0.1]] {
+            f.weights = w.to_vec();
+            (f.history, f.next) = (vec![2.0, 4.0], 0);
+            assert_eq!(f.step(100.0), 3.0, "weights {w:?}");
+        }
+    }
+
+    /// A reset filter is a new one (weights, history and fill).
+    #[test]
+    fn a_reset_filter_is_a_new_one() {
+        let mut used = Nlms::new(4, 0.3);
+        for k in 0..50 {
+            used.step((k * 37 % 11) as f64);
+        }
+        used.reset();
+        let mut fresh = Nlms::new(4, 0.3);
+        for k in 0..10 {
+            let x = (k * 13 % 7) as f64;
+            assert_eq!(used.step(x), fresh.step(x));
+        }
+    }
 }

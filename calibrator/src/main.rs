@@ -32,7 +32,11 @@ fn main() -> ExitCode {
         Err(code) => return code,
     };
     let decided = ctx.resume.as_ref().map(|r| r.coeff_updates.clone()).unwrap_or_default();
-    let mut cal = Calibrator::new(CalibratorConfig::from_scenario(&ctx.run.scenario)).resumed(first, &decided);
+    let mut cal = Calibrator::new(CalibratorConfig::from_scenario(&ctx.run.scenario)).resumed(
+        first,
+        &decided,
+        ctx.resume.as_ref().map_or(0, |r| r.watermark_seq),
+    );
     // Made once, reused on every pass: no allocation in flight.
     let mut updates = Vec::with_capacity(64);
     let mut events = Vec::with_capacity(EVENTS_PER_PASS);
@@ -54,8 +58,9 @@ fn main() -> ExitCode {
         cal.drain(&mut updates, &mut events);
         coeff_out.send(&updates)?;
         tick.events.send(&events)?;
-        issued.extend(updates.iter().filter(|u| u.sensors != 0 || u.condemn != 0));
-        c.frames_out += updates.iter().filter(|u| u.sensors != 0 || u.condemn != 0).count() as u64;
+        let before = issued.len();
+        issued.extend(updates.iter().filter(|u| u.is_decision()));
+        c.frames_out += (issued.len() - before) as u64;
         updates.clear();
         c.frames_done = cal.next_seq();
         Ok(Work::after(c.frames_done, total, n))

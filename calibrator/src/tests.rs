@@ -3,7 +3,9 @@
 use super::*;
 use icd::scenario::Scheme;
 
-fn config(enabled: bool) -> CalibratorConfig {
+/// The GTO scenario's calibrator, in the proposed scheme or the classical one (shared by
+/// every test module of the crate).
+pub(crate) fn config(enabled: bool) -> CalibratorConfig {
     let (mut s, _) = Scenario::load("gto-nominal").unwrap();
     s.scheme = if enabled { Scheme::PROPOSED } else { Scheme::CLASSICAL };
     CalibratorConfig::from_scenario(&s)
@@ -114,6 +116,19 @@ fn frames(seq: u64, bias_on: usize, bias: f64, version: u32) -> (CompFrame, EstF
     (c, e)
 }
 
+/// Feeds `frames(seq, bias_on, bias, 0)` for every seq of `seqs` — a compensator that puts
+/// no update in effect — and returns what the calibrator sent.
+fn fly(cal: &mut Calibrator, seqs: std::ops::Range<u64>, bias_on: usize, bias: f64) -> Vec<CoeffUpdate> {
+    for seq in seqs {
+        let (c, e) = frames(seq, bias_on, bias, 0);
+        cal.push_comp(&c);
+        cal.push_est(&e);
+    }
+    let mut out = Vec::new();
+    cal.drain(&mut out, &mut Vec::new());
+    out
+}
+
 /// A steady 10 mg error on a suspect becomes one update, 1 % close or better, applying
 /// `latency` frames after the frame it was decided on; then, once the compensator has
 /// applied it and the error is gone, nothing more.
@@ -121,14 +136,8 @@ fn frames(seq: u64, bias_on: usize, bias: f64, version: u32) -> (CompFrame, EstF
 fn a_bias_on_a_suspect_becomes_one_update() {
     let cfg = config(true);
     let mut cal = Calibrator::new(cfg);
-    let mut out = Vec::new();
     let b = 10.0 * MG_MPS2;
-    for seq in 0..450 {
-        let (c, e) = frames(seq, 2, b, 0);
-        cal.push_comp(&c);
-        cal.push_est(&e);
-    }
-    cal.drain(&mut out, &mut Vec::new());
+    let mut out = fly(&mut cal, 0..450, 2, b);
     let updates: Vec<_> = out.iter().filter(|u| u.sensors != 0).collect();
     assert_eq!(updates.len(), 1, "{out:?}");
     let u = *updates[0];
@@ -146,7 +155,229 @@ fn a_bias_on_a_suspect_becomes_one_update() {
         cal.push_est(&e);
     }
     cal.drain(&mut out, &mut Vec::new());
-    assert!(out.iter().all(|u| u.sensors == 0 && u.condemn == 0), "{out:?}");
+    assert!(out.iter().all(|u| !u.is_decision()), "{out:?}");
+}
+
+/// A restarted calibrator works on the frames its predecessor had judged (up to that
+/// process's last watermark) but decides nothing on them: the compensator may have
+/// compensated up to that watermark plus the latency already, so a decision there would come
+/// too late. Here the restart's frames 0..500 carry the 10 mg that made the first process
+/// decide on frame 400 (see above): the new one decides on the first frame it may, 500,
+/// and that update applies beyond the compensator's reach.
+#[test]
+fn a_restarted_calibrator_decides_nothing_on_frames_its_predecessor_judged() {
+    let cfg = config(true);
+    // On the grid: the watermark's own frame is the first the new process judges.
+    let watermark = 500;
+    let mut cal = Calibrator::new(cfg).resumed(0, &[], watermark);
+    let b = 10.0 * MG_MPS2;
+    let out = fly(&mut cal, 0..700, 2, b);
+    let updates: Vec<_> = out.iter().filter(|u| u.sensors != 0).collect();
+    assert_eq!(updates.len(), 1, "{out:?}");
+    assert_eq!(updates[0].watermark_seq, 501, "decided on frame 500, the first grid frame not judged before");
+    assert!(updates[0].effective_seq >= watermark + cfg.latency_frames);
+}
+
+/// An update the compensator refused (its frames from the effective one on still carry the
+/// older set) does not stop the calibration: the calibrator takes the set in force up again
+/// and decides anew on it, with a newer version than any the compensator took. (Waiting for
+/// the refused version's frames, it decided nothing for the rest of the flight.)
+#[test]
+fn a_refused_update_leaves_the_calibrator_deciding_on_the_set_in_force() {
+    let cfg = config(true);
+    let mut cal = Calibrator::new(cfg);
+    let b = 10.0 * MG_MPS2;
+    // The compensator never puts version 1 in effect; up to the frame the second update
+    // applies from (past it the frames would carry it).
+    let out = fly(&mut cal, 0..728, 2, b);
+    let updates: Vec<_> = out.iter().filter(|u| u.sensors != 0).collect();
+    assert_eq!(updates.len(), 2, "{out:?}");
+    let (refused, again) = (updates[0], updates[1]);
+    assert_eq!((refused.version, refused.watermark_seq), (1, 401));
+    // Frame 528 (the refused update's) shows version 0: judged again on the next grid frame.
+    assert_eq!((again.version, again.sensors, again.watermark_seq), (2, 1 << 2, 601));
+    assert!((again.dc0_mps2[2] - b).abs() < 0.01 * b, "the whole error again, not on top of the refused set: {}", again.dc0_mps2[2]);
+}
+
+/// A refusal is seen on the update's own effective frame, not a frame later: with the
+/// latency one grid step (100 frames), the refused update of frame 400 applies from grid
+/// frame 500, which is judged again at once.
+#[test]
+fn a_refusal_is_seen_on_the_effective_frame_itself() {
+    let cfg = CalibratorConfig { latency_frames: 100, ..config(true) };
+    assert_eq!(cfg.fit_every, 100, "the grid this test is built on");
+    let mut cal = Calibrator::new(cfg);
+    let out = fly(&mut cal, 0..501, 2, 10.0 * MG_MPS2);
+    let decided: Vec<_> = out.iter().filter(|u| u.sensors != 0).map(|u| (u.version, u.watermark_seq)).collect();
+    assert_eq!(decided, [(1, 401), (2, 501)]);
+}
+
+/// A refused condemnation is the compensator's no more than a refused correction: the
+/// sensor is in the calibrator's solution again (the frames say it is in the
+/// compensator's), so the same evidence condemns it once more, in a newer version — on grid
+/// frame 1000: left out of the solution from 401 to 527, its fit starts afresh at 528 and
+/// is judged once it holds `min_fit_frames` (400). (Keeping it condemned, the calibrator
+/// left it out of its own residual and never asked again.)
+#[test]
+fn a_refused_condemnation_is_decided_again() {
+    let mut cal = Calibrator::new(config(true));
+    // 2 m/s² is past the isolation limit (see below); decided on 400, refused from 528.
+    let out = fly(&mut cal, 0..1128, 4, 2.0);
+    let condemned: Vec<_> = out.iter().filter(|u| u.condemn != 0).map(|u| (u.version, u.condemn, u.watermark_seq)).collect();
+    assert_eq!(cal.cfg.min_fit_frames, 400);
+    assert_eq!(condemned, [(1, 1 << 4, 401), (2, 1 << 4, 1001)]);
+}
+
+/// A restarted calibrator whose predecessor's last update has not taken effect yet (decided
+/// on frame 400, applying from 528, the restart at 300 with the predecessor's watermark 401)
+/// waits for it: the frames before 528 carry the older set and are no refusal, and once
+/// they carry the update there is nothing left to correct. (Taking the older frames for a
+/// refusal, it decided the same correction a second time.)
+#[test]
+fn a_restarted_calibrator_waits_for_its_predecessors_last_update() {
+    let cfg = config(true);
+    let b = 10.0 * MG_MPS2;
+    let mut u =
+        CoeffUpdate { version: 1, sensors: 1 << 2, watermark_seq: 401, effective_seq: 400 + cfg.latency_frames, ..Default::default() };
+    u.dc0_mps2[2] = b;
+    let mut cal = Calibrator::new(cfg).resumed(300, &[u], 401);
+    let mut out = Vec::new();
+    for seq in 300..1200 {
+        let version = u32::from(seq >= u.effective_seq);
+        let (c, e) = frames(seq, 2, if version == 1 { 0.0 } else { b }, version);
+        cal.push_comp(&c);
+        cal.push_est(&e);
+        if seq + 1 == u.effective_seq {
+            cal.drain(&mut out, &mut Vec::new());
+            assert_eq!(cal.corrections().dc0_mps2[2], b, "the update awaited is still the calibrator's");
+        }
+    }
+    cal.drain(&mut out, &mut Vec::new());
+    assert!(out.iter().all(|u| !u.is_decision()), "{out:?}");
+}
+
+/// A fit is judged once it holds `min_fit_frames` (400) frames, not one frame fewer nor only
+/// then: sensor 3, whose 10 mg the weigher suspects from frame 0, is left out of frame 300
+/// (its fit and the evidence start afresh at 301), so both hold exactly 400 frames on grid
+/// frame 700, which decides.
+#[test]
+fn a_fit_is_judged_from_its_minimum_length_on() {
+    let cfg = config(true);
+    assert_eq!((cfg.min_fit_frames, cfg.fit_every), (400, 100), "the grid this test is built on");
+    let mut cal = Calibrator::new(cfg);
+    let mut out = Vec::new();
+    for seq in 0..800 {
+        let (mut c, e) = frames(seq, 2, 10.0 * MG_MPS2, 0);
+        if seq == 300 {
+            c.valid &= !(1 << 2);
+        }
+        cal.push_comp(&c);
+        cal.push_est(&e);
+    }
+    cal.drain(&mut out, &mut Vec::new());
+    let decided: Vec<_> = out.iter().filter(|u| u.sensors != 0).map(|u| u.watermark_seq).collect();
+    assert_eq!(decided, [701]);
+}
+
+/// The isolation limit on the scale factor (20 000 ppm) condemns a sensor alone, with no bias
+/// past its own limit: 40 000 ppm on sensor 5 while the thrust sweeps its input over
+/// 10–30 m/s² (the c1 term is learnt from that variation), the bias part nil.
+#[test]
+fn a_scale_error_past_its_isolation_limit_condemns_the_sensor() {
+    let cfg = config(true);
+    let k = 2.0 * cfg.isolation_c1;
+    let h = hexad_h();
+    let mut cal = Calibrator::new(cfg);
+    let mut out = Vec::new();
+    for seq in 0..2000 {
+        let f = [20.0 + 10.0 * (seq as f64 / 80.0).sin(), 0.0, 0.0];
+        let mut accel: [f64; 6] = std::array::from_fn(|i| h[(i, 0)] * f[0]);
+        let m = accel[4];
+        accel[4] += k * m;
+        cal.push_comp(&CompFrame { seq, valid: icd::frames::ALL_ACCELS, accel_mps2: accel, ..Default::default() });
+        let mut e = EstFrame { seq, f_body_mps2: f, suspects: 1 << 4, ..Default::default() };
+        e.fault_estimate_mps2[4] = k * m;
+        cal.push_est(&e);
+    }
+    cal.drain(&mut out, &mut Vec::new());
+    let first = out.iter().find(|u| u.is_decision()).expect("a decision");
+    assert_eq!((first.condemn, first.sensors), (1 << 4, 0), "{first:?}");
+}
+
+/// The evidence is judged against the baseline of the quiet window before it, which takes
+/// out what the sensors carried already: sensor 3 has been 5 mg off (a drift the weigher
+/// never suspected) since long before sensor 5 takes 10 mg at frame 5 000. Against the
+/// baseline the change is sensor 5's alone, and sensor 5 alone is corrected; against
+/// nothing the 5 mg of sensor 3 would be part of what is to explain.
+#[test]
+fn the_evidence_is_judged_against_the_quiet_baseline_before_it() {
+    let cfg = config(true);
+    // The quiet frames pass through the 10-s window of the own detector before they become
+    // the baseline, which must hold a fit's worth of them.
+    let onset = (cfg.window_frames + cfg.min_fit_frames + 600) as u64;
+    assert_eq!(onset, 5000);
+    let h = hexad_h();
+    let mut cal = Calibrator::new(cfg);
+    let mut out = Vec::new();
+    for seq in 0..onset + 600 {
+        let mut accel: [f64; 6] = std::array::from_fn(|i| h[(i, 0)] * 20.0);
+        accel[2] += 5.0 * MG_MPS2;
+        let mut e = EstFrame { seq, f_body_mps2: [20.0, 0.0, 0.0], ..Default::default() };
+        if seq >= onset {
+            accel[4] += 10.0 * MG_MPS2;
+            e.suspects = 1 << 4;
+            e.fault_estimate_mps2[4] = 10.0 * MG_MPS2;
+        }
+        cal.push_comp(&CompFrame { seq, valid: icd::frames::ALL_ACCELS, accel_mps2: accel, ..Default::default() });
+        cal.push_est(&e);
+    }
+    cal.drain(&mut out, &mut Vec::new());
+    let first = out.iter().find(|u| u.is_decision()).expect("a decision");
+    assert_eq!((first.sensors, first.condemn), (1 << 4, 0), "{first:?}");
+}
+
+/// The next decision waits for the frames made with the last update: a bias that grows
+/// (10 mg + 1 µg per frame) moves the fit past the dead band within a grid step, but the
+/// update of frame 400 applies from 528, so the next is decided on 600, not on 500 — on
+/// frames still made without the update.
+#[test]
+fn the_next_decision_waits_for_the_frames_made_with_the_last_update() {
+    let cfg = config(true);
+    let mut cal = Calibrator::new(cfg);
+    let mut out = Vec::new();
+    let mut in_effect: Vec<CoeffUpdate> = Vec::new();
+    for seq in 0..700 {
+        // The compensator's part: the newest update due by this frame is in effect.
+        let set = in_effect.iter().rev().find(|u| u.effective_seq <= seq).copied();
+        let error = 10.0 * MG_MPS2 + seq as f64 * UG_MPS2 - set.map_or(0.0, |u| u.dc0_mps2[2]);
+        let (c, e) = frames(seq, 2, error, set.map_or(0, |u| u.version));
+        cal.push_comp(&c);
+        cal.push_est(&e);
+        let before = out.len();
+        cal.drain(&mut out, &mut Vec::new());
+        in_effect.extend(out[before..].iter().filter(|u| u.sensors != 0));
+    }
+    let decided: Vec<_> = in_effect.iter().map(|u| (u.version, u.watermark_seq)).collect();
+    assert_eq!(decided, [(1, 401), (2, 601)]);
+}
+
+/// While its own evidence names no one (a hypothesis with no suspect), the fits follow the
+/// weigher's suspects: the weigher suspects sensor 3 of an error the outputs do not show, so
+/// the calibrator's attribution on frame 400 finds nothing, and sensor 3's fit goes on
+/// filling (it is not taken for a set of no sensors and cleared).
+#[test]
+fn with_no_suspect_of_its_own_the_fits_follow_the_weighers() {
+    let mut cal = Calibrator::new(config(true));
+    for seq in 0..600 {
+        let (c, _) = frames(seq, 2, 0.0, 0);
+        let mut e = EstFrame { seq, f_body_mps2: [20.0, 0.0, 0.0], suspects: 1 << 2, ..Default::default() };
+        e.fault_estimate_mps2[2] = 30.0 * UG_MPS2;
+        cal.push_comp(&c);
+        cal.push_est(&e);
+    }
+    cal.drain(&mut Vec::new(), &mut Vec::new());
+    assert_eq!(cal.hypothesis.as_ref().map(|h| h.suspects), Some(0), "its own evidence names no one");
+    assert_eq!(cal.tracks[2].fit.len(), 600, "sensor 3 followed throughout");
 }
 
 /// Two biases fed with the weigher wrongly suspecting a healthy sensor (the largest plain
@@ -207,20 +438,14 @@ fn a_pair_within_noise_of_its_twin_is_ambiguous_and_left_alone() {
     let (t, events) = pair_with_a_wrong_suspect(0, 1, 2);
     assert_eq!(t, Corrections::default(), "{t:?}");
     let said: Vec<_> = events.iter().filter(|e| e.kind == icd::frames::EventKind::Ambiguous as u32).collect();
-    assert!(!said.is_empty());
+    assert_eq!(said.len(), 1, "said once while the sensors in question stay: {said:?}");
     assert!(said.iter().any(|e| e.value as u8 == 0b11 || e.value2 as u8 == 0b11), "the true pair is one of the two: {said:?}");
 }
 
 #[test]
 fn an_error_past_the_isolation_limit_condemns_the_sensor() {
     let mut cal = Calibrator::new(config(true));
-    let mut out = Vec::new();
-    for seq in 0..450 {
-        let (c, e) = frames(seq, 4, 2.0, 0);
-        cal.push_comp(&c);
-        cal.push_est(&e);
-    }
-    cal.drain(&mut out, &mut Vec::new());
+    let out = fly(&mut cal, 0..450, 4, 2.0);
     let u = out.iter().find(|u| u.condemn != 0).expect("condemned");
     assert_eq!((u.condemn, u.sensors), (1 << 4, 0));
     assert_eq!(cal.corrections().dc0_mps2[4], 0.0, "no correction for a condemned sensor");
@@ -233,14 +458,8 @@ fn an_error_past_the_isolation_limit_condemns_the_sensor() {
 fn the_isolation_limit_divides_correction_from_condemnation() {
     for (bias_mg, condemned) in [(47.0, false), (53.0, true)] {
         let mut cal = Calibrator::new(config(true));
-        let mut out = Vec::new();
-        for seq in 0..450 {
-            let (c, e) = frames(seq, 4, bias_mg * MG_MPS2, 0);
-            cal.push_comp(&c);
-            cal.push_est(&e);
-        }
-        cal.drain(&mut out, &mut Vec::new());
-        let u = out.iter().find(|u| u.sensors != 0 || u.condemn != 0).expect("a decision");
+        let out = fly(&mut cal, 0..450, 4, bias_mg * MG_MPS2);
+        let u = out.iter().find(|u| u.is_decision()).expect("a decision");
         assert_eq!(u.condemn == 1 << 4, condemned, "{bias_mg} mg: {u:?}");
         assert_eq!(u.sensors == 1 << 4, !condemned, "{bias_mg} mg: {u:?}");
     }
@@ -297,14 +516,9 @@ fn a_change_within_the_dead_band_is_left_alone_and_one_past_it_corrected() {
 #[test]
 fn the_classical_scheme_only_counts() {
     let mut cal = Calibrator::new(config(false));
-    let mut out = Vec::new();
-    for seq in 0..400 {
-        let (c, e) = frames(seq, 2, 0.1, 0);
-        cal.push_comp(&c);
-        cal.push_est(&e);
-    }
-    cal.drain(&mut out, &mut Vec::new());
-    assert_eq!(out, [CoeffUpdate { watermark_seq: 400, ..Default::default() }]);
+    // 2.5 s: the proposed scheme decides a correction after one (a_bias_on_a_suspect…).
+    let out = fly(&mut cal, 0..1000, 2, 0.1);
+    assert_eq!(out, [CoeffUpdate { watermark_seq: 1000, ..Default::default() }]);
 }
 
 /// CA-2's joint estimate on its own: with no noise the least squares on the residual gives

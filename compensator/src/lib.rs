@@ -141,6 +141,10 @@ impl Compensator {
                 tracing::warn!(version = u.version, "an update recorded before the restart is refused again: {e:?}");
             }
         }
+        // What was in effect before `from_seq` is put in effect now, without an event: the
+        // process before the restart raised it (a coeff_update raised again at the first
+        // frame would be a second one in the flight's events).
+        while self.take_effect_before(from_seq).is_some() {}
         self.guard.seq = icd::guard::SeqGuard::starting_at(from_seq);
         self.watermark = self.watermark.max(watermark_seq.min(MAX_FLIGHT_FRAMES));
         self
@@ -185,7 +189,7 @@ impl Compensator {
             return Err(Rejection::OutsideAnyFlight { seq: u.watermark_seq });
         }
         self.watermark = self.watermark.max(u.watermark_seq);
-        if u.sensors == 0 && u.condemn == 0 {
+        if !u.is_decision() {
             return Ok(());
         }
         let unknown = (u.sensors | u.condemn) & !ALL_ACCELS;
@@ -225,6 +229,13 @@ impl Compensator {
         Ok(())
     }
 
+    /// Puts in effect the next pending update due before frame `seq`, if any, and returns it.
+    fn take_effect_before(&mut self, seq: u64) -> Option<CoeffUpdate> {
+        let u = self.pending.pop_front_if(|u| u.effective_seq < seq)?;
+        self.current = CoeffSet::with_correction(&self.ground, &u);
+        Some(u)
+    }
+
     /// Like [`Compensator::offer`], raising `coeff_rejected` for a refused update.
     pub fn offer_logged(&mut self, u: &CoeffUpdate, events: &mut Vec<EventFrame>) {
         if let Err(why) = self.offer(u) {
@@ -246,9 +257,7 @@ impl Compensator {
     /// each with a `bad_frame` event.
     pub fn step(&mut self, raw: &RawFrame, events: &mut Vec<EventFrame>) -> Option<CompFrame> {
         let admitted = self.guard.admit(raw.seq, raw.t_ns, raw.dt_ns, &raw.gyro_rad, Stage::Compensator, events)?;
-        while self.pending.front().is_some_and(|u| u.effective_seq <= raw.seq) {
-            let u = self.pending.pop_front().expect("front exists");
-            self.current = CoeffSet::with_correction(&self.ground, &u);
+        while let Some(u) = self.take_effect_before(raw.seq + 1) {
             events.push(
                 EventFrame::new(EventKind::CoeffUpdate, Stage::Compensator, raw.seq, raw.t_ns)
                     .with_values(u.version as f64, u.sensors as f64),
@@ -316,6 +325,34 @@ mod tests {
                 assert!((back - a).abs() <= 1e-12 * a.abs().max(1.0), "sensor {i} a {a} back {back}");
             }
         }
+    }
+
+    /// A restarted compensator (from frame 10) with the flight's four updates: the two in
+    /// effect before frame 10 are its set from the first frame, with no event (the process
+    /// before the restart raised theirs); the one due at frame 10 itself and the last raise
+    /// their events at their own frames.
+    #[test]
+    fn a_restarted_compensator_takes_the_set_in_effect_without_raising_its_events_again() {
+        let ground = GroundCalibration::builtin();
+        let mut updates: Vec<CoeffUpdate> = (1..=4)
+            .map(|v| CoeffUpdate { effective_seq: [3, 6, 10, 12][v - 1], version: v as u32, sensors: 0b100, ..Default::default() })
+            .collect();
+        for (k, u) in updates.iter_mut().enumerate() {
+            u.dc0_mps2[2] = 0.01 * (k + 1) as f64;
+        }
+        let mut before = Compensator::new(&ground);
+        let mut restarted = Compensator::new(&ground).resumed(10, &updates, 0);
+        let (mut ev_before, mut ev_restarted) = (Vec::new(), Vec::new());
+        for u in &updates {
+            before.offer(u).unwrap();
+        }
+        let outs_before: Vec<_> = (0..14).map(|k| before.step(&raw(k, [1.0; 6]), &mut ev_before).unwrap()).collect();
+        let outs_restarted: Vec<_> = (10..14).map(|k| restarted.step(&raw(k, [1.0; 6]), &mut ev_restarted).unwrap()).collect();
+        assert_eq!(outs_restarted, outs_before[10..]);
+        let kept =
+            |ev: &[EventFrame]| ev.iter().filter(|e| e.kind == EventKind::CoeffUpdate as u32).map(|e| (e.seq, e.value)).collect::<Vec<_>>();
+        assert_eq!(kept(&ev_before), [(3, 1.0), (6, 2.0), (10, 3.0), (12, 4.0)]);
+        assert_eq!(kept(&ev_restarted), [(10, 3.0), (12, 4.0)]);
     }
 
     #[test]

@@ -123,13 +123,29 @@ mod tests {
         let mut kept = Subsets::default();
         let m = [0.31, -1.27, 4.09, 2.2, -0.013, 9.17];
         for used in [0b11_1111u8, 0b11_1101, 0b01_1011, 0b00_0111, 0b11_1111] {
-            for w in [[1.0; 6], [1.0, 0.75, 0.5, 1.0, 0.05, 0.25]] {
+            // Uniform weights other than 1 too: the shortcut must not take them for unweighted.
+            for w in [[1.0; 6], [1.0, 0.75, 0.5, 1.0, 0.05, 0.25], [0.5; 6]] {
                 let from_scratch = reference(&h, &m, used, &w);
                 let subset = kept.get(&h, used).unwrap();
                 assert_eq!(solve_on(&h, &m, &subset, &w), from_scratch, "{used:06b} {w:?}");
             }
         }
         assert!(kept.get(&h, 0b00_0011).is_none(), "two sensors: no solution");
+    }
+
+    /// The last four subsets are kept, the oldest making way for a fifth.
+    #[test]
+    fn the_last_four_subsets_are_kept() {
+        let h = icd::geometry::hexad_h();
+        let mut kept = Subsets::default();
+        let sets = [0b11_1111u8, 0b11_1110, 0b11_1101, 0b11_1011, 0b11_0111];
+        let held = |k: &Subsets| -> Vec<SensorMask> { k.kept.iter().flatten().map(|s| s.used).collect() };
+        for used in &sets[..4] {
+            kept.get(&h, *used);
+        }
+        assert_eq!(held(&kept), &sets[..4]);
+        kept.get(&h, sets[4]);
+        assert_eq!(held(&kept), [sets[4], sets[1], sets[2], sets[3]]);
     }
 
     /// The solve as it was written before subsets were kept (the reference of the test above).
@@ -191,5 +207,9 @@ mod tests {
         assert!((s.x - f).norm() < 1e-12);
         assert!(s.parity_norm2() < 1e-20);
         assert!(solve(&h, &m, 0b000_011, &[1.0; 6]).is_none());
+        // Three sensors have no redundancy (P_ii = 1): no error estimate, not 0/0.
+        let inconsistent = [m[0] + 0.1, m[1], m[2], 0.0, 0.0, 0.0];
+        let s = solve(&h, &inconsistent, 0b000_111, &[1.0; 6]).unwrap();
+        assert_eq!(s.error_estimate(0b000_111), [0.0; ACCELS]);
     }
 }

@@ -148,8 +148,7 @@ impl Weigh {
                 &self.hypothesis,
                 attribution::AMBIGUITY_CHI2,
             );
-            if let Some((a, b)) = self.hypothesis.ambiguity.filter(|now| was.is_none_or(|w| (w.0 | w.1) != (now.0 | now.1))) {
-                // Said once per episode: until the explanations in question change.
+            if let Some((a, b)) = self.hypothesis.new_ambiguity(was) {
                 events.push(EventFrame::new(EventKind::Ambiguous, Stage::FdiWeigher, seq, t_ns).with_values(a as f64, b as f64));
             }
             // Weights follow an attribution only once it has stood for STABLE_EVALUATIONS:
@@ -157,9 +156,10 @@ impl Weigh {
             // flicker weighed healthy sensors down (measured: two opposite pairs ended 2 km
             // worse than the classical scheme with nothing corrected). A large fault is out
             // within three frames anyway (suspension on the per-sample test).
-            let same = self.hypothesis.ambiguity.is_none() && self.hypothesis.suspects == self.last_suspects;
+            // (An ambiguous residual has no suspects: nothing it says is stood by.)
+            let same = self.hypothesis.suspects == self.last_suspects;
             self.stable = if same { self.stable.saturating_add(1) } else { 0 };
-            self.last_suspects = if self.hypothesis.ambiguity.is_none() { self.hypothesis.suspects } else { 0 };
+            self.last_suspects = self.hypothesis.suspects;
             self.window_error = if self.stable + 1 >= STABLE_EVALUATIONS || self.hypothesis.suspects == 0 {
                 self.hypothesis.errors(&self.window.mean())
             } else {

@@ -183,10 +183,9 @@ fn operator_commands_take_effect_at_their_frame_in_frame_order() {
     assert!(!w.cfg.scheme.weighted_lse, "the classical scheme from frame 12");
 }
 
-/// The sensors isolated are what the weigher says it has isolated, and a reinstatement
-/// undoes a classical isolation with its persistence count.
-#[test]
-fn a_classical_isolation_is_reported_and_undone_by_a_reinstatement() {
+/// The classical scheme after 20 frames of a 51-mg fault on sensor 5: isolated (persistence
+/// passed), with the events raised and the specific force flown.
+fn sensor_5_isolated_classically() -> (Weigher, Vec<EventFrame>, Vector3<f64>) {
     let mut w = Weigher::new(config());
     let mut ev = Vec::new();
     let f = Vector3::new(25.0, -0.5, 0.3);
@@ -194,6 +193,14 @@ fn a_classical_isolation_is_reported_and_undone_by_a_reinstatement() {
         w.step(&frame(seq, f, Some((4, 0.5))), &mut ev);
     }
     assert_eq!(w.isolated(), 1 << 4);
+    (w, ev, f)
+}
+
+/// The sensors isolated are what the weigher says it has isolated, and a reinstatement
+/// undoes a classical isolation with its persistence count.
+#[test]
+fn a_classical_isolation_is_reported_and_undone_by_a_reinstatement() {
+    let (mut w, mut ev, f) = sensor_5_isolated_classically();
     w.command(20, OperatorCommand::Reinstate(4));
     let e = w.step(&frame(20, f, None), &mut ev).unwrap();
     assert_eq!((w.isolated(), e.used), (0, ALL_ACCELS));
@@ -237,4 +244,124 @@ fn an_unusable_sample_is_said_once_per_episode() {
     }
     let said: Vec<_> = ev.iter().filter(|e| e.kind == EventKind::BadFrame as u32).map(|e| (e.seq, e.sensor)).collect();
     assert_eq!(said, [(0, 4), (3, 4)]);
+}
+
+/// The estimate is the frame's own: its seq, times and gyro increments are the comp
+/// frame's in both schemes, and an interval or gyro the guard replaced is the replacement
+/// (the last good interval; zero rotation for a gyro that is not finite).
+#[test]
+fn the_estimate_carries_its_frames_identity() {
+    let f = Vector3::new(12.0, 0.0, 3.0);
+    for scheme in [Scheme::CLASSICAL, Scheme::PROPOSED] {
+        let mut w = Weigher::new(WeigherConfig { scheme, ..config() });
+        let mut ev = Vec::new();
+        let mut c = frame(7, f, None);
+        (c.t_emit_ns, c.gyro_rad) = (123_456_789, [1e-4, -2e-4, 3e-4]);
+        let e = w.step(&c, &mut ev).unwrap();
+        assert_eq!((e.seq, e.t_ns, e.t_emit_ns, e.dt_ns, e.gyro_rad), (7, c.t_ns, 123_456_789, 2_500_000, c.gyro_rad), "{scheme:?}");
+        let mut bad = frame(8, f, None);
+        (bad.dt_ns, bad.gyro_rad) = (0, [f64::NAN, 0.0, 0.0]);
+        let e = w.step(&bad, &mut ev).unwrap();
+        assert_eq!((e.seq, e.dt_ns, e.gyro_rad), (8, 2_500_000, [0.0; 3]), "{scheme:?}");
+    }
+}
+
+/// A sample whose sensor the compensator flagged not valid is never judged: garbage there
+/// raises no `bad_frame` (the episode test below is about valid-flagged samples), and the
+/// solution is the exact one of the five others.
+#[test]
+fn a_sample_flagged_not_valid_is_never_judged() {
+    let mut w = Weigher::new(config());
+    let mut ev = Vec::new();
+    let f = Vector3::new(12.0, 0.0, 3.0);
+    let mut c = frame(0, f, None);
+    c.accel_mps2[1] = f64::NAN;
+    c.valid = ALL_ACCELS & !(1 << 1);
+    let e = w.step(&c, &mut ev).unwrap();
+    assert!(ev.is_empty(), "{ev:?}");
+    assert_eq!(e.used, ALL_ACCELS & !(1 << 1));
+    assert!((Vector3::from(e.f_body_mps2) - f).norm() < 1e-9);
+}
+
+/// A sensor the calibrator condemned (the comp frame's `condemned`) is out of the solution
+/// from that frame on, in both schemes, with one `isolated` event (cause condemned) — not
+/// one per frame.
+#[test]
+fn a_condemned_sensor_is_out_from_its_frame_on_with_one_event() {
+    let f = Vector3::new(12.0, 0.0, 3.0);
+    for scheme in [Scheme::CLASSICAL, Scheme::PROPOSED] {
+        let mut w = Weigher::new(WeigherConfig { scheme, ..config() });
+        let mut ev = Vec::new();
+        for seq in 0..10 {
+            let mut c = frame(seq, f, None);
+            c.condemned = if seq >= 3 { 1 << 4 } else { 0 };
+            let e = w.step(&c, &mut ev).unwrap();
+            let out = if seq >= 3 { 1 << 4 } else { 0 };
+            assert_eq!((e.used, e.isolated), (ALL_ACCELS & !out, out), "{scheme:?} frame {seq}");
+        }
+        let said: Vec<_> = ev.iter().map(|e| (e.kind, e.seq, e.sensor, e.value2)).collect();
+        assert_eq!(said, [(EventKind::Isolated as u32, 3, 5, IsolationCause::Condemned as u32 as f64)], "{scheme:?}");
+    }
+}
+
+/// The classical estimate reports every sensor out whatever took it out, also where two
+/// causes overlap: sensor 5 isolated by the weigher and then condemned, sensor 2 condemned
+/// and commanded out; the weights are 1 on the four used and 0 on the others.
+#[test]
+fn the_classical_estimate_reports_every_sensor_out() {
+    let (mut w, mut ev, f) = sensor_5_isolated_classically();
+    w.command(20, OperatorCommand::Isolate(1));
+    let mut c = frame(20, f, Some((4, 0.5)));
+    c.condemned = (1 << 1) | (1 << 4);
+    let e = w.step(&c, &mut ev).unwrap();
+    assert_eq!((e.used, e.isolated), (0b101101, 0b010010));
+    assert_eq!(e.weights, [1.0, 0.0, 1.0, 1.0, 0.0, 1.0]);
+    assert!((Vector3::from(e.f_body_mps2) - f).norm() < 1e-9);
+}
+
+/// The parity test has n − 3 degrees of freedom (FW-3): a single fault b leaves
+/// χ² = b²·(1 − P_ii)/σ² (b²/2σ² with all six), and a fault whose χ² lies between the
+/// thresholds of n − 4 and n − 3 degrees of freedom fires for neither six nor five
+/// sensors; 5 % past the right threshold it fires.
+#[test]
+fn the_parity_test_has_n_minus_3_degrees_of_freedom() {
+    let f = Vector3::new(12.0, 0.0, 3.0);
+    let sigma = config().sigma_mps2;
+    let h = hexad_h();
+    for valid in [ALL_ACCELS, ALL_ACCELS & !(1 << 0)] {
+        let n = valid.count_ones() as usize;
+        let k = 3;
+        let p_kk = lse::Subset::of(&h, valid).map(|s| lse::solve_on(&h, &[0.0; 6], &s, &[1.0; 6]).unwrap().p_diag[k]).unwrap();
+        let w0 = Weigher::new(config());
+        let size = |chi2: f64| (chi2 * sigma * sigma / (1.0 - p_kk)).sqrt();
+        for (chi2, fires) in [(0.5 * (w0.threshold(n - 4) + w0.threshold(n - 3)), false), (1.05 * w0.threshold(n - 3), true)] {
+            let mut w = Weigher::new(config());
+            let mut c = frame(0, f, Some((k, size(chi2))));
+            c.valid = valid;
+            let e = w.step(&c, &mut Vec::new()).unwrap();
+            assert!((e.parity_chi2 - chi2).abs() < 1e-6 * chi2, "{} against {chi2}", e.parity_chi2);
+            assert_eq!(e.detected == 1, fires, "{n} sensors, χ² {chi2}");
+        }
+    }
+}
+
+/// One `detected` event per episode (FW-3's events): a detection more than a second
+/// (episode_gap_frames) after the last one starts a new episode, one exactly a second
+/// after it does not. The event carries the blamed sensor's estimated error and the χ².
+#[test]
+fn a_detection_episode_ends_a_second_after_its_last_detection() {
+    let f = Vector3::new(20.0, 0.0, 0.0);
+    let gap = config().episode_gap_frames;
+    let b = 10.0 * MG_MPS2; // detected, blamed, under the classical isolation threshold
+    for (again, new_episode) in [(gap, false), (gap + 1, true)] {
+        let mut w = Weigher::new(config());
+        let mut ev = Vec::new();
+        for seq in 0..=again {
+            w.step(&frame(seq, f, (seq == 0 || seq == again).then_some((2, b))), &mut ev);
+        }
+        let det: Vec<_> = ev.iter().filter(|e| e.kind == EventKind::Detected as u32).collect();
+        assert_eq!(det.len(), if new_episode { 2 } else { 1 }, "again at {again}");
+        assert_eq!(det[0].sensor, 3);
+        assert!((det[0].value - b).abs() < 1e-9 && det[0].value2 > w.threshold(3), "{:?}", det[0]);
+    }
 }

@@ -202,6 +202,13 @@ pub struct CoeffUpdate {
     pub dc2_per_mps2: [f64; ACCELS],
 }
 
+impl CoeffUpdate {
+    /// A decision (coefficients changed or sensors condemned), not a watermark only.
+    pub fn is_decision(&self) -> bool {
+        self.sensors != 0 || self.condemn != 0
+    }
+}
+
 /// State of a stage as its heartbeat tells it.
 #[repr(u32)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -506,12 +513,14 @@ pub fn monotonic_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// Asserts a frame's size and alignment at compile time (the status frames' too).
 macro_rules! assert_layout {
     ($t:ty, $size:expr, $align:expr) => {
         const _: () = assert!(core::mem::size_of::<$t>() == $size);
         const _: () = assert!(core::mem::align_of::<$t>() == $align);
     };
 }
+pub(crate) use assert_layout;
 assert_layout!(RawFrame, 104, 8);
 assert_layout!(TruthFrame, 288, 8);
 assert_layout!(CompFrame, 112, 8);

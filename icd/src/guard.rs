@@ -47,10 +47,16 @@ pub enum BadFrameCause {
     Weights = 6,
     /// An event of a kind or sensor the contract does not know (value: its code).
     UnknownEvent = 7,
+    /// A live source's packet for a sample already flown held (value: the sender's seq).
+    /// Dropped: the navigation has integrated that slot.
+    LatePacket = 8,
+    /// A datagram that is not a sample packet of the flight's rate (value:
+    /// [`crate::packet::PacketFault::code`], or 100 for another sample interval). Dropped.
+    MalformedPacket = 9,
 }
 
 impl BadFrameCause {
-    pub const ALL: [BadFrameCause; 8] = [
+    pub const ALL: [BadFrameCause; 10] = [
         BadFrameCause::Repeat,
         BadFrameCause::OutsideAnyFlight,
         BadFrameCause::SampleInterval,
@@ -59,6 +65,8 @@ impl BadFrameCause {
         BadFrameCause::SpecificForce,
         BadFrameCause::Weights,
         BadFrameCause::UnknownEvent,
+        BadFrameCause::LatePacket,
+        BadFrameCause::MalformedPacket,
     ];
 
     pub fn from_code(code: f64) -> Option<BadFrameCause> {
@@ -76,6 +84,8 @@ impl BadFrameCause {
             BadFrameCause::SpecificForce => format!("specific force {value} m/s² refused: coasting on gravity for the frame"),
             BadFrameCause::Weights => format!("sensor weight {value} refused: taken as 0"),
             BadFrameCause::UnknownEvent => format!("an event of unknown kind or sensor (code {value})"),
+            BadFrameCause::LatePacket => format!("packet {} came after its sample was flown held: dropped", value as u64),
+            BadFrameCause::MalformedPacket => format!("{}: dropped", crate::packet::PacketFault::describe_code(value)),
         }
     }
 
@@ -297,5 +307,16 @@ mod tests {
         assert_eq!(g.admit(0, 0, 49_999, &[0.0; 3], Stage::FdiWeigher, &mut ev).unwrap().dt_ns, 50_000);
         assert_eq!(g.admit(1, 0, 1_000_000, &[0.0; 3], Stage::FdiWeigher, &mut ev).unwrap().dt_ns, 1_000_000);
         assert_eq!(g.admit(2, 0, 0, &[0.0; 3], Stage::FdiWeigher, &mut ev).unwrap().dt_ns, 1_000_000, "the last good one");
+    }
+
+    /// The packet causes of a live source say what was dropped, with the number.
+    #[test]
+    fn the_packet_causes_describe_what_was_dropped() {
+        assert_eq!(BadFrameCause::LatePacket.describe(7012.0), "packet 7012 came after its sample was flown held: dropped");
+        assert_eq!(BadFrameCause::MalformedPacket.describe(2.0), "a datagram without the \"HXAD\" magic: dropped");
+        for c in BadFrameCause::ALL {
+            assert_eq!(BadFrameCause::from_code(c as u32 as f64), Some(c));
+        }
+        assert_eq!(BadFrameCause::from_code(10.0), None);
     }
 }

@@ -58,6 +58,9 @@ pub struct RunConfig {
     /// supervisor cannot come back (no state folder), and its stages die with it.
     #[serde(default)]
     pub supervisor_grace_s: Option<f64>,
+    /// A log source as the flight plan found it (`None`: the emulator's flight).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<crate::source::SourceSummary>,
 }
 
 impl RunConfig {
@@ -81,6 +84,12 @@ impl RunConfig {
 
     pub fn frames_total(&self) -> u64 {
         self.scenario.frame_count()
+    }
+
+    /// Whether the flight has a truth to judge it by (the emulator's, or a log's that
+    /// covers the flight).
+    pub fn has_truth(&self) -> bool {
+        self.source.as_ref().is_none_or(|s| s.truth)
     }
 }
 
@@ -156,5 +165,35 @@ impl Resume {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::source::{SourceKind, SourceSummary};
+
+    /// The emulator's flight has truth; a source's only when its log covered the flight.
+    #[test]
+    fn a_flight_has_truth_unless_its_source_lacks_it() {
+        let (scenario, _) = crate::scenario::Scenario::load("gto-nominal").unwrap();
+        let mut run = RunConfig {
+            run_id: "t".into(),
+            run_dir: "/tmp/t".into(),
+            pace: Pace::Fast,
+            batch_frames: 1,
+            scenario,
+            ground: crate::calibration::GroundCalibration::builtin(),
+            alignment: Alignment { r_eci_m: [0.0; 3], v_eci_mps: [0.0; 3], q_body_to_eci: [1.0, 0.0, 0.0, 0.0] },
+            rt: Default::default(),
+            cores: Vec::new(),
+            supervisor_grace_s: None,
+            source: None,
+        };
+        assert!(run.has_truth());
+        run.source = Some(SourceSummary { kind: SourceKind::Log, truth: true, ..SourceSummary::default() });
+        assert!(run.has_truth());
+        run.source = Some(SourceSummary { kind: SourceKind::Udp, truth: false, ..SourceSummary::default() });
+        assert!(!run.has_truth());
     }
 }

@@ -355,6 +355,9 @@ pub struct Scenario {
     pub process_faults: Vec<ProcessFault>,
     #[serde(default, rename = "command", skip_serializing_if = "Vec::is_empty")]
     pub commands: Vec<Command>,
+    /// Where the sensor samples come from (DESIGN §11; the emulator when absent).
+    #[serde(default, skip_serializing_if = "crate::source::SourceSpec::is_emulator")]
+    pub source: crate::source::SourceSpec,
 }
 
 fn default_rate_hz() -> u32 {
@@ -388,7 +391,7 @@ pub const RATE_RANGE_HZ: std::ops::RangeInclusive<u32> = 10..=20_000;
 impl Scenario {
     /// The tables of a scenario file and the arrays of tables.
     pub const TABLES: TableKinds =
-        TableKinds { tables: &["scheme", "sensors", "fdi", "calibration"], arrays: &["fault", "process_fault", "command"] };
+        TableKinds { tables: &["scheme", "sensors", "fdi", "calibration", "source"], arrays: &["fault", "process_fault", "command"] };
 
     /// Parses and validates a scenario text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Scenario, Vec<InputError>> {
@@ -566,6 +569,7 @@ impl Scenario {
                 }
             }
         }
+        errs.extend(self.source.validate(origin, self.faults.len()));
         errs
     }
 
@@ -599,6 +603,10 @@ impl Scenario {
             "  detection: P_FA {:e} per sample; classical isolation past {} mg for {} samples\n",
             self.fdi.false_alarm_probability, self.fdi.classical_isolation_mg, self.fdi.isolation_persistence_samples
         );
+        if !self.source.is_emulator() {
+            let from = self.source.path.as_deref().or(self.source.bind.as_deref()).unwrap_or("?");
+            out += &format!("  sensor source: {} {from} (not the emulator)\n", self.source.kind.name());
+        }
         match &self.ground_calibration {
             Some(p) => out += &format!("  ground calibration: {p}\n"),
             None => out += "  ground calibration: built-in\n",

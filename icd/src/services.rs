@@ -103,6 +103,11 @@ pub const CONTROL: ServiceSpec = ServiceSpec { max_subscribers: 8, ..stream("con
 pub const HEARTBEAT: ServiceSpec = ServiceSpec { max_publishers: 8, buffer_samples: 64, safe_overflow: true, ..stream("heartbeat", &[]) };
 pub const EVENTS: ServiceSpec = ServiceSpec { max_publishers: 8, buffer_samples: 256, ..stream("events", &[Stage::Supervisor]) };
 
+/// The supervisor's status telemetry for observers outside the graph (`supervisor top`,
+/// [`crate::status`]): safe-overflow and waking no one, so no reader can hold the
+/// supervisor up; room for a few observers at once.
+pub const STATUS: ServiceSpec = ServiceSpec { max_subscribers: 8, buffer_samples: 2, safe_overflow: true, ..stream("status", &[]) };
+
 /// Every frame stream with the stage that publishes it: the graph's topology.
 pub const STREAMS: [(Stage, &ServiceSpec); 6] = [
     (Stage::SensorEmulator, &RAW),
@@ -181,6 +186,17 @@ mod tests {
             assert_eq!(s.max_publishers, if s.topic == "events" { 8 } else { 1 });
             assert!(s.consumers.len() <= s.max_subscribers);
         }
+    }
+
+    #[test]
+    fn the_status_service_never_waits_for_an_observer_and_wakes_none() {
+        // The supervisor alone publishes; observers (8 at most) lose old statuses rather than
+        // hold it up; a status is a whole picture, so two queued are plenty.
+        assert!(STATUS.safe_overflow);
+        assert!(STATUS.woken().is_empty() && STATUS.consumers.is_empty());
+        assert_eq!((STATUS.max_publishers, STATUS.max_subscribers, STATUS.buffer_samples), (1, 8, 2));
+        assert_eq!(service_name("r1", STATUS.topic), "hexad/r1/status");
+        assert!(!STREAMS.iter().any(|(_, s)| s.topic == STATUS.topic), "not a frame stream of the graph");
     }
 }
 

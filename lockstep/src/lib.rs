@@ -25,6 +25,8 @@ use navigator::Navigator;
 use sensor_emulator::Emulator;
 use std::collections::VecDeque;
 
+pub mod replay;
+
 /// Where a flight's outputs go.
 pub trait FlightSink {
     fn on_truth(&mut self, t: &TruthFrame);
@@ -34,6 +36,8 @@ pub trait FlightSink {
     fn on_coeff(&mut self, u: &CoeffUpdate);
     /// The weigher's estimate of every frame (a campaign counts its tests and alarms).
     fn on_est(&mut self, _e: &EstFrame) {}
+    /// Every compensated frame (a replay compares them with the recorded ones).
+    fn on_comp(&mut self, _c: &CompFrame) {}
 }
 
 /// Frames each stage took in and gave out.
@@ -112,6 +116,7 @@ impl Pipeline {
             }
             self.counts.compensator.frames_out += self.comp.len() as u64;
             for c in &self.comp {
+                sink.on_comp(c);
                 self.counts.weigher.frames_in += 1;
                 self.counts.calibrator.frames_in += 1;
                 self.calibrator.push_comp(c);
@@ -129,7 +134,7 @@ impl Pipeline {
             }
             self.calibrator.drain(&mut self.updates, &mut self.events);
             for u in &self.updates {
-                if u.sensors != 0 || u.condemn != 0 {
+                if u.is_decision() {
                     self.counts.calibrator.frames_out += 1;
                 }
                 self.compensator.offer_logged(u, &mut self.events);
@@ -165,9 +170,15 @@ pub fn fly(run: &RunConfig, sink: &mut impl FlightSink) -> Counts {
 /// recorded trajectory).
 pub fn fly_from(mut emulator: Emulator, run: &RunConfig, sink: &mut impl FlightSink) -> Counts {
     let mut pipeline = Pipeline::new(run);
+    let truth_too = emulator.has_truth();
     while let Some((raw, truth)) = emulator.step() {
         pipeline.counts.emulator.frames_out += 1;
-        sink.on_truth(&truth);
+        if truth_too {
+            sink.on_truth(&truth);
+        }
+        if let Some(gap) = emulator.gap_event(raw.seq) {
+            sink.on_event(&gap);
+        }
         pipeline.step(&raw, sink);
     }
     pipeline.finish(sink);

@@ -8,11 +8,13 @@ pub mod ascent;
 pub mod imu;
 pub mod motion;
 pub mod pace;
+pub mod source;
 pub mod stand;
+pub mod udp;
 pub mod vehicle;
 
 use icd::calibration::GroundCalibration;
-use icd::frames::{RawFrame, TruthFrame};
+use icd::frames::{EventFrame, RawFrame, TruthFrame};
 use icd::run::Alignment;
 use icd::scenario::{Profile, Scenario};
 use imu::Imu;
@@ -32,11 +34,16 @@ pub fn trajectory(profile: Profile, rate_hz: u32) -> Box<dyn Trajectory> {
 }
 
 pub struct Emulator {
-    truth: Box<dyn Trajectory>,
-    imu: Imu,
+    samples: Samples,
     seq: u64,
     frames: u64,
     dt_ns: u64,
+}
+
+/// Where the samples come from: the physics through the sensor model, or a log.
+enum Samples {
+    Model { truth: Box<dyn Trajectory>, imu: Imu },
+    Log { log: std::sync::Arc<source::LogSamples>, alignment: Alignment, injection_s: Option<f64>, truth: bool },
 }
 
 /// The flight interval of sample `seq`: [t0, t1] in seconds, exactly as every flight
@@ -104,18 +111,70 @@ impl Emulator {
     /// An emulator whose truth is `truth` (a [`Recorded`] replay of the same profile and
     /// rate gives the very samples [`Emulator::new`] would).
     pub fn with_trajectory(scenario: &Scenario, ground: &GroundCalibration, truth: Box<dyn Trajectory>) -> Emulator {
-        Emulator { truth, imu: Imu::new(scenario, ground), seq: 0, frames: scenario.frame_count(), dt_ns: scenario.dt_ns() }
+        let samples = Samples::Model { truth, imu: Imu::new(scenario, ground) };
+        Emulator { samples, seq: 0, frames: scenario.frame_count(), dt_ns: scenario.dt_ns() }
     }
 
-    /// The pre-launch alignment handed to the navigator: the exact initial truth.
+    /// The samples of `scenario`'s source: the emulator's, or the log the flight plan
+    /// found (`run.source`), read again here.
+    pub fn for_run(run: &icd::run::RunConfig) -> Result<Emulator, icd::input::InputError> {
+        let Some(found) = &run.source else {
+            return Ok(Emulator::new(&run.scenario, &run.ground));
+        };
+        let log = source::LogSamples::load(std::path::Path::new(&found.path))?;
+        check_log(&run.scenario, &log, &found.path)?;
+        Ok(Emulator::from_log(&run.scenario, std::sync::Arc::new(log), found.truth))
+    }
+
+    /// An emulator that hands out a log's samples (checked with [`check_log`]); `truth`:
+    /// whether to hand out its truth too.
+    pub fn from_log(scenario: &Scenario, log: std::sync::Arc<source::LogSamples>, truth: bool) -> Emulator {
+        let pad = trajectory(scenario.profile, scenario.rate_hz);
+        let alignment = given_or_pad(scenario, pad.as_ref());
+        // Without truth there is no injection orbit to judge against.
+        let injection_s = pad.injection_s().filter(|_| truth);
+        let samples = Samples::Log { log, alignment, injection_s, truth };
+        Emulator { samples, seq: 0, frames: scenario.frame_count(), dt_ns: scenario.dt_ns() }
+    }
+
+    /// The pre-launch alignment handed to the navigator: the exact initial truth (a log:
+    /// `[source.alignment]`, else the profile's pad state).
     pub fn alignment(&self) -> Alignment {
-        let (r, v, q) = self.truth.initial();
-        Alignment { r_eci_m: r.into(), v_eci_mps: v.into(), q_body_to_eci: [q.w, q.i, q.j, q.k] }
+        match &self.samples {
+            Samples::Model { truth, .. } => pad_alignment(truth.as_ref()),
+            Samples::Log { alignment, .. } => *alignment,
+        }
     }
 
     /// End of powered flight (ascents), where the injection orbit is judged.
     pub fn injection_s(&self) -> Option<f64> {
-        self.truth.injection_s()
+        match &self.samples {
+            Samples::Model { truth, .. } => truth.injection_s(),
+            Samples::Log { injection_s, .. } => *injection_s,
+        }
+    }
+
+    /// Whether [`Emulator::step`]'s truth frames are truth (else they are not to be sent).
+    pub fn has_truth(&self) -> bool {
+        match &self.samples {
+            Samples::Model { .. } => true,
+            Samples::Log { truth, .. } => *truth,
+        }
+    }
+
+    /// The frame_gap event of a log's gap that starts at sample `seq` (value: samples
+    /// missing; value2 = 1: held from the sample before, not lost on the way).
+    pub fn gap_event(&self, seq: u64) -> Option<EventFrame> {
+        let samples = self.gap_at(seq)?;
+        Some(icd::source::gap_event(seq, self.dt_ns, samples as f64, icd::source::GAP_HELD))
+    }
+
+    /// Samples the log has no row for, starting at sample `seq` (held from the one before).
+    pub fn gap_at(&self, seq: u64) -> Option<u64> {
+        match &self.samples {
+            Samples::Model { .. } => None,
+            Samples::Log { log, .. } => log.gaps.binary_search_by_key(&seq, |g| g.first_seq).ok().map(|i| log.gaps[i].samples),
+        }
     }
 
     pub fn frames_total(&self) -> u64 {
@@ -129,10 +188,19 @@ impl Emulator {
             return None;
         }
         let seq = self.seq;
+        let (truth, imu) = match &mut self.samples {
+            Samples::Model { truth, imu } => (truth, imu),
+            Samples::Log { log, truth, .. } => {
+                self.seq += 1;
+                let raw = log.raws[seq as usize];
+                let t = if *truth { log.truths[seq as usize] } else { TruthFrame { seq, t_ns: raw.t_ns, ..TruthFrame::default() } };
+                return Some((raw, t));
+            }
+        };
         let t_ns = (seq + 1) * self.dt_ns;
         let (t0, t1) = interval_s(seq, self.dt_ns);
-        let m = self.truth.advance(t0, t1);
-        let s = self.imu.measure(t1, t1 - t0, &m.f_body_mean_mps2, &m.dtheta_body_rad);
+        let m = truth.advance(t0, t1);
+        let s = imu.measure(t1, t1 - t0, &m.f_body_mean_mps2, &m.dtheta_body_rad);
         self.seq += 1;
         let raw = RawFrame { seq, t_ns, t_emit_ns: 0, dt_ns: self.dt_ns, accel_mps2: s.accel_mps2, gyro_rad: s.gyro_rad };
         let q = m.q_body_to_eci;
@@ -155,9 +223,50 @@ impl Emulator {
     }
 }
 
+/// Where the navigation of a flight from another source than the emulator starts:
+/// `[source.alignment]`, else the profile's pad state.
+pub fn source_alignment(scenario: &Scenario) -> Alignment {
+    given_or_pad(scenario, trajectory(scenario.profile, scenario.rate_hz).as_ref())
+}
+
+fn given_or_pad(scenario: &Scenario, pad: &dyn Trajectory) -> Alignment {
+    scenario.source.alignment.unwrap_or_else(|| pad_alignment(pad))
+}
+
+fn pad_alignment(truth: &dyn Trajectory) -> Alignment {
+    let (r, v, q) = truth.initial();
+    Alignment { r_eci_m: r.into(), v_eci_mps: v.into(), q_body_to_eci: [q.w, q.i, q.j, q.k] }
+}
+
+/// What a log must hold for `scenario` to fly it: its sample interval, and as many samples
+/// as the flight has. `origin` names the log in errors.
+pub fn check_log(scenario: &Scenario, log: &source::LogSamples, origin: &str) -> Result<(), icd::input::InputError> {
+    if log.dt_ns != scenario.dt_ns() {
+        return Err(icd::input::InputError::new(
+            origin,
+            "/hexad/raw.dt_ns",
+            format!("{} ns: the scenario's rate_hz = {} wants {} ns between samples", log.dt_ns, scenario.rate_hz, scenario.dt_ns()),
+        ));
+    }
+    let (have, want) = (log.raws.len() as u64, scenario.frame_count());
+    if have < want {
+        return Err(icd::input::InputError::new(
+            origin,
+            "/hexad/raw",
+            format!(
+                "{have} samples: the scenario's duration_s = {} wants {want}; want a duration of at most {} s",
+                scenario.duration_s(),
+                have as f64 * log.dt_ns as f64 * 1e-9
+            ),
+        ));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use icd::frames::EventKind;
 
     #[test]
     fn frames_are_numbered_and_timed() {
@@ -204,5 +313,104 @@ mod tests {
         for _ in 0..1000 {
             assert_eq!(a.step(), b.step());
         }
+    }
+    fn log_of(seqs: &[u64]) -> std::sync::Arc<source::LogSamples> {
+        let raw =
+            |seq: u64| RawFrame { seq, t_ns: (seq + 1) * 2_500_000, dt_ns: 2_500_000, accel_mps2: [seq as f64; 6], ..RawFrame::default() };
+        let rows = seqs.iter().map(|&k| (format!("row {k}"), raw(k))).collect();
+        std::sync::Arc::new(source::LogSamples::from_rows("x.csv", rows, Vec::new()).unwrap())
+    }
+
+    /// A log's samples in its order, one frame_gap event at the first held sample of each
+    /// gap (value = samples missing, value2 = 1), no truth handed out, the flight's count.
+    #[test]
+    fn a_log_hands_out_its_samples_and_one_gap_event_per_gap() {
+        let (mut s, _) = Scenario::load("gto-nominal").unwrap();
+        s.duration_s = Some(6.0 * 0.0025);
+        let mut e = Emulator::from_log(&s, log_of(&[0, 1, 4, 5, 6, 7]), false);
+        assert!(!e.has_truth() && e.injection_s().is_none());
+        let mut got = Vec::new();
+        let mut events = Vec::new();
+        while let Some((raw, truth)) = e.step() {
+            assert_eq!((truth.seq, truth.t_ns, truth.r_eci_m), (raw.seq, raw.t_ns, [0.0; 3]));
+            events.extend(e.gap_event(raw.seq));
+            got.push(raw.accel_mps2[0]);
+        }
+        assert_eq!(got, [0.0, 1.0, 1.0, 1.0, 4.0, 5.0]);
+        assert_eq!(events.len(), 1);
+        assert_eq!((events[0].kind, events[0].seq, events[0].value, events[0].value2), (EventKind::FrameGap as u32, 2, 2.0, 1.0));
+        assert_eq!(events[0].t_ns, 3 * 2_500_000, "the end of the first held sample's interval");
+        // The pad alignment of the profile unless the scenario gives one: on the ground at
+        // the launch site, turning with the Earth, a unit attitude.
+        let pad = Emulator::new(&s, &GroundCalibration::builtin()).alignment();
+        assert_eq!(e.alignment(), pad);
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        assert!((norm(&pad.r_eci_m) - icd::earth::RE_M).abs() < 25e3, "{:?}", pad.r_eci_m);
+        assert!(norm(&pad.v_eci_mps) > 100.0 && norm(&pad.v_eci_mps) < 470.0, "{:?}", pad.v_eci_mps);
+        assert!((norm(&pad.q_body_to_eci) - 1.0).abs() < 1e-12);
+        let given = Alignment { r_eci_m: [7e6, 0.0, 0.0], v_eci_mps: [0.0, 7.5e3, 0.0], q_body_to_eci: [1.0, 0.0, 0.0, 0.0] };
+        s.source.alignment = Some(given);
+        assert_eq!(Emulator::from_log(&s, log_of(&[0]), false).alignment(), given);
+    }
+
+    /// The stage's own reading of a run: the emulator when the plan found no source, else
+    /// the log again (from the path the plan made absolute), with its truth when covered.
+    #[test]
+    fn a_run_gives_the_emulator_or_its_log_read_again() {
+        let (mut s, _) = Scenario::load("gto-nominal").unwrap();
+        s.duration_s = Some(2.0 * 0.0025);
+        let mut run = icd::run::RunConfig {
+            run_id: "t".into(),
+            run_dir: "/tmp/t".into(),
+            pace: icd::run::Pace::Fast,
+            batch_frames: 1,
+            scenario: s.clone(),
+            ground: GroundCalibration::builtin(),
+            alignment: Emulator::new(&s, &GroundCalibration::builtin()).alignment(),
+            rt: Default::default(),
+            cores: Vec::new(),
+            supervisor_grace_s: None,
+            source: None,
+        };
+        let mut emu = Emulator::for_run(&run).unwrap();
+        assert!(emu.has_truth() && emu.gap_at(0).is_none() && emu.gap_event(0).is_none());
+        assert_eq!(emu.injection_s(), Some(1200.0));
+        assert_eq!(emu.step(), Emulator::new(&s, &GroundCalibration::builtin()).step());
+        let csv = std::env::temp_dir().join(format!("hexad-se-run-{}.csv", std::process::id()));
+        std::fs::write(
+            &csv,
+            format!("{}\n0,2500000,2500000,1,2,3,4,5,6,0,0,0\n1,5000000,2500000,1,2,3,4,5,7,0,0,0\n", icd::source::CSV_HEADER),
+        )
+        .unwrap();
+        run.source = Some(icd::source::SourceSummary {
+            kind: icd::source::SourceKind::Log,
+            path: csv.display().to_string(),
+            samples: 2,
+            ..Default::default()
+        });
+        let got = Emulator::for_run(&run);
+        let _ = std::fs::remove_file(&csv);
+        let mut emu = got.unwrap();
+        assert!(!emu.has_truth() && emu.injection_s().is_none());
+        assert_eq!(emu.step().unwrap().0.accel_mps2, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        assert_eq!(emu.step().unwrap().0.accel_mps2[5], 7.0);
+        assert_eq!(emu.step(), None);
+        // With truth asked for and covered, the pad's injection time stays.
+        let log = log_of(&[0, 1]);
+        assert_eq!(Emulator::from_log(&s, log, true).injection_s(), Some(1200.0));
+    }
+
+    #[test]
+    fn a_log_of_another_rate_or_too_few_samples_is_refused_naming_the_log() {
+        let (mut s, _) = Scenario::load("gto-nominal").unwrap();
+        s.duration_s = Some(3.0 * 0.0025);
+        let log = log_of(&[0, 1, 2]);
+        assert!(check_log(&s, &log, "x.csv").is_ok());
+        s.duration_s = Some(4.0 * 0.0025);
+        let e = check_log(&s, &log, "x.csv").unwrap_err();
+        assert_eq!((e.file.as_str(), e.field.as_str()), ("x.csv", "/hexad/raw"));
+        s.duration_s = Some(3.0 * 0.001);
+        s.rate_hz = 1000;
+        assert_eq!(check_log(&s, &log, "x.csv").unwrap_err().field, "/hexad/raw.dt_ns");
     }
 }

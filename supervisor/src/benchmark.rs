@@ -7,6 +7,7 @@
 
 mod bare;
 mod interference;
+mod recording;
 mod table;
 
 use crate::graph::{self, GraphOptions};
@@ -21,6 +22,7 @@ use std::path::PathBuf;
 
 pub use bare::{BareRun, fly_bare};
 pub use interference::Interference;
+pub use recording::Recording;
 pub use table::{machine, render};
 
 /// Hops from the emitter to the navigator's output at the supervisor: raw, comp, est, nav.
@@ -164,6 +166,8 @@ pub struct BenchReport {
     /// `--rt strict`, each beside the quiet flight; and why a profile was left out.
     pub interference: Vec<Interference>,
     pub interference_skipped: Vec<String>,
+    /// hexad addition (issue 15): what `--record` costs in fast pace and at 1 kHz.
+    pub recording: Option<Recording>,
     pub targets: Vec<Target>,
     pub machine: String,
     pub wall_s: f64,
@@ -196,7 +200,13 @@ fn graph_position(stage: Stage) -> usize {
 /// Flies `plan` through the graph with `placement`; the supervisor's own thread is pinned
 /// for the flight and freed after.
 fn fly_graph(plan: &FlightPlan, opts: &BenchOptions, placement: Placement) -> Result<Report, String> {
+    fly_graph_with(plan, opts, placement, None)
+}
+
+/// [`fly_graph`], with the flight log written to `record` when set.
+fn fly_graph_with(plan: &FlightPlan, opts: &BenchOptions, placement: Placement, record: Option<PathBuf>) -> Result<Report, String> {
     let mut g = GraphOptions::new(opts.bin_dir.clone());
+    g.record = record;
     g.cpu_of = Stage::GRAPH.iter().filter_map(|s| placement.cpu(graph_position(*s), HOPS + 1).map(|c| (*s, c))).collect();
     pin_current_thread(placement.cpu(graph_position(Stage::Supervisor), HOPS + 1)).map_err(|e| format!("pinning: {e}"))?;
     let r = graph::fly(plan, &g).map_err(|e| e.to_string());
@@ -325,6 +335,8 @@ pub fn run(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<BenchR
     } else {
         None
     };
+    let plain_1khz = latency.iter().find(|l| l.rate_hz == 1000 && l.placement == Placement::Unpinned.name()).map(|l| l.graph_us);
+    let recording = recording::measure(opts, &fast, &graph_reports, plain_1khz.as_ref(), &mut progress)?;
     let (interference, interference_skipped) = interference::measure(opts, &mut progress)?;
     let cpu_percent = cpu.unwrap_or(Cpu {
         graph_total_at_1khz: 0.0,
@@ -333,7 +345,8 @@ pub fn run(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<BenchR
         bare_at_1khz: Vec::new(),
         graph_over_bare: 0.0,
     });
-    let targets = table::targets(&throughput, &latency, &cpu_percent, long_run.as_ref());
+    let mut targets = table::targets(&throughput, &latency, &cpu_percent, long_run.as_ref());
+    targets.extend(recording.as_ref().map(table::recording_targets).into_iter().flatten());
     Ok(BenchReport {
         schema: "hexad.bench.v1".into(),
         throughput_fps: throughput,
@@ -342,6 +355,7 @@ pub fn run(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<BenchR
         long_run,
         interference,
         interference_skipped,
+        recording,
         targets,
         machine: table::machine(),
         wall_s: started.elapsed().as_secs_f64(),

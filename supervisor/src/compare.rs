@@ -157,23 +157,16 @@ impl Comparison {
     /// For a test stand (no orbit): the calibration of the faulty sensors.
     fn stand_table(&self) -> String {
         let mut s = String::from("  no orbit on a test stand: coefficient estimates instead\n");
-        for x in self.with.sensors.iter().filter(|x| x.c0_true_mps2 != 0.0 || x.c0_est_mps2 != 0.0) {
-            s += &format!(
-                "  sensor {}: c0 true {:.4} mg, estimated {:.4} mg at the end",
-                x.id,
-                x.c0_true_mps2 / icd::MG_MPS2,
-                x.c0_est_mps2 / icd::MG_MPS2
-            );
+        for x in self.with.sensors.iter().filter(|x| x.c0_true_mps2.is_some_and(|c| c != 0.0) || x.c0_est_mps2 != 0.0) {
+            let truth = crate::report::or_dash(x.c0_true_mps2.map(|c| format!("{:.4}", c / icd::MG_MPS2)));
+            s += &format!("  sensor {}: c0 true {truth} mg, estimated {:.4} mg at the end", x.id, x.c0_est_mps2 / icd::MG_MPS2);
             if let Some(first) = self.with.coefficient_updates.iter().find(|u| u.sensors.contains(&x.id)) {
                 let i = x.id as usize - 1;
                 s += &format!("; first estimate {:.4} mg, decided at T0 + {:.2} s", first.c0_mps2[i] / icd::MG_MPS2, first.decided_t_s);
             }
             s += "\n";
         }
-        s += &format!(
-            "  final navigation error: without {:.2} m, with {:.2} m\n",
-            self.without.final_nav_error.position_m, self.with.final_nav_error.position_m
-        );
+        s += &format!("  final navigation error: without {}, with {}\n", self.without.final_error_text(), self.with.final_error_text());
         s
     }
 }

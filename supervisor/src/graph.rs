@@ -32,6 +32,7 @@ mod assembly;
 mod children;
 mod recovery;
 mod run_files;
+mod telemetry;
 
 pub use children::OFF_PATH_NICE;
 use children::{Children, log_tail};
@@ -60,6 +61,8 @@ pub struct GraphOptions {
     /// `--state`: where the flight in progress is kept for a supervisor started again
     /// (DESIGN §12); the plan's `supervisor_grace_s` must be set with it.
     pub state: Option<crate::snapshot::StateDir>,
+    /// `--record`: where the flight log goes (DESIGN §11; `crate::log_tap`).
+    pub record: Option<PathBuf>,
 }
 
 impl GraphOptions {
@@ -75,6 +78,7 @@ impl GraphOptions {
             restart: RestartPolicy::default(),
             cpu_of: Vec::new(),
             state: None,
+            record: None,
         }
     }
 }
@@ -91,6 +95,10 @@ pub enum FlightError {
     },
     Stalled(String),
     Interrupted(i32),
+    /// The flight flew, but its log (`--record`) could not be written whole.
+    Recording(String),
+    /// A live sensor source sent nothing for its `timeout_s`: the flight ends there.
+    SourceSilent(String),
     /// A stage failed more often than the restart policy allows and has no degraded mode
     /// left: the flight was stopped in order.
     Escalated {
@@ -115,6 +123,8 @@ impl std::fmt::Display for FlightError {
             }
             FlightError::Stalled(m) => write!(f, "the flight stalled: {m}"),
             FlightError::Interrupted(sig) => write!(f, "interrupted by signal {sig}"),
+            FlightError::Recording(m) => write!(f, "the flight log could not be written: {m}"),
+            FlightError::SourceSilent(m) => write!(f, "{m}: the flight ends there"),
             FlightError::Escalated { stage, cause, reason, log_tail } => {
                 write!(f, "stage {stage} {cause}, and {reason}: restart policy exceeded, flight stopped")?;
                 if !log_tail.is_empty() {
@@ -229,14 +239,42 @@ pub fn fly_to_end(plan: &FlightPlan, opts: &GraphOptions) -> (Report, Option<Fli
         Ok((bus, services))
     }) {
         Ok((bus, services)) => {
-            let outcome = supervise(plan, opts, &bus, &services, &run_json);
+            // The log's subscribers exist before any stage: no first frame is missed.
+            let tap = match start_tap(run, opts.record.as_deref()) {
+                Ok(t) => t,
+                Err(e) => {
+                    drop(services);
+                    drop(files);
+                    return not_launched(e);
+                }
+            };
+            let (report, mut error) = supervise(plan, opts, &bus, &services, &run_json);
+            finish_tap(tap, &report, &mut error);
             drop(services);
-            outcome
+            (report, error)
         }
         Err(e) => not_launched(e.into()),
     };
     drop(files);
     result
+}
+
+/// `--record`: the flight log's tap on the run's streams (none without `--record`).
+fn start_tap(run: &icd::run::RunConfig, path: Option<&Path>) -> Result<Option<crate::log_tap::LogTap>, FlightError> {
+    path.map(|p| crate::log_tap::LogTap::start(run, p)).transpose().map_err(FlightError::Recording)
+}
+
+/// Finishes the flight log with the report; a log that could not be written whole fails
+/// the flight (unless something else did first).
+fn finish_tap(tap: Option<crate::log_tap::LogTap>, report: &Report, error: &mut Option<FlightError>) {
+    let Some(tap) = tap else { return };
+    let path = tap.path().to_path_buf();
+    match tap.finish(crate::log_tap::attachments(report)) {
+        Ok(counts) => tracing::info!(path = %path.display(), written = counts.written, repeats = counts.repeats, "flight log written"),
+        Err(e) => {
+            error.get_or_insert(FlightError::Recording(e));
+        }
+    }
 }
 
 /// What went wrong with a stage, as the supervisor saw it.
@@ -303,6 +341,8 @@ struct Flight<'a> {
     /// navigation outputs.
     last_snapshot: Instant,
     last_snapshot_frames: u64,
+    /// The status telemetry for observers (`supervisor top`).
+    telemetry: telemetry::Telemetry,
 }
 
 fn supervise(
@@ -379,6 +419,21 @@ impl Flight<'_> {
             self.control.send(chunk)?;
         }
         Ok(())
+    }
+
+    /// A live source that fell silent ends the flight (DESIGN §11): not a failure a restart
+    /// mends. Its stage says so in its last event before it fails, and the failure may be
+    /// seen first — by its heartbeat or by its exit, whichever this loop reads first — so
+    /// the events are drained once more before asking.
+    fn end_if_source_silent(&mut self, stage: Stage) -> Result<(), FlightError> {
+        if stage != Stage::SensorEmulator {
+            return Ok(());
+        }
+        self.drain()?;
+        match self.recorder.source_silence() {
+            Some(silence) => Err(FlightError::SourceSilent(silence)),
+            None => Ok(()),
+        }
     }
 
     /// Takes in everything that arrived.
@@ -508,10 +563,12 @@ impl Flight<'_> {
                 last_progress.1 = Instant::now();
             }
             if let Some(stage) = self.health.failed(&self.live) {
+                self.end_if_source_silent(stage)?;
                 return Err(FlightError::Transport(format!("stage {stage} reported a failure")));
             }
             self.note_slowness();
             self.save_state(false);
+            self.publish_status(icd::status::FlightPhase::Flying);
             let now = Instant::now();
             let healthy = self.hung.is_empty() && self.health.silent(&self.live, now, crate::service::HEALTHY_SILENCE).is_empty();
             let (navigated, isolated) = (self.recorder.navigated(), self.recorder.last_nav().map_or(0, |n| n.isolated));
@@ -534,7 +591,8 @@ impl Flight<'_> {
                     where_.join("; ")
                 )));
             }
-            if n >= total && self.recorder.truths() >= total && self.health.all_at_least(&self.live, StageState::Done) {
+            let truths_in = !self.plan.run.has_truth() || self.recorder.truths() >= total;
+            if n >= total && truths_in && self.health.all_at_least(&self.live, StageState::Done) {
                 return Ok(());
             }
         }
@@ -546,6 +604,8 @@ impl Flight<'_> {
         let phase =
             if ended_by.is_none() { "stopping: the flight is over".to_string() } else { "stopping: the flight ended early".to_string() };
         self.service.stopping(&self.status_line(&phase));
+        // Observers detach now, before the run's files go.
+        self.publish_status(icd::status::FlightPhase::Over);
         // CPU over the flight, before the stages exit: each stage's current process from
         // Go (or from its restart), and the supervisor's own thread.
         let (go_at, at_go, supervisor_at_go) = &self.cpu_at_go;
@@ -574,8 +634,14 @@ impl Flight<'_> {
         }
         // A flight that ended early does not wait for its stages to finish their frames.
         self.children.stop(if error.is_none() { Duration::from_secs(5) } else { Duration::from_millis(200) });
+        self.let_observers_go();
         let late = (|| -> Result<(), BusError> {
             self.ev_in.drain(|e| self.recorder.on_numbered_event(e))?;
+            // A take-over that failed before a stage answered its event replay: what came
+            // from it is judged now, not left out.
+            for s in Stage::GRAPH {
+                self.recorder.events_replayed(s);
+            }
             self.coeff_in.drain(|u| self.recorder.on_coeff(u))?;
             Ok(())
         })();

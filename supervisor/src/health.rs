@@ -180,6 +180,11 @@ impl Health {
         self.last.get(&stage).map(|(h, _)| h)
     }
 
+    /// When the supervisor last heard `stage`.
+    pub fn heard_at(&self, stage: Stage) -> Option<Instant> {
+        self.last.get(&stage).map(|(_, t)| *t)
+    }
+
     pub fn state(&self, stage: Stage) -> Option<StageState> {
         self.heartbeat(stage).map(|h| StageState::from_code(h.state))
     }
@@ -275,6 +280,24 @@ mod tests {
 
     fn silence(stage: Stage, cpu_share: Option<f64>) -> Silence {
         Silence { stage, silent: Duration::from_millis(600), cpu_share }
+    }
+
+    #[test]
+    fn a_stage_is_heard_when_its_heartbeat_came_and_only_from_the_process_expected() {
+        let mut h = Health::default();
+        let t0 = Instant::now();
+        assert_eq!(h.heard_at(Stage::Navigator), None);
+        let beat = Heartbeat { stage: Stage::Navigator as u32, pid: 7, ..Heartbeat::default() };
+        h.on(&beat, t0);
+        assert_eq!(h.heard_at(Stage::Navigator), Some(t0));
+        assert_eq!(h.heard_at(Stage::Compensator), None);
+        // Restarted as pid 8: a late beat of the old process is not news.
+        h.expect(Stage::Navigator, 8);
+        h.on(&beat, t0 + Duration::from_millis(50));
+        assert_eq!(h.heard_at(Stage::Navigator), None);
+        let later = t0 + Duration::from_millis(60);
+        h.on(&Heartbeat { pid: 8, ..beat }, later);
+        assert_eq!(h.heard_at(Stage::Navigator), Some(later));
     }
 
     #[test]
@@ -474,5 +497,121 @@ mod tests {
         h.on(&beat(Stage::Calibrator, StageState::Failed, 0), Instant::now());
         assert_eq!(h.failed(&Stage::GRAPH), Some(Stage::Calibrator));
         assert!(!h.all_at_least(&[Stage::Calibrator], StageState::Starting));
+    }
+
+    /// A heartbeat of `stage` at `t_ms` on the stages' clock, 400 Hz: `inputs` frames taken
+    /// in so far, `old` of them old, `misses` deadlines missed of the frames done.
+    fn beat_at(stage: Stage, t_ms: u64, inputs: u64, old: u64, misses: u64) -> Heartbeat {
+        Heartbeat {
+            t_mono_ns: t_ms * 1_000_000,
+            input_frames: inputs,
+            input_frames_old: old,
+            deadline_misses: misses,
+            ..beat(stage, StageState::Running, t_ms * 2 / 5)
+        }
+    }
+
+    /// The windows close once SLOW_WINDOW (200 ms) has passed since they opened, by the
+    /// stages' own clocks — not at 199 ms; a stage whose beat did not come again keeps the
+    /// window it had; one that took in no input has no old-input share (not 0/0).
+    #[test]
+    fn windows_close_after_the_slow_window_and_only_on_a_new_beat() {
+        let t0 = Instant::now();
+        let mut h = Health::default();
+        let (c, w) = (Stage::Compensator, Stage::FdiWeigher);
+        h.on(&beat_at(c, 0, 0, 0, 0), t0);
+        h.on(&beat_at(w, 0, 0, 0, 0), t0);
+        assert!(h.close_windows(), "the first close opens the windows");
+        h.on(&beat_at(c, 199, 79, 10, 0), t0);
+        h.on(&beat_at(w, 199, 0, 0, 0), t0);
+        assert!(!h.close_windows(), "199 ms is not a window");
+        assert_eq!(h.window(c), None);
+        h.on(&beat_at(c, 200, 80, 12, 0), t0);
+        h.on(&beat_at(w, 200, 0, 0, 0), t0);
+        assert!(h.close_windows());
+        assert_eq!(h.window(c), Some(Window { old_input_share: Some(12.0 / 80.0), miss_share: 0.0 }));
+        assert_eq!(h.window(w), Some(Window { old_input_share: None, miss_share: 0.0 }), "no input: no share");
+        // Only the compensator beats again: the weigher's window stays the one it had.
+        h.on(&beat_at(w, 200, 40, 40, 0), t0);
+        h.on(&beat_at(c, 400, 160, 12, 0), t0);
+        assert!(h.close_windows());
+        assert_eq!(h.window(c), Some(Window { old_input_share: Some(0.0), miss_share: 0.0 }));
+        assert_eq!(h.window(w), Some(Window { old_input_share: None, miss_share: 0.0 }), "no new beat: the window it had");
+    }
+
+    /// SLOW_MISS_SHARE and SLOW_OLD_SHARE are what a stage may do, not yet slowness: the
+    /// emitter with exactly 25 % late (20 of 80) is not slow, 21 of 80 is; the compensator
+    /// adding exactly 30 % old (24 of 80) over the emitter's fresh frames is not, 25 is.
+    #[test]
+    fn the_slow_shares_are_allowed_and_a_frame_more_is_slow() {
+        let among = [Stage::SensorEmulator, Stage::Compensator];
+        for (late, old, slow) in [(20, 24, false), (21, 25, true)] {
+            let t0 = Instant::now();
+            let mut h = Health::default();
+            for (t, late, old) in [(0, 0, 0), (200, late, old)] {
+                h.on(&beat_at(Stage::SensorEmulator, t, 0, 0, late), t0);
+                h.on(&beat_at(Stage::Compensator, t, t * 2 / 5, old, 0), t0);
+                h.close_windows();
+            }
+            let signs = h.slow(&among);
+            assert_eq!(signs[0].1.is_some(), slow, "{late} of 80 late: {signs:?}");
+            assert_eq!(signs[1].1.is_some(), slow, "{old} of 80 old: {signs:?}");
+        }
+    }
+
+    /// The calibrator's coefficients carry no sample: the compensator is judged against the
+    /// emitter alone, though the calibrator feeds it (and is itself late), and it is not
+    /// spared as inheriting the calibrator's delay — the calibrator, whose own inputs come
+    /// from the compensator, is the one spared.
+    #[test]
+    fn the_calibrators_coefficients_are_no_input_delay() {
+        let t0 = Instant::now();
+        let mut h = Health::default();
+        let among = [Stage::SensorEmulator, Stage::Compensator, Stage::Calibrator];
+        for (t, comp_old, cal_old) in [(0, 0, 0), (200, 28, 56)] {
+            h.on(&beat_at(Stage::SensorEmulator, t, 0, 0, 0), t0);
+            h.on(&beat_at(Stage::Compensator, t, t * 2 / 5, comp_old, 0), t0);
+            h.on(&beat_at(Stage::Calibrator, t, t * 2 / 5, cal_old, 0), t0);
+            h.close_windows();
+        }
+        let signs = h.slow(&among);
+        assert!(matches!(signs[1], (Stage::Compensator, Some(SlowSign::OldInputs { share })) if (share - 0.35).abs() < 1e-12), "{signs:?}");
+        assert_eq!(signs[2], (Stage::Calibrator, None), "it inherits the compensator's delay: {signs:?}");
+    }
+
+    /// A stage is judged by the old share it adds to its producer's, not by its own: a
+    /// weigher taking in 40 % old frames from a compensator that took in 20 % old adds 20 %
+    /// (allowed); one at 56 % adds 36 % (slow, and that is the share it is named with).
+    #[test]
+    fn a_stage_is_judged_by_the_old_share_it_adds_to_its_producers() {
+        let among = [Stage::SensorEmulator, Stage::Compensator, Stage::FdiWeigher];
+        for (weigher_old, added) in [(32, None), (45, Some(0.3625))] {
+            let t0 = Instant::now();
+            let mut h = Health::default();
+            for (t, comp_old, weigher_old) in [(0, 0, 0), (200, 16, weigher_old)] {
+                h.on(&beat_at(Stage::SensorEmulator, t, 0, 0, 0), t0);
+                h.on(&beat_at(Stage::Compensator, t, t * 2 / 5, comp_old, 0), t0);
+                h.on(&beat_at(Stage::FdiWeigher, t, t * 2 / 5, weigher_old, 0), t0);
+                h.close_windows();
+            }
+            let signs = h.slow(&among);
+            assert_eq!(signs[1], (Stage::Compensator, None), "20 % old over fresh frames: {signs:?}");
+            let share = match signs[2] {
+                (Stage::FdiWeigher, Some(SlowSign::OldInputs { share })) => Some(share),
+                (Stage::FdiWeigher, None) => None,
+                _ => panic!("{signs:?}"),
+            };
+            assert_eq!(share.is_some(), added.is_some(), "{weigher_old} of 80 old: {signs:?}");
+            if let (Some(share), Some(added)) = (share, added) {
+                assert!((share - added).abs() < 1e-12, "{signs:?}");
+            }
+        }
+    }
+
+    /// What the operator reads: the share in whole per cent and what it means.
+    #[test]
+    fn a_slow_sign_says_its_share_and_what_it_means() {
+        assert_eq!(SlowSign::OldInputs { share: 0.75 }.to_string(), "75 % more of its inputs than its producers' were old when taken in");
+        assert_eq!(SlowSign::LateEmission { share: 29.0 / 80.0 }.to_string(), "36 % of its samples went out late");
     }
 }

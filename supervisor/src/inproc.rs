@@ -37,10 +37,10 @@ fn stage_thread(work: impl FnOnce() -> Counts + Send + 'static) -> thread::JoinH
     })
 }
 
-/// Flies the scenario of `run` in this process; returns the recorder and each stage's counters.
-pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
+/// Flies the scenario of `run` with the samples of `emu` in this process; returns the
+/// recorder and each stage's counters.
+pub fn fly(run: &RunConfig, emu: Emulator) -> (FlightRecorder, Vec<Counts>) {
     let batch = run.batch_frames.max(1) as usize;
-    let emu = Emulator::new(&run.scenario, &run.ground);
     let mut recorder = FlightRecorder::new(run, emu.injection_s());
     let (raw_tx, raw_rx) = bounded::<Vec<RawFrame>>(CHANNEL_SLICES);
     let (truth_tx, truth_rx) = bounded::<Vec<TruthFrame>>(CHANNEL_SLICES);
@@ -54,21 +54,30 @@ pub fn fly(run: &RunConfig) -> (FlightRecorder, Vec<Counts>) {
     let (coeff_tx, coeff_rx) = crossbeam_channel::unbounded::<Vec<CoeffUpdate>>();
     let (ev_tx, ev_rx) = bounded::<Vec<EventFrame>>(1024);
 
+    let ev = ev_tx.clone();
     let emulator = stage_thread(move || {
         let mut emu = emu;
+        let truth_too = emu.has_truth();
         let mut c = ProcessCounters::default();
         loop {
             let mut raws = Vec::with_capacity(batch);
             let mut truths = Vec::with_capacity(batch);
+            let mut events = Vec::new();
             while raws.len() < batch {
                 let Some((r, t)) = emu.step() else { break };
+                events.extend(emu.gap_event(r.seq));
                 raws.push(r);
-                truths.push(t);
+                if truth_too {
+                    truths.push(t);
+                }
             }
             if raws.is_empty() {
                 break;
             }
             c.frames_out += raws.len() as u64;
+            if !events.is_empty() && ev.send(events).is_err() {
+                break;
+            }
             if raw_tx.send(raws).is_err() || truth_tx.send(truths).is_err() {
                 break;
             }
@@ -213,8 +222,8 @@ fn calibrate(
             let _ = events_tx.send(events);
         }
         if !updates.is_empty() {
-            c.frames_out += updates.iter().filter(|u| u.sensors != 0 || u.condemn != 0).count() as u64;
-            let real: Vec<_> = updates.iter().filter(|u| u.sensors != 0 || u.condemn != 0).copied().collect();
+            let real: Vec<_> = updates.iter().filter(|u| u.is_decision()).copied().collect();
+            c.frames_out += real.len() as u64;
             if !real.is_empty() {
                 let _ = recorder_tx.send(real);
             }

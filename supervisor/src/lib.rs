@@ -4,6 +4,8 @@
 //! * [`plan`] — scenario + options → the run configuration every stage starts from.
 //! * [`graph`] — one OS process per stage over iceoryx2: spawn, start, watch, stop, clean.
 //! * [`inproc`] — the same stages as threads over crossbeam channels.
+//! * [`replay`] — `supervisor replay`: a flight log re-flown in lockstep, compared frame by frame.
+//! * [`log_tap`] — `--record`: every stream of the graph into the flight log (MCAP).
 //! * [`health`] — heartbeats: states, silence, deadline misses.
 //! * [`record`] — the flight recorder both feed; [`report`] — report.json and its tables.
 //! * [`drill`] — fault-injection drills and their verdicts.
@@ -12,11 +14,12 @@
 //! * [`compare`] — without and with in-flight calibration, beside the paper's tables.
 //! * [`plot`] — estimated against true coefficients over time (PNG).
 //! * [`restart`] — the restart policy (pure state machine).
+//! * [`top`] — `supervisor top`: a live terminal monitor of a running graph (its status telemetry).
 //! * [`benchmark`] — `supervisor bench`: the graph against the in-process pipeline and the
 //!   bare iceoryx2 chain.
 //!
-//! Flight and ground apart (DESIGN §1, §12): `benchmark`, `campaign`, `compare`, `drill` and
-//! `plot` are ground tools, behind the default feature `ground`; the target's build
+//! Flight and ground apart (DESIGN §1, §12): `benchmark`, `campaign`, `compare`, `drill`,
+//! `plot` and `top` are ground tools, behind the default feature `ground`; the target's build
 //! (`--no-default-features`) is the launcher, health, restarts, recovery, recorder, report,
 //! sd_notify and the real-time profile alone, and links no plotting or campaign code.
 
@@ -31,15 +34,22 @@ pub mod drill;
 pub mod graph;
 pub mod health;
 pub mod inproc;
+#[cfg(feature = "ground")]
+pub mod log_export;
+pub mod log_tap;
 pub mod plan;
 #[cfg(feature = "ground")]
 pub mod plot;
 pub mod record;
+#[cfg(feature = "ground")]
+pub mod replay;
 pub mod report;
 pub mod restart;
 pub mod service;
 pub mod snapshot;
 pub mod target;
+#[cfg(feature = "ground")]
+pub mod top;
 
 use plan::FlightPlan;
 use report::Report;
@@ -58,7 +68,7 @@ pub enum Transport {
 /// Flies a plan with the stages called in sequence on one thread (`lockstep`) and reports.
 pub fn fly_lockstep(plan: &FlightPlan) -> Report {
     let mut recorder = record::FlightRecorder::new(&plan.run, plan.injection_s);
-    let counts = lockstep::fly(&plan.run, &mut recorder);
+    let counts = lockstep::fly_from(plan.emulator(), &plan.run, &mut recorder);
     recorder.report(&record::lockstep_counters(&counts), LOCKSTEP, in_process_notes(plan))
 }
 
@@ -76,6 +86,6 @@ pub const LOCKSTEP: &str = "in-process, one thread (lockstep)";
 
 /// Flies a plan in process and reports.
 pub fn fly_inproc(plan: &FlightPlan) -> Report {
-    let (recorder, counts) = inproc::fly(&plan.run);
+    let (recorder, counts) = inproc::fly(&plan.run, plan.emulator());
     recorder.report(&counts, "in-process (crossbeam)", in_process_notes(plan))
 }

@@ -8,7 +8,11 @@ use icd::scenario::{DEFAULT_SCENARIO, InputError, Scenario};
 use std::path::PathBuf;
 use std::process::ExitCode;
 #[cfg(feature = "ground")]
-use supervisor::compare::{self, CASES, Comparison};
+mod ground_cli;
+#[cfg(feature = "ground")]
+use ground_cli::*;
+#[cfg(feature = "ground")]
+use supervisor::compare::CASES;
 use supervisor::graph::{self, GraphOptions};
 use supervisor::plan::FlightPlan;
 use supervisor::report::Report;
@@ -54,6 +58,36 @@ enum TransportArg {
     Lockstep,
 }
 
+#[cfg(feature = "ground")]
+#[derive(Clone, Copy, ValueEnum, PartialEq)]
+enum FromArg {
+    Raw,
+    Comp,
+    Est,
+}
+
+#[cfg(feature = "ground")]
+#[derive(Clone, Copy, ValueEnum, PartialEq)]
+enum CalibratorArg {
+    Rerun,
+    Recorded,
+}
+
+#[cfg(feature = "ground")]
+#[derive(Subcommand)]
+enum LogCommand {
+    /// Channels, message counts, time span and gaps of a flight log; a log whose flight
+    /// was killed is read up to its last whole chunk, and said to be unfinished.
+    Info { file: PathBuf },
+    /// The raw sensor outputs of a flight log as CSV (the header of DESIGN §11's log
+    /// source), to stdout or --out: what `[source] kind = "log"` reads back bit for bit.
+    Csv {
+        file: PathBuf,
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Launch the graph, fly a scenario, print a summary, write report.json and report.md.
@@ -77,6 +111,44 @@ enum Command {
         /// and clean up.
         #[arg(long, value_name = "SECONDS", default_value_t = 5.0)]
         supervisor_grace_s: f64,
+        /// Record every stream of the flight to OUT/flight.mcap (MCAP: opens in Foxglove,
+        /// Lichtblick, PlotJuggler; `supervisor log info` tells what it holds).
+        #[arg(long)]
+        record: bool,
+    },
+    #[cfg(feature = "ground")]
+    /// Re-fly a flight log (`run --record`) through the stages downstream of one of its
+    /// streams, in lockstep, and compare every frame with the recorded one: report.json
+    /// (`replay_of`, `first_difference`) and replay.mcap (/hexad/… recorded, /replay/…
+    /// replayed) in --out. Exit 1 when the replay differs.
+    Replay {
+        /// The flight log.
+        file: PathBuf,
+        /// The recorded stream fed in: the stages after it are re-flown.
+        #[arg(long, value_enum, default_value = "raw")]
+        from: FromArg,
+        /// The calibrator re-run (its updates fed back as in flight) or its recorded
+        /// messages used.
+        #[arg(long, value_enum, default_value = "rerun")]
+        calibrator: CalibratorArg,
+        /// Where report.json and replay.mcap go (default: `replay/` beside the log).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    #[cfg(feature = "ground")]
+    /// Flight logs (the flight.mcap of `run --record`).
+    Log {
+        #[command(subcommand)]
+        command: LogCommand,
+    },
+    #[cfg(feature = "ground")]
+    /// Live terminal monitor of a running graph: stages, sensors, navigation, latest events,
+    /// from the supervisor's status telemetry (read-only: it never slows or blocks a stream).
+    /// q or Ctrl-C detaches.
+    Top {
+        /// A run id (a folder under HEXAD_RUNS_DIR, /tmp/hexad by default) or a run folder;
+        /// none: the one flight running.
+        run: Option<String>,
     },
     #[cfg(feature = "ground")]
     /// Fly a scenario twice — classical scheme, then proposed — and print the paper-style
@@ -206,6 +278,7 @@ fn fly(
     log_dir: PathBuf,
     quiet: bool,
     state: Option<supervisor::snapshot::StateDir>,
+    record: Option<PathBuf>,
 ) -> (Report, Option<String>) {
     match transport {
         TransportArg::Inproc => (supervisor::fly_inproc(plan), None),
@@ -215,6 +288,7 @@ fn fly(
             opts.log_dir = Some(log_dir);
             opts.progress = !quiet;
             opts.state = state;
+            opts.record = record;
             let (report, error) = graph::fly_to_end(plan, &opts);
             (report, error.map(|e| format!("flight {} not completed: {e}", plan.run.scenario.name)))
         }
@@ -238,212 +312,6 @@ fn state_dir(dir: PathBuf, grace_s: f64, common: &Common) -> Result<supervisor::
         return Err(bad(format!("--state {}: cannot be made: {e}", dir.display())));
     }
     Ok(supervisor::snapshot::StateDir { dir })
-}
-
-#[cfg(feature = "ground")]
-/// Flies a scenario under both schemes. A flight that ends early is reported in
-/// `<out>/report-<scenario>-<side>.json` before the command gives up (exit 1).
-fn compare(s: &Scenario, dir: Option<&std::path::Path>, c: &Common, out: &std::path::Path) -> Result<Comparison, ExitCode> {
-    let (without, with) = compare::pair(s);
-    let mut reports = Vec::new();
-    for (side, scn) in [("without", without), ("with", with)] {
-        let plan = FlightPlan::new(scn, dir, c.pace()).map_err(|e| bad_input(&e))?;
-        let (report, error) = fly(&plan, c.transport, out.join("logs").join(format!("{}-{side}", s.name)), c.quiet, None);
-        if let Some(e) = error {
-            eprintln!("error: {e}");
-            let path = out.join(format!("report-{}-{side}.json", s.name));
-            if write_json(&path, &serde_json::to_value(&report).unwrap_or_default()).is_ok() {
-                eprintln!("  what flew: {}", path.display());
-            }
-            return Err(ExitCode::from(1));
-        }
-        reports.push(report);
-    }
-    let with = reports.pop().expect("two flights");
-    let without = reports.pop().expect("two flights");
-    Ok(Comparison { without, with })
-}
-
-#[cfg(feature = "ground")]
-/// Coefficient plots of a calibrated flight: a line per file written, or why none was.
-fn plots(with: &Report, out: &std::path::Path, stem: &str) -> Vec<String> {
-    match supervisor::plot::coefficient_plots(with, out, stem) {
-        Ok(files) => files.iter().map(|f| format!("plot: {}", f.display())).collect(),
-        Err(e) => {
-            tracing::warn!("{e}");
-            vec![format!("no plot: {e}")]
-        }
-    }
-}
-
-#[cfg(feature = "ground")]
-fn drill_command(names: &[String], list: bool, out: Option<PathBuf>, pace: Pace) -> ExitCode {
-    use supervisor::drill::{self, Drill, DrillKind};
-    let catalogue = drill::catalogue();
-    if list {
-        for d in &catalogue {
-            println!("{}", d.name);
-        }
-        return ExitCode::SUCCESS;
-    }
-    // Named drills, then scenario files as drills of their own.
-    let mut chosen: Vec<Drill> = Vec::new();
-    let mut custom: Vec<(String, Scenario)> = Vec::new();
-    for n in names {
-        if let Some(d) = catalogue.iter().find(|d| &d.name == n) {
-            chosen.push(d.clone());
-        } else if n.ends_with(".toml") || std::path::Path::new(n).exists() {
-            match Scenario::load(n) {
-                Ok((s, _)) => custom.push((n.clone(), s)),
-                Err(e) => return bad_input(&e),
-            }
-        } else {
-            eprintln!("error: {n}: not a drill (supervisor drill --list names them) nor a scenario file");
-            return ExitCode::from(2);
-        }
-    }
-    if names.is_empty() {
-        chosen = catalogue;
-    }
-    let out = match prepare_out(out.unwrap_or_else(|| default_out("drills"))) {
-        Ok(o) => o,
-        Err(code) => return code,
-    };
-    bus::signals::install();
-    let opts = {
-        let mut o = GraphOptions::new(graph::default_bin_dir());
-        o.log_dir = Some(out.join("logs"));
-        o
-    };
-    let needs_base = chosen.iter().any(|d| matches!(d.kind, DrillKind::Process { .. } | DrillKind::KeepsDying { .. }));
-    let undisturbed = if needs_base {
-        let plan = match Scenario::parse(&drill::undisturbed_scenario(), "drill").and_then(|s| FlightPlan::new(s, None, Pace::Fast)) {
-            Ok(p) => p,
-            Err(e) => return bad_input(&e),
-        };
-        match graph::fly(&plan, &opts) {
-            Ok(r) => r.injection.as_ref().map_or(f64::NAN, |i| i.error.apogee_km),
-            Err(e) => {
-                eprintln!("error: the undisturbed flight failed: {e}");
-                return ExitCode::from(1);
-            }
-        }
-    } else {
-        f64::NAN
-    };
-    let mut verdicts = Vec::new();
-    for d in &chosen {
-        if bus::signals::terminated() {
-            break;
-        }
-        let v = drill::run(d, &opts, undisturbed);
-        println!("{} {:<34} {}", if v.passed { "PASS" } else { "FAIL" }, v.name, v.summary);
-        verdicts.push(v);
-    }
-    for (file, s) in custom {
-        let v = drill::run_scenario(&file, s, pace, &opts);
-        println!("{} {:<34} {}", if v.passed { "PASS" } else { "FAIL" }, v.name, v.summary);
-        verdicts.push(v);
-    }
-    let passed = verdicts.iter().filter(|v| v.passed).count();
-    println!("\n{passed} of {} drills passed", verdicts.len());
-    for v in verdicts.iter().filter(|v| !v.passed) {
-        println!("  failed: {}", v.name);
-    }
-    let json = serde_json::Value::Array(verdicts.iter().map(|v| v.json()).collect());
-    if let Err(code) = write_json(&out.join("drills.json"), &json) {
-        return code;
-    }
-    println!("  drills: {}", out.join("drills.json").display());
-    if passed == verdicts.len() && !bus::signals::terminated() { ExitCode::SUCCESS } else { ExitCode::from(1) }
-}
-
-#[cfg(feature = "ground")]
-fn bench_command(out: Option<PathBuf>, quick: bool) -> ExitCode {
-    use supervisor::benchmark::{self, BenchOptions};
-    let out = match prepare_out(out.unwrap_or_else(|| default_out("bench"))) {
-        Ok(o) => o,
-        Err(code) => return code,
-    };
-    bus::signals::install();
-    let bin_dir = graph::default_bin_dir();
-    let opts = if quick { BenchOptions::quick(bin_dir) } else { BenchOptions::full(bin_dir) };
-    let report = match benchmark::run(&opts, |what| eprintln!("bench: {what}")) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: the benchmark could not be completed: {e}");
-            return ExitCode::from(1);
-        }
-    };
-    print!("{}", benchmark::render(&report));
-    let json = match serde_json::to_value(&report) {
-        Ok(j) => j,
-        Err(e) => {
-            eprintln!("error: bench.json: {e}");
-            return ExitCode::from(1);
-        }
-    };
-    if let Err(code) = write_json(&out.join("bench.json"), &json) {
-        return code;
-    }
-    println!("  bench: {}", out.join("bench.json").display());
-    ExitCode::SUCCESS
-}
-
-#[cfg(feature = "ground")]
-fn campaign_command(
-    merge: Option<CampaignCommand>,
-    file: Option<PathBuf>,
-    out: Option<PathBuf>,
-    shard: Option<String>,
-    jobs: Option<usize>,
-    run: Option<u32>,
-    quiet: bool,
-) -> ExitCode {
-    use supervisor::campaign::command::{self, Failure};
-    bus::signals::install();
-    let result = match (merge, file) {
-        (Some(CampaignCommand::Merge { dirs, out }), _) => match prepare_out(out.unwrap_or_else(|| default_out("campaign-merged"))) {
-            Ok(out) => command::merge(&dirs, &out),
-            Err(code) => return code,
-        },
-        (None, Some(file)) => {
-            let stem = file.file_stem().map_or("campaign".into(), |s| s.to_string_lossy().to_string());
-            match prepare_out(out.unwrap_or_else(|| default_out(&format!("campaign-{stem}")))) {
-                Ok(out) => command::run(&command::Options { file, out, shard, jobs, run, quiet }),
-                Err(code) => return code,
-            }
-        }
-        (None, None) => Err(Failure::BadInput(vec!["supervisor campaign: want a campaign FILE.toml, or `merge DIR… --out DIR`".into()])),
-    };
-    match result {
-        Ok(text) => {
-            print!("{text}");
-            ExitCode::SUCCESS
-        }
-        Err(Failure::BadInput(errors)) => {
-            for e in errors {
-                eprintln!("error: {e}");
-            }
-            ExitCode::from(2)
-        }
-        Err(Failure::NotFlown(why)) => {
-            eprintln!("error: {why}");
-            ExitCode::from(1)
-        }
-    }
-}
-
-#[cfg(feature = "ground")]
-fn write_json(path: &std::path::Path, value: &serde_json::Value) -> Result<(), ExitCode> {
-    let write = || -> std::io::Result<()> {
-        std::fs::create_dir_all(path.parent().unwrap_or(std::path::Path::new(".")))?;
-        std::fs::write(path, serde_json::to_string_pretty(value).map_err(std::io::Error::other)? + "\n")
-    };
-    write().map_err(|e| {
-        eprintln!("error: {}: cannot write: {e}", path.display());
-        ExitCode::from(1)
-    })
 }
 
 /// The real-time profile of a graph flight: checked (exit 2 for what `strict` cannot have,
@@ -523,8 +391,7 @@ fn default_out(name: &str) -> PathBuf {
 
 fn write_report(out: &std::path::Path, report: &Report) -> std::io::Result<()> {
     std::fs::create_dir_all(out)?;
-    let json = serde_json::to_string_pretty(report).map_err(std::io::Error::other)?;
-    std::fs::write(out.join("report.json"), json + "\n")?;
+    std::fs::write(out.join("report.json"), report.json_text())?;
     std::fs::write(out.join("report.md"), report.markdown())
 }
 
@@ -622,7 +489,42 @@ fn main() -> ExitCode {
             },
             Err(e) => bad_input(&e),
         },
-        Command::Run { scenario, common, rt, state, supervisor_grace_s } => {
+        #[cfg(feature = "ground")]
+        Command::Replay { file, from, calibrator, out } => replay_command(&file, from, calibrator, out),
+        #[cfg(feature = "ground")]
+        Command::Log { command: LogCommand::Info { file } } => match flight_log::FlightLog::open(&file) {
+            Ok(log) => {
+                print!("{}", log.info().text(&file));
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
+        #[cfg(feature = "ground")]
+        Command::Top { run } => match supervisor::top::pick(&supervisor::plan::runs_root(), run.as_deref()) {
+            Ok(run) => match supervisor::top::run(run) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::FAILURE
+                }
+            },
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
+        #[cfg(feature = "ground")]
+        Command::Log { command: LogCommand::Csv { file, out } } => match supervisor::log_export::raw_csv(&file, out.as_deref()) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
+        Command::Run { scenario, common, rt, state, supervisor_grace_s, record } => {
             let (s, dir) = match load(&scenario, common.seed) {
                 Ok(x) => x,
                 Err(e) => return bad_input(&e),
@@ -646,7 +548,16 @@ fn main() -> ExitCode {
                 Err(code) => return code,
             };
             bus::signals::install();
-            let (report, error) = fly(&plan, common.transport, out.join("logs"), common.quiet, state);
+            if plan.is_live() && common.transport != TransportArg::Graph {
+                eprintln!("error: {scenario}: source.kind = \"udp\": live packets feed the process graph only (--transport graph)");
+                return ExitCode::from(2);
+            }
+            if record && common.transport != TransportArg::Graph {
+                eprintln!("error: --record: records the streams of the process graph (--transport graph)");
+                return ExitCode::from(2);
+            }
+            let record = record.then(|| out.join("flight.mcap"));
+            let (report, error) = fly(&plan, common.transport, out.join("logs"), common.quiet, state, record.clone());
             // Every flight writes its report, also one that ended early.
             if let Err(e) = write_report(&out, &report) {
                 eprintln!("error: {}: cannot write the report: {e}", out.display());
@@ -659,6 +570,9 @@ fn main() -> ExitCode {
             }
             print!("{}", report.summary());
             println!("  report: {}", out.join("report.json").display());
+            if let Some(path) = record {
+                println!("  flight log: {}", path.display());
+            }
             ExitCode::SUCCESS
         }
     }

@@ -11,6 +11,11 @@ use icd::stage::Stage;
 use icd::{ACCELS, MG_MPS2};
 use nalgebra::Vector3;
 
+mod latest;
+mod numbering;
+
+use numbering::EventNumbering;
+
 /// Serializable whole (DESIGN §12): a supervisor keeps it in its state folder, and the
 /// one started again takes the flight up from it.
 #[derive(serde::Serialize, serde::Deserialize)]
@@ -58,10 +63,9 @@ pub struct FlightRecorder {
     not_finite_said: std::collections::BTreeSet<&'static str>,
     #[serde(with = "crate::snapshot::instant")]
     started: std::time::Instant,
-    /// The process graph's numbered events: per raising stage, the number expected next
-    /// (a repeat of a replay is dropped, a gap said).
+    /// The process graph's numbered events (a repeat of a replay is dropped, a gap said).
     #[serde(default)]
-    next_event_number: std::collections::BTreeMap<u32, u32>,
+    numbering: EventNumbering,
 }
 
 /// What the navigation outputs of one outage were like (realtime pace).
@@ -85,6 +89,20 @@ fn fnv(mut h: u64, x: f64) -> u64 {
         h = h.wrapping_mul(FNV_PRIME);
     }
     h
+}
+
+impl FinalNav {
+    /// A navigation output as the report tells it (and the status telemetry): its
+    /// altitude, speed and osculating elements.
+    pub fn of(n: &NavFrame) -> FinalNav {
+        FinalNav {
+            seq: n.seq,
+            t_s: n.t_ns as f64 * 1e-9,
+            altitude_km: (Vector3::from(n.r_eci_m).norm() - icd::earth::RE_M) / 1e3,
+            speed_mps: Vector3::from(n.v_eci_mps).norm(),
+            elements: FlightRecorder::elements(&n.r_eci_m, &n.v_eci_mps),
+        }
+    }
 }
 
 /// Counters of one process at the end of the flight.
@@ -132,7 +150,7 @@ impl FlightRecorder {
             digesting: true,
             not_finite_said: Default::default(),
             started: std::time::Instant::now(),
-            next_event_number: Default::default(),
+            numbering: Default::default(),
         }
     }
 
@@ -240,7 +258,7 @@ impl FlightRecorder {
 
     /// A calibrator message; only those that carry a correction are kept.
     pub fn on_coeff(&mut self, u: &CoeffUpdate) {
-        if u.sensors == 0 && u.condemn == 0 {
+        if !u.is_decision() {
             return;
         }
         if !u.dc0_mps2.iter().chain(&u.dc1).chain(&u.dc2_per_mps2).all(|x| x.is_finite()) {
@@ -262,32 +280,53 @@ impl FlightRecorder {
     }
 
     /// An event of the process graph, numbered by the stage that raised it: a repeat (a
-    /// replay to a supervisor that adopted the flight) is dropped; a gap in the numbers is
-    /// said, naming how many were lost.
+    /// replay to a supervisor that adopted the flight, a restarted stage's redone frames)
+    /// is dropped; a gap in the numbers is said, naming how many were lost.
     pub fn on_numbered_event(&mut self, e: &EventFrame) {
-        let next = self.next_event_number.entry(e.stage).or_insert(0);
-        if e.number < *next {
-            return;
+        let admitted = self.numbering.admit(e);
+        self.keep_numbered(admitted);
+    }
+
+    fn keep_numbered(&mut self, admitted: impl IntoIterator<Item = numbering::Admitted>) {
+        for a in admitted {
+            let e = a.event;
+            if a.lost_before > 0 {
+                let stage = Stage::from_code(e.stage);
+                self.supervision.push(Event {
+                    t_s: e.t_ns as f64 * 1e-9,
+                    kind: "events_lost".into(),
+                    sensor: None,
+                    process: stage.map(|s| s.name().to_string()),
+                    detail: format!("{} event(s) of this stage before number {} never reached the supervisor", a.lost_before, e.number),
+                    seq: e.seq,
+                });
+            }
+            if !a.raised_before {
+                self.events.push(e);
+            }
         }
-        let lost = e.number - *next;
-        *next = e.number.wrapping_add(1);
-        if lost > 0 {
-            let stage = Stage::from_code(e.stage);
-            self.supervision.push(Event {
-                t_s: e.t_ns as f64 * 1e-9,
-                kind: "events_lost".into(),
-                sensor: None,
-                process: stage.map(|s| s.name().to_string()),
-                detail: format!("{lost} event(s) of this stage before number {} never reached the supervisor", e.number),
-                seq: e.seq,
-            });
-        }
-        self.events.push(*e);
+    }
+
+    /// A supervisor that took the flight over asked `stage` to replay its events: they are
+    /// judged once it has answered ([`FlightRecorder::events_replayed`]).
+    pub fn await_event_replay(&mut self, stage: Stage) {
+        self.numbering.await_replay(stage as u32);
+    }
+
+    /// `stage` has answered the event replay, and what it sent before is in.
+    pub fn events_replayed(&mut self, stage: Stage) {
+        let admitted = self.numbering.replay_answered(stage as u32);
+        self.keep_numbered(admitted);
+    }
+
+    /// `stage` is started again (a new process, numbering its events from 0).
+    pub fn stage_restarted(&mut self, stage: Stage) {
+        self.numbering.restarted(stage as u32, self.events.iter());
     }
 
     /// Per stage code, the number of the next event expected from it.
     pub fn next_event_numbers(&self) -> &std::collections::BTreeMap<u32, u32> {
-        &self.next_event_number
+        self.numbering.next()
     }
 
     /// An event the supervisor raised itself.
@@ -417,6 +456,15 @@ impl FlightRecorder {
                 format!("coefficient set version {} in effect", e.value as u64)
             }
             Some(EventKind::CoeffRejected) => format!("update version {} (effective frame {}) rejected", e.value as u64, e.value2 as u64),
+            // The sensor stage's own gaps (its source lacked samples, or fell silent) are
+            // told apart from a stream's lost frames by value2.
+            Some(EventKind::FrameGap) if e.value2 == icd::source::GAP_SILENCE => {
+                format!("no sample packet for {:.1} s: the sensor source fell silent before frame {}, the flight ends", e.value, e.seq)
+            }
+            Some(EventKind::FrameGap) if e.value2 == icd::source::GAP_HELD => format!(
+                "{} sample(s) missing from the sensor source before frame {}: the last sample held across them",
+                e.value as u64, e.seq
+            ),
             Some(EventKind::FrameGap) => {
                 format!("{} frame(s) missing before frame {}", e.value as u64, e.seq)
             }
@@ -450,6 +498,36 @@ impl FlightRecorder {
         }
     }
 
+    /// What the report says of the sensor source: a log's as the plan read it; a live
+    /// source's counted from the sensor stage's events (each loss, repeat, late and
+    /// malformed packet raised one).
+    fn source_summary(&self) -> Option<icd::source::SourceSummary> {
+        let mut summary = self.run.source.clone()?;
+        if summary.kind != icd::source::SourceKind::Udp {
+            return Some(summary);
+        }
+        let ours = |e: &&EventFrame| e.stage == Stage::SensorEmulator as u32;
+        for e in self.events.iter().filter(ours) {
+            match (EventKind::from_code(e.kind), icd::guard::BadFrameCause::from_code(e.value2)) {
+                (Some(EventKind::FrameGap), _) if e.value2 == icd::source::GAP_HELD => {
+                    summary.gaps.push(icd::source::SourceGap { seq: e.seq, samples: e.value as u64 })
+                }
+                (Some(EventKind::BadFrame), Some(icd::guard::BadFrameCause::Repeat)) => summary.repeated += 1,
+                (Some(EventKind::BadFrame), Some(icd::guard::BadFrameCause::LatePacket)) => summary.late += 1,
+                (Some(EventKind::BadFrame), Some(icd::guard::BadFrameCause::MalformedPacket)) => summary.malformed += 1,
+                _ => {}
+            }
+        }
+        Some(summary)
+    }
+
+    /// The silence that ended a flight from a live source, in words, if it did.
+    pub fn source_silence(&self) -> Option<String> {
+        self.events.iter().find(|e| e.kind == EventKind::FrameGap as u32 && e.value2 == icd::source::GAP_SILENCE).map(|e| {
+            format!("the sensor source fell silent for {:.1} s at frame {} of {}", e.value, e.seq, self.run.scenario.frame_count())
+        })
+    }
+
     /// The report of the flight; `processes` in graph order, `transport` says how it flew.
     pub fn report(&self, processes: &[(Stage, ProcessCounters)], transport: &str, notes: Vec<String>) -> Report {
         let s = &self.run.scenario;
@@ -476,13 +554,14 @@ impl FlightRecorder {
             _ => None,
         };
         let final_nav_error = match (self.last_truth, self.last_nav) {
-            (Some(t), Some(n)) if t.seq == n.seq => NavError {
+            (Some(t), Some(n)) if t.seq == n.seq => Some(NavError {
                 position_m: (Vector3::from(n.r_eci_m) - Vector3::from(t.r_eci_m)).norm(),
                 velocity_mps: (Vector3::from(n.v_eci_mps) - Vector3::from(t.v_eci_mps)).norm(),
-            },
-            _ => NavError { position_m: f64::MAX, velocity_mps: f64::MAX },
+            }),
+            _ => None,
         };
-        let last_truth = self.last_truth.unwrap_or_default();
+        let final_nav = self.last_nav.as_ref().map(FinalNav::of);
+        let last_truth = self.last_truth;
         let est = self.coeff_updates.last().copied().unwrap_or_default();
         let last_nav = self.last_nav.unwrap_or_default();
         let sensors = (0..ACCELS)
@@ -490,11 +569,11 @@ impl FlightRecorder {
                 id: i as u32 + 1,
                 weight: last_nav.weights[i],
                 isolated: (last_nav.isolated | est.condemn) & (1 << i) != 0,
-                c0_true_mps2: last_truth.c0_err_mps2[i],
+                c0_true_mps2: last_truth.map(|t| t.c0_err_mps2[i]),
                 c0_est_mps2: est.dc0_mps2[i],
-                c1_true: last_truth.c1_err[i],
+                c1_true: last_truth.map(|t| t.c1_err[i]),
                 c1_est: est.dc1[i],
-                c2_true_per_mps2: last_truth.c2_err_per_mps2[i],
+                c2_true_per_mps2: last_truth.map(|t| t.c2_err_per_mps2[i]),
                 c2_est_per_mps2: est.dc2_per_mps2[i],
             })
             .collect();
@@ -513,6 +592,7 @@ impl FlightRecorder {
             frames: Frames { emitted, navigated: self.nav_count, dropped: emitted.saturating_sub(self.nav_count) },
             injection,
             final_nav_error,
+            final_nav,
             sensors,
             events,
             processes: processes
@@ -572,6 +652,9 @@ impl FlightRecorder {
             nav_digest: self.nav_digest(),
             notes,
             target: None,
+            replay_of: None,
+            first_difference: None,
+            source: self.source_summary(),
         }
     }
 }

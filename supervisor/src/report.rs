@@ -42,6 +42,18 @@ pub struct Injection {
     pub error: InjectionError,
 }
 
+/// The navigation's own state at its last output (hexad addition): what a flight without
+/// truth still tells, and what two flights of the same samples are compared by.
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
+pub struct FinalNav {
+    pub seq: u64,
+    pub t_s: f64,
+    /// Above the equatorial radius (a sphere of `icd::earth::RE_M`).
+    pub altitude_km: f64,
+    pub speed_mps: f64,
+    pub elements: Elements,
+}
+
 #[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct NavError {
     pub position_m: f64,
@@ -53,11 +65,12 @@ pub struct SensorReport {
     pub id: u32,
     pub weight: f64,
     pub isolated: bool,
-    pub c0_true_mps2: f64,
+    /// The true coefficient errors: null in a flight without truth.
+    pub c0_true_mps2: Option<f64>,
     pub c0_est_mps2: f64,
-    pub c1_true: f64,
+    pub c1_true: Option<f64>,
     pub c1_est: f64,
-    pub c2_true_per_mps2: f64,
+    pub c2_true_per_mps2: Option<f64>,
     pub c2_est_per_mps2: f64,
 }
 
@@ -164,7 +177,11 @@ pub struct Report {
     pub end_reason: Option<String>,
     pub frames: Frames,
     pub injection: Option<Injection>,
-    pub final_nav_error: NavError,
+    /// Null when there is no truth of the last navigated frame (a flight without truth,
+    /// or one that ended before it navigated).
+    pub final_nav_error: Option<NavError>,
+    /// Null when nothing was navigated.
+    pub final_nav: Option<FinalNav>,
     pub sensors: Vec<SensorReport>,
     pub events: Vec<Event>,
     pub processes: Vec<ProcessReport>,
@@ -200,6 +217,27 @@ pub struct Report {
     /// What each process of the graph got from the kernel (DESIGN §12), read back from it;
     /// `None` for a flight not flown as a process graph.
     pub target: Option<Target>,
+    /// `supervisor replay` (DESIGN §11): the flight log re-flown; absent from a flight's
+    /// own report.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub replay_of: Option<String>,
+    /// `supervisor replay`: null when every replayed stream is the recorded one, or the
+    /// first stream and seq that differ; absent from a flight's own report.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub first_difference: Option<Option<FirstDifference>>,
+    /// Where the sensor samples came from when not the emulator (DESIGN §11): the log, how
+    /// many samples, whether it had truth, its gaps, repeated and reordered rows.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub source: Option<icd::source::SourceSummary>,
+}
+
+/// Where a replay first gave out something else than the flight did.
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
+pub struct FirstDifference {
+    /// `comp`, `est`, `coeff` or `nav`.
+    pub stream: String,
+    pub seq: u64,
+    pub detail: String,
 }
 
 /// The report's `target` section.
@@ -235,12 +273,45 @@ pub struct TargetStage {
 }
 
 impl Report {
+    /// `report.json` as written (pretty JSON and a newline); the flight log attaches the
+    /// same bytes.
+    pub fn json_text(&self) -> String {
+        serde_json::to_string_pretty(self).map_or_else(|e| format!("{{\"error\": \"{e}\"}}"), |j| j + "\n")
+    }
+
+    /// Whether the flight had a truth to judge it by (DESIGN §11: a log source may not).
+    pub fn has_truth(&self) -> bool {
+        self.source.as_ref().is_none_or(|s| s.truth)
+    }
+
+    /// The final navigation error in words: metres and m/s, or why there is none.
+    pub fn final_error_text(&self) -> String {
+        match &self.final_nav_error {
+            Some(e) => format!("{:.3} m, {:.5} m/s", e.position_m, e.velocity_mps),
+            None if !self.has_truth() => "none (no truth)".to_string(),
+            None => "none (no truth of the last navigated frame)".to_string(),
+        }
+    }
+
+    /// The navigation's last state in words, truth or not.
+    pub fn final_nav_text(&self) -> Option<String> {
+        self.final_nav.as_ref().map(|n| {
+            format!(
+                "T0 + {:.3} s (frame {}): altitude {:.3} km, speed {:.3} m/s, osculating {:.2} × {:.2} km at {:.3}°",
+                n.t_s, n.seq, n.altitude_km, n.speed_mps, n.elements.perigee_km, n.elements.apogee_km, n.elements.inclination_deg
+            )
+        })
+    }
+
     /// The paper's table: rows Trajectory / INS / INS−Traj, columns apogee, perigee, inclination.
     pub fn injection_table(&self) -> String {
         let Some(inj) = &self.injection else {
+            let why = if self.has_truth() { format!("profile {} reaches no orbit", self.profile) } else { "no truth".to_string() };
             return format!(
-                "{} ({}): no injection (profile {} reaches no orbit); final navigation error {:.3} m, {:.4} m/s\n",
-                self.scenario, self.transport, self.profile, self.final_nav_error.position_m, self.final_nav_error.velocity_mps
+                "{} ({}): no injection ({why}); final navigation error {}\n",
+                self.scenario,
+                self.transport,
+                self.final_error_text()
             );
         };
         let mut s = format!(
@@ -278,6 +349,11 @@ impl Report {
             );
         }
         s += &self.injection_table();
+        if !self.has_truth() {
+            if let Some(text) = self.final_nav_text() {
+                s += &format!("  final navigation: {text}\n");
+            }
+        }
         s += &format!(
             "  frames: {} emitted, {} navigated, {} dropped; {:.2} s wall for {:.0} s of flight\n",
             self.frames.emitted, self.frames.navigated, self.frames.dropped, self.wall_s, self.duration_s
@@ -325,13 +401,17 @@ impl Report {
                 "Position error {:.1} m, velocity error {:.4} m/s at injection.\n\n",
                 inj.error.position_m, inj.error.velocity_mps
             );
-        } else {
+        } else if self.has_truth() {
             s += "No injection: this profile reaches no orbit.\n\n";
+        } else {
+            s += "No injection table: the flight had no truth to judge it by.\n\n";
+        }
+        if let Some(text) = self.final_nav_text() {
+            s += &format!("Final navigation: {text}.\n\n");
         }
         s += &format!(
-            "Final navigation error: {:.3} m, {:.5} m/s.\n\n## Frames\n\n{} emitted, {} navigated, {} dropped; {} deadline misses. Wall time {:.2} s.\n\n",
-            self.final_nav_error.position_m,
-            self.final_nav_error.velocity_mps,
+            "Final navigation error: {}.\n\n## Frames\n\n{} emitted, {} navigated, {} dropped; {} deadline misses. Wall time {:.2} s.\n\n",
+            self.final_error_text(),
             self.frames.emitted,
             self.frames.navigated,
             self.frames.dropped,
@@ -341,13 +421,13 @@ impl Report {
         s += "## Sensors\n\n| id | weight | isolated | c0 true (mg) | c0 est (mg) | c1 true (ppm) | c1 est (ppm) |\n|---|---:|---|---:|---:|---:|---:|\n";
         for x in &self.sensors {
             s += &format!(
-                "| {} | {:.2} | {} | {:.4} | {:.4} | {:.1} | {:.1} |\n",
+                "| {} | {:.2} | {} | {} | {:.4} | {} | {:.1} |\n",
                 x.id,
                 x.weight,
                 x.isolated,
-                x.c0_true_mps2 / icd::MG_MPS2,
+                or_dash(x.c0_true_mps2.map(|v| format!("{:.4}", v / icd::MG_MPS2))),
                 x.c0_est_mps2 / icd::MG_MPS2,
-                x.c1_true * 1e6,
+                or_dash(x.c1_true.map(|v| format!("{:.1}", v * 1e6))),
                 x.c1_est * 1e6
             );
         }
@@ -372,5 +452,80 @@ impl Report {
             s += &format!("\nNote: {n}\n");
         }
         s
+    }
+}
+
+/// A figure, or a dash where there is none (no truth).
+pub(crate) fn or_dash(x: Option<String>) -> String {
+    x.unwrap_or_else(|| "–".to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::NavError;
+
+    #[test]
+    fn the_report_text_is_its_whole_json_and_a_newline() {
+        // What report.json holds and what the flight log attaches: every field of the
+        // report, parsed back equal to the report's own serialization.
+        let s = icd::scenario::Scenario::parse("name = \"s\"\nprofile = \"static\"\nduration_s = 1.0\n", "test").unwrap();
+        let plan = crate::plan::FlightPlan::new(s, None, icd::run::Pace::Fast).unwrap();
+        let report = crate::record::FlightRecorder::new(&plan.run, None).report(&[], "t", vec!["a note".into()]);
+        let text = report.json_text();
+        assert!(text.ends_with("}\n") && text.starts_with("{\n"), "{text}");
+        let parsed: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(parsed, serde_json::to_value(&report).unwrap());
+        assert_eq!(parsed["scenario"], "s");
+        assert_eq!(parsed["notes"][0], "a note");
+    }
+    /// A flight without truth (a CSV log): no truth figure is made up, the text says why,
+    /// and the navigation's own last state is still given.
+    #[test]
+    fn a_flight_without_truth_gives_its_navigation_and_no_truth_figure() {
+        let s = icd::scenario::Scenario::parse("name = \"s\"\nprofile = \"gto\"\nduration_s = 1.0\n", "test").unwrap();
+        let mut plan = crate::plan::FlightPlan::new(s, None, icd::run::Pace::Fast).unwrap();
+        plan.run.source = Some(icd::source::SourceSummary { kind: icd::source::SourceKind::Log, samples: 400, ..Default::default() });
+        let mut rec = crate::record::FlightRecorder::new(&plan.run, None);
+        let nav = icd::frames::NavFrame {
+            seq: 399,
+            t_ns: 1_000_000_000,
+            r_eci_m: [icd::earth::RE_M + 2e3, 0.0, 0.0],
+            v_eci_mps: [0.0, 3e3, 4e3],
+            ..Default::default()
+        };
+        rec.on_nav(&nav);
+        let report = rec.report(&[], "t", Vec::new());
+        assert!(!report.has_truth());
+        assert!(report.final_nav_error.is_none() && report.injection.is_none());
+        assert!(report.sensors.iter().all(|x| x.c0_true_mps2.is_none() && x.c1_true.is_none() && x.c2_true_per_mps2.is_none()));
+        let n = report.final_nav.as_ref().expect("the navigation's last state");
+        assert_eq!((n.seq, n.t_s, n.speed_mps), (399, 1.0, 5e3));
+        assert!((n.altitude_km - 2.0).abs() < 1e-9, "{}", n.altitude_km);
+        assert_eq!(report.final_error_text(), "none (no truth)");
+        assert!(report.markdown().contains("no truth to judge it by"));
+        assert!(
+            report.summary().contains("final navigation: T0 + 1.000 s (frame 399): altitude 2.000 km, speed 5000.000 m/s"),
+            "{}",
+            report.summary()
+        );
+        assert!(
+            report.summary().contains("s (t): no injection (no truth); final navigation error none (no truth)"),
+            "{}",
+            report.summary()
+        );
+        assert!(report.markdown().contains("| 1 | 0.00 | false | – | 0.0000 | – | 0.0 |"), "{}", report.markdown());
+        assert!(report.markdown().contains("Final navigation: T0 + 1.000 s (frame 399)"));
+        // A log whose truth covers the flight is judged as the emulator's flight is.
+        let mut covered = report.clone();
+        covered.source.as_mut().unwrap().truth = true;
+        assert!(covered.has_truth());
+        assert_eq!(covered.final_error_text(), "none (no truth of the last navigated frame)");
+        assert!(!covered.summary().contains("final navigation:"), "said only without truth");
+        assert!(covered.injection_table().contains("no injection (profile gto reaches no orbit)"));
+        covered.final_nav_error = Some(NavError { position_m: 1.5, velocity_mps: 0.25 });
+        assert_eq!(covered.final_error_text(), "1.500 m, 0.25000 m/s");
+        assert!(covered.markdown().contains("No injection: this profile reaches no orbit."));
+        covered.final_nav = None;
+        assert!(covered.final_nav_text().is_none() && !covered.markdown().contains("Final navigation:"));
     }
 }

@@ -112,7 +112,7 @@ fn a_test_stand_profile_has_no_injection() {
     let r = fly(&format!("name = \"t\"\nprofile = \"sine\"\nduration_s = 20.0\n{CLASSICAL}"));
     assert!(r.injection.is_none());
     assert_eq!(r.frames.navigated, 8000);
-    assert!(r.final_nav_error.position_m < 0.1, "{}", r.summary());
+    assert!(r.final_nav_error.as_ref().expect("a flight with truth").position_m < 0.1, "{}", r.summary());
 }
 
 const WEIGHTED: &str = "[scheme]\nin_flight_calibration = false\nweighted_lse = true\n";

@@ -61,7 +61,7 @@ fn outputs_keep_their_contracts(out: &Path) {
             assert!((wi - ff).abs() < 1e-9 && r["faults"].as_array().unwrap().is_empty(), "{r}");
         }
     }
-    let timing: Value = serde_json::from_str(&std::fs::read_to_string(out.join("timing.json")).unwrap()).unwrap();
+    let timing: Value = read_json(&out.join("timing.json"));
     assert_eq!((timing["runs"].as_u64(), timing["flights"].as_u64(), timing["jobs"].as_u64()), (Some(6), Some(18), Some(2)));
     assert!(timing["flights_per_cpu_s"].as_f64().unwrap() > 0.0 && timing["cpu_s"].as_f64().unwrap() > 0.0);
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
@@ -79,7 +79,7 @@ fn a_run_flown_alone_and_through_the_graph_gives_the_campaigns_figures(tmp: &Tem
     let alone = tmp.path().join("alone");
     run_ok(tmp.path(), &["campaign", file.to_str().unwrap(), "--run", &id, "--out", alone.to_str().unwrap()]);
     let dir = alone.join(format!("run-{id}"));
-    let again: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
+    let again: Value = read_json(&dir.join("run.json"));
     assert_eq!(&again, r, "the run flown alone is the campaign's line");
     let graph = tmp.path().join("graph");
     run_ok(tmp.path(), &["compare", dir.join("scenario.toml").to_str().unwrap(), "--quiet", "--out", graph.to_str().unwrap()]);

@@ -267,7 +267,16 @@ fn bench_measures_every_figure_and_keeps_the_contract() {
     }
     assert_eq!(rows.iter().filter(|r| r["hog_cores"].as_array().unwrap().is_empty()).count(), rows.len() / 2);
     assert!(processes_mentioning("hexad-cpu-hog").is_empty(), "a hog left running");
+    // The flight log's cost: the fast-pace flights flown again with --record (as many as
+    // without, each a whole flight: a log of every message of it, five sample streams of
+    // 48 000 frames and more), and the 1 kHz flight with it, losing nothing; its logs gone.
+    let g = &j["recording"];
+    assert_eq!(g["fast_wall_s_runs"].as_array().unwrap().len(), t["graph_runs"].as_array().unwrap().len(), "{g}");
+    assert!(g["log_messages"].as_u64().unwrap() > 5 * t["frames"].as_u64().unwrap(), "{g}");
+    assert_eq!(g["realtime_frames_lost"], 0, "{g}");
+    assert!(g["fast_over_plain"].as_f64().unwrap() > 0.0 && g["realtime_p50_over_plain"].as_f64().unwrap() > 0.0, "{g}");
     let targets = j["targets"].as_array().unwrap();
+    assert!(targets.iter().any(|t| t["name"] == "fast pace with --record"), "{targets:?}");
     assert!(targets.iter().all(|t| t["met"].as_bool().unwrap() || t["bound"].is_string()), "an unmet target says what bounds it");
     // Only this test runs bare chains.
     let left: Vec<_> =

@@ -8,6 +8,9 @@ use icd::run::Pace;
 
 #[test]
 fn realtime_pace_emits_on_the_wall_clock() {
+    // Not beside the fast flight below, which takes both cores for a second: the median
+    // judged here is the graph's own, not its wait for a core (3.7 ms, once, beside it).
+    let _alone = fly_alone();
     let p = plan("name = \"rt\"\nprofile = \"static\"\nduration_s = 2.0\nrate_hz = 400\n", Pace::Realtime);
     let start = std::time::Instant::now();
     let r = fly_graph(&p);
@@ -34,6 +37,7 @@ fn realtime_pace_emits_on_the_wall_clock() {
 
 #[test]
 fn fast_pace_is_not_held_to_the_clock() {
+    let _alone = fly_alone();
     // 20 s of flight, 8000 samples: held to the clock it would take 20 s. As fast as the
     // consumers take it, it is done in well under a quarter of that (measured here: about
     // 1 s with start-up, the graph moving ~10⁵ frames/s).

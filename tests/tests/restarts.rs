@@ -73,3 +73,72 @@ fn a_hung_stage_is_detected_killed_and_restarted() {
     assert!(r.restarts[0].cause.starts_with("hung: no heartbeat for"), "{}", r.restarts[0].cause);
     assert_eq!((r.frames.navigated, r.frames.dropped), (480_000, 0));
 }
+
+/// Two stages hung at once — a stalled core stops all it runs — are both killed and
+/// restarted, and neither restart waits for the other's attachment: a stage that is dead,
+/// killed or silent past the hang timeout attaches on its own restart (SU-6). The weigher
+/// and the navigator are producer and consumer, so each is the other's peer. Planted: a
+/// restart that waits for every live peer (the aarch64 VM's --rt strict flight, its core
+/// stalled, waited for its killed consumers) ends this flight after the 20-s start timeout.
+#[test]
+fn two_stages_hung_at_once_are_both_restarted() {
+    let text = format!(
+        "{FLIGHT}[[process_fault]]\nprocess = \"fdi-weigher\"\nat_s = 300.0\naction = \"hang\"\n\
+         [[process_fault]]\nprocess = \"navigator\"\nat_s = 300.0\naction = \"hang\"\n"
+    );
+    let r = fly_graph(&plan(&text, Pace::Fast));
+    let mut restarted: Vec<&str> = r.restarts.iter().map(|x| x.process.as_str()).collect();
+    restarted.sort();
+    assert_eq!(restarted, ["fdi-weigher", "navigator"], "{:?}", r.restarts);
+    assert!(r.restarts.iter().all(|x| x.cause.starts_with("hung: no heartbeat for")), "{:?}", r.restarts);
+    assert_eq!((r.frames.navigated, r.frames.dropped), (480_000, 0));
+}
+
+/// A restart loses no event and raises none twice (SU-31): two faults, sensor 3 at 100 s and
+/// sensor 5 at 200 s, and each stage killed at 150 s, between them. The stages' events —
+/// kind, stage, sensor, frame — are the undisturbed flight's, and besides them only the
+/// restart. (A restarted stage is a new process that numbers its events from 0: taken as
+/// repeats of the first process's, the weigher's detection of sensor 5 was dropped; and the
+/// compensator raised the updates in effect before its restart a second time.)
+///
+/// The calibrator is the one stage whose restart changes what comes after it: its fits
+/// start afresh (DESIGN.md of the calibrator), so from the frame it resumed at its decisions
+/// — and what the weigher makes of the outputs they correct — are a fresh fit's, not the
+/// undisturbed flight's (in 1 of 6 flights they differed). Before that frame the events are
+/// the undisturbed flight's; after it none of them is lost but a decision (`coeff_update`),
+/// none is refused, and the calibration goes on (planted: a restarted calibrator deciding
+/// on frames its predecessor had judged had its update refused as too late in 2 of 3
+/// flights, then waited for it for good and decided nothing more).
+#[test]
+fn a_restarted_stage_loses_no_event_and_raises_none_twice() {
+    let flight = "name = \"r\"\nprofile = \"gto\"\nduration_s = 300.0\n\
+                  [[fault]]\nsensor = 3\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 10.0\n\
+                  [[fault]]\nsensor = 5\nkind = \"bias\"\nstart_s = 200.0\nmagnitude = 10.0\n";
+    let kinds = |r: &Report| {
+        let mut k: Vec<(String, u64)> =
+            r.events.iter().map(|e| (format!("{} {:?} {:?} {}", e.kind, e.process, e.sensor, e.seq), e.seq)).collect();
+        k.sort();
+        k
+    };
+    let undisturbed = kinds(&fly_graph(&plan(flight, Pace::Fast)));
+    assert!(undisturbed.iter().any(|(k, _)| k.starts_with("detected Some(\"fdi-weigher\") Some(5)")), "{undisturbed:?}");
+    for stage in Stage::GRAPH {
+        let text = format!("{flight}[[process_fault]]\nprocess = \"{}\"\nat_s = 150.0\naction = \"kill\"\n", stage.name());
+        let r = fly_graph(&plan(&text, Pace::Fast));
+        let restart = restarts(&r, stage);
+        assert_eq!(restart.len(), 1, "{stage}");
+        let resumed_seq = restart[0].seq;
+        // From where a fresh fit's decisions may differ (no stage but the calibrator's).
+        let fresh_from = if stage == Stage::Calibrator { resumed_seq } else { u64::MAX };
+        let (mut missing, mut extra) = unmatched(&undisturbed, kinds(&r));
+        let restart_event = format!("restart Some(\"{}\")", stage.name());
+        extra.retain(|(k, _)| !k.starts_with(&restart_event));
+        missing.retain(|(k, seq)| !(*seq >= fresh_from && k.starts_with("coeff_update ")));
+        extra.retain(|(k, seq)| !(*seq >= fresh_from && !k.starts_with("coeff_rejected ")));
+        assert!(missing.is_empty() && extra.is_empty(), "{stage}: missing {missing:?}, extra {extra:?}");
+        if stage == Stage::Calibrator {
+            let after = r.events.iter().filter(|e| e.kind == "coeff_update" && e.seq >= resumed_seq).count();
+            assert!(after > 0, "the calibration went on after the restart at {resumed_seq}");
+        }
+    }
+}

@@ -24,12 +24,19 @@ fn realtime_outages_are_counted_and_bridged_and_a_slow_stage_is_named() {
     assert!(r.frames_late >= 5 && r.frames_late <= kill.frames_late, "{r:?}, {} late in all", kill.frames_late);
     assert!(r.latest_late_ms >= r.restart_ms * 0.5, "{r:?}");
 
-    let slow = fly_graph(&plan(&realtime_scenario("rt-slow", Stage::FdiWeigher, "slow"), Pace::Realtime));
-    assert_eq!((slow.frames.navigated, slow.frames.dropped), (1600, 0));
-    assert!(slow.restarts.is_empty(), "{:?}", slow.restarts);
-    let named: Vec<&str> = slow.slow_stages.iter().map(|s| s.process.as_str()).collect();
-    assert_eq!(named, ["fdi-weigher"], "{:?}", slow.slow_stages);
-    let d = slow.slow_stages[0].detection_ms.expect("time from the injection");
-    assert!(d < 1000.0, "noticed within the slow-down: {d} ms");
-    assert!(slow.events.iter().any(|e| e.kind == "slow_stage" && e.process.as_deref() == Some("fdi-weigher")));
+    // Which stage is slow is a verdict about time: flown again if the machine itself was out
+    // of its envelope (`common::wakeups`).
+    wakeups::realtime_verdict(
+        "a slowed weigher",
+        || fly_graph(&plan(&realtime_scenario("rt-slow", Stage::FdiWeigher, "slow"), Pace::Realtime)),
+        |slow| {
+            assert_eq!((slow.frames.navigated, slow.frames.dropped), (1600, 0));
+            assert!(slow.restarts.is_empty(), "{:?}", slow.restarts);
+            let named: Vec<&str> = slow.slow_stages.iter().map(|s| s.process.as_str()).collect();
+            assert_eq!(named, ["fdi-weigher"], "{:?}", slow.slow_stages);
+            let d = slow.slow_stages[0].detection_ms.expect("time from the injection");
+            assert!(d < 1000.0, "noticed within the slow-down: {d} ms");
+            assert!(slow.events.iter().any(|e| e.kind == "slow_stage" && e.process.as_deref() == Some("fdi-weigher")));
+        },
+    );
 }

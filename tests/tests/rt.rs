@@ -7,14 +7,10 @@ mod common;
 
 use common::*;
 
-/// One flight of this file at a time: a `--rt strict` flight's stages lock their memory and
-/// run at SCHED_FIFO on the stages' core, and while they start they can starve another
-/// flight's stages there past the hang timeout (seen: all five of a best-effort flight
-/// killed as hung at once).
-fn fly_alone() -> std::sync::MutexGuard<'static, ()> {
-    static ONE_FLIGHT: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    ONE_FLIGHT.lock().unwrap_or_else(|p| p.into_inner())
-}
+// One flight at a time (`fly_alone`): a `--rt strict` flight's stages lock their memory and
+// run at SCHED_FIFO on the stages' core, and while they start they can starve another
+// flight's stages there past the hang timeout (seen: all five of a best-effort flight
+// killed as hung at once).
 use std::os::unix::fs::PermissionsExt;
 use std::process::Command;
 

@@ -8,21 +8,6 @@ use common::*;
 use std::os::unix::net::UnixDatagram;
 use std::time::{Duration, Instant};
 
-/// The supervisor under test, stopped (SIGINT: it stops its stages and cleans up) if an
-/// assertion fails while it flies — else it would fly on and write into the test's folder
-/// after the folder was removed.
-struct KillOnDrop(std::process::Child);
-
-impl Drop for KillOnDrop {
-    fn drop(&mut self) {
-        if let Ok(None) = self.0.try_wait() {
-            // SAFETY: signalling the child we started.
-            unsafe { libc::kill(self.0.id() as i32, libc::SIGINT) };
-            let _ = self.0.wait();
-        }
-    }
-}
-
 /// Everything the supervisor sent, with when it arrived.
 fn listen(socket: UnixDatagram, until: Instant) -> Vec<(Instant, String)> {
     let mut got = Vec::new();
@@ -66,7 +51,7 @@ fn the_supervisor_speaks_sd_notify_and_feeds_the_watchdog_only_while_healthy() {
     }
     std::fs::write(&scenario, text).unwrap();
     let started = Instant::now();
-    let mut child = KillOnDrop(
+    let mut child = StopOnDrop(
         supervisor_cmd(tmp.path())
             .args(["run", scenario.to_str().unwrap(), "--pace", "realtime", "--quiet", "--out"])
             .arg(tmp.path().join("out"))

@@ -7,21 +7,14 @@ mod common;
 
 use common::*;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command};
+use std::process::Command;
 use std::time::Duration;
 
-/// A supervisor process, stopped (SIGINT) if an assertion fails while it flies.
-struct KillOnDrop(Child);
-
-impl Drop for KillOnDrop {
-    fn drop(&mut self) {
-        if let Ok(None) = self.0.try_wait() {
-            // SAFETY: signalling the child we started.
-            unsafe { libc::kill(self.0.id() as i32, libc::SIGINT) };
-            let _ = self.0.wait();
-        }
-    }
-}
+// One flight at a time (`fly_alone`): the realtime flight's verdicts are about time (a
+// late emitter is named slow), and beside the fast-pace flight of 480 000 frames, which
+// takes both cores, the emitter did run late (CI, 2026-12-20: ten deadline misses and a
+// slow_stage; here 4 of 6 runs failed so). The same reason keeps `restarts_realtime.rs`
+// in a binary of its own.
 
 fn run_cmd(tmp: &Path, scenario: &Path, pace: &str, state: &Path, out: &Path, extra: &[&str]) -> Command {
     let mut c = supervisor_cmd(tmp);
@@ -36,7 +29,7 @@ fn run_cmd(tmp: &Path, scenario: &Path, pace: &str, state: &Path, out: &Path, ex
 }
 
 fn report(out: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap()
+    read_json(&out.join("report.json"))
 }
 
 /// Flies `scenario` undisturbed (fast pace) and returns its report.
@@ -52,12 +45,17 @@ fn reference(tmp: &Path, scenario: &Path) -> serde_json::Value {
     report(&out)
 }
 
-/// Starts the flight, kills its supervisor `after` its first snapshot, starts it again with
-/// the same command line; returns the report of the whole flight.
-fn kill_and_start_again(tmp: &Path, scenario: &Path, pace: &str, after: Duration) -> (serde_json::Value, String) {
+/// Starts the flight, kills its supervisor `after` its first snapshot that holds an output,
+/// starts it again with the same command line; returns the report of the whole flight.
+fn kill_and_start_again(tmp: &Path, scenario: &Path, pace: &str, after: Duration, extra: &[&str]) -> (serde_json::Value, String) {
     let (state, out) = (tmp.join("state"), tmp.join("out"));
-    let mut first = KillOnDrop(run_cmd(tmp, scenario, pace, &state, &out, &[]).spawn().unwrap());
-    assert!(wait_until(Duration::from_secs(20), || state.join("snapshot.postcard").exists()), "no snapshot written");
+    let mut first = StopOnDrop(run_cmd(tmp, scenario, pace, &state, &out, extra).spawn().unwrap());
+    // A snapshot with some of the flight in it (the first one is written before any output:
+    // on a slow machine 100 ms after it were still before the first, and the kill would not
+    // be mid-flight).
+    let state_dir = supervisor::snapshot::StateDir { dir: state.clone() };
+    let flown = || state_dir.snapshot().is_ok_and(|s| s.recorder.navigated() > 0);
+    assert!(wait_until(Duration::from_secs(20), flown), "no snapshot with an output in it");
     let (run_id, _) = wait_for_run_dir(tmp, Duration::from_secs(5));
     std::thread::sleep(after);
     first.0.kill().unwrap();
@@ -65,7 +63,7 @@ fn kill_and_start_again(tmp: &Path, scenario: &Path, pace: &str, after: Duration
     // The stages fly on without it.
     let stages = processes_mentioning(&run_id);
     assert_eq!(stages.len(), 5, "the stages outlive the killed supervisor");
-    let status = run_cmd(tmp, scenario, pace, &state, &out, &[]).status().unwrap();
+    let status = run_cmd(tmp, scenario, pace, &state, &out, extra).status().unwrap();
     assert_eq!(status.code(), Some(0), "the supervisor started again completes the flight");
     assert!(wait_until(Duration::from_secs(5), || processes_mentioning(&run_id).is_empty()), "stages left behind");
     assert!(supervisor::graph::leftover_shm_files(&run_id).is_empty(), "shared memory left behind");
@@ -92,7 +90,8 @@ fn assert_whole_flight(r: &serde_json::Value, reference: &serde_json::Value, rea
     let resumed = restarts[0]["resumed_seq"].as_u64().unwrap();
     assert!(resumed > 0 && resumed < total, "killed mid-flight: resumed at {resumed} of {total}");
     assert!(r["events"].as_array().unwrap().iter().any(|e| e["kind"] == "restart" && e["process"] == "supervisor"));
-    assert!(!r["events"].as_array().unwrap().iter().any(|e| e["kind"] == "events_lost" || e["kind"] == "frame_gap"), "nothing lost");
+    let lost: Vec<_> = r["events"].as_array().unwrap().iter().filter(|e| e["kind"] == "events_lost" || e["kind"] == "frame_gap").collect();
+    assert!(lost.is_empty(), "nothing lost: {lost:#?}");
     assert_eq!(r["nav_digest"], reference["nav_digest"], "the navigation of the undisturbed flight");
     // Every event of the undisturbed flight, and besides only the restart (and, in
     // realtime pace, the late samples of the outage: the emulator was held up by it).
@@ -101,13 +100,18 @@ fn assert_whole_flight(r: &serde_json::Value, reference: &serde_json::Value, rea
         k.sort();
         k
     };
-    let mut extra = kinds(r);
-    for k in kinds(reference) {
-        let i = extra.iter().position(|x| *x == k).unwrap_or_else(|| panic!("event {k} of the undisturbed flight missing"));
-        extra.remove(i);
-    }
+    let (missing, extra) = unmatched(&kinds(reference), kinds(r));
+    assert!(missing.is_empty(), "events of the undisturbed flight missing: {missing:?}");
     let allowed = |k: &String| k.starts_with("\"restart\" \"supervisor\"") || (realtime && k.starts_with("\"deadline_miss\""));
-    assert!(extra.iter().all(allowed) && extra.iter().filter(|k| k.starts_with("\"restart\"")).count() == 1, "extra events: {extra:?}");
+    let supervision: Vec<String> =
+        r["events"].as_array().unwrap().iter().map(|e| format!("{} {} {} {}", e["t_s"], e["kind"], e["process"], e["detail"])).collect();
+    let unexpected: Vec<&String> = extra.iter().filter(|k| !allowed(k)).collect();
+    assert!(
+        unexpected.is_empty() && extra.iter().filter(|k| k.starts_with("\"restart\"")).count() == 1,
+        "extra events: {unexpected:?} (and {} allowed); the flight's events but deadline misses: {:#?}",
+        extra.len() - unexpected.len(),
+        supervision.iter().filter(|e| !e.contains("\"deadline_miss\"")).collect::<Vec<_>>()
+    );
     // CPU read from the kernel over the time this supervisor saw: a stage is one thread, so
     // no more than a core (5 % for the clock ticks' rounding). (Too loose to catch the
     // adopted stages' CPU from before the take-over counted over the time since it, which
@@ -123,13 +127,14 @@ fn assert_whole_flight(r: &serde_json::Value, reference: &serde_json::Value, rea
 }
 
 /// Fast pace, the paper's table-5 case (480 000 frames, the calibrator correcting two
-/// biases): killed 100 ms after the first snapshot, far inside the flight.
+/// biases): killed 100 ms after the first snapshot with outputs, far inside the flight.
 #[test]
 fn a_supervisor_killed_in_fast_pace_is_started_again_and_the_flight_is_the_undisturbed_one() {
+    let _alone = fly_alone();
     let tmp = TempDir::new("sup-fast");
     let scenario = scenarios_dir().join("t5-gto-two-biases.toml");
     let reference = reference(tmp.path(), &scenario);
-    let (r, _) = kill_and_start_again(tmp.path(), &scenario, "fast", Duration::from_millis(100));
+    let (r, _) = kill_and_start_again(tmp.path(), &scenario, "fast", Duration::from_millis(100), &[]);
     assert_whole_flight(&r, &reference, false);
 }
 
@@ -138,12 +143,31 @@ fn a_supervisor_killed_in_fast_pace_is_started_again_and_the_flight_is_the_undis
 /// flight navigates the same in both paces, so the fast one is the reference.
 #[test]
 fn a_supervisor_killed_in_realtime_pace_is_started_again_and_nothing_is_lost() {
+    let _alone = fly_alone();
     let tmp = TempDir::new("sup-rt");
     let scenario = tmp.path().join("stand.toml");
     std::fs::write(&scenario, "name = \"stand\"\nprofile = \"static\"\nduration_s = 6.0\n").unwrap();
     let reference = reference(tmp.path(), &scenario);
-    let (r, _) = kill_and_start_again(tmp.path(), &scenario, "realtime", Duration::from_millis(1500));
-    assert_whole_flight(&r, &reference, true);
+    // Its events are judged in time too (no slow_stage): flown again if the machine itself
+    // was out of its envelope (`common::wakeups`).
+    let r = wakeups::realtime_verdict(
+        "a supervisor killed in realtime pace",
+        || {
+            for old in ["state", "out"] {
+                let _ = std::fs::remove_dir_all(tmp.path().join(old));
+            }
+            kill_and_start_again(tmp.path(), &scenario, "realtime", Duration::from_millis(1500), &["--record"]).0
+        },
+        |r| assert_whole_flight(r, &reference, true),
+    );
+    // `--record`: the killed supervisor's log ends at its last chunk; the one that took over
+    // records the rest of the flight in flight.1.mcap, to its last frame, finished.
+    let first = flight_log::FlightLog::open(&tmp.path().join("out/flight.mcap")).unwrap().info();
+    let rest = flight_log::FlightLog::open(&tmp.path().join("out/flight.1.mcap")).unwrap().info();
+    assert!(!first.complete && rest.complete);
+    let (a, b) = (first.channel("nav").unwrap(), rest.channel("nav").unwrap());
+    assert!(a.messages > 0 && a.gaps.is_empty(), "{a:?}");
+    assert!(b.gaps.is_empty() && b.last_ns == Some(6_000_000_000) && b.first_ns > a.last_ns, "{a:?} {b:?}");
     let restart = r["restarts"].as_array().unwrap().iter().find(|x| x["process"] == "supervisor").unwrap().clone();
     assert!(restart["frames_late"].as_u64().unwrap() > 0, "the outage's outputs came late: {restart}");
 }
@@ -154,11 +178,12 @@ fn a_supervisor_killed_in_realtime_pace_is_started_again_and_nothing_is_lost() {
 /// flies a new flight and removes what the abandoned one left.
 #[test]
 fn with_no_supervisor_back_the_stages_stop_after_the_grace_period() {
+    let _alone = fly_alone();
     let tmp = TempDir::new("sup-grace");
     let scenario = tmp.path().join("long.toml");
     std::fs::write(&scenario, "name = \"long\"\nprofile = \"static\"\nduration_s = 60.0\n").unwrap();
     let (state, out) = (tmp.path().join("state"), tmp.path().join("out"));
-    let mut first = KillOnDrop(run_cmd(tmp.path(), &scenario, "realtime", &state, &out, &["--supervisor-grace-s", "1"]).spawn().unwrap());
+    let mut first = StopOnDrop(run_cmd(tmp.path(), &scenario, "realtime", &state, &out, &["--supervisor-grace-s", "1"]).spawn().unwrap());
     assert!(wait_until(Duration::from_secs(20), || state.join("snapshot.postcard").exists()));
     let (run_id, run_dir) = wait_for_run_dir(tmp.path(), Duration::from_secs(5));
     first.0.kill().unwrap();

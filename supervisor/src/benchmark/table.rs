@@ -109,6 +109,38 @@ pub fn targets(t: &Throughput, latency: &[Latency], cpu: &Cpu, long: Option<&Lon
     out
 }
 
+/// Issue 15's targets for the flight log: fast pace with it at most 1.3 × the wall time
+/// without; the 1 kHz p50 unchanged within the run-to-run noise, taken as 20 % — the spread
+/// of the 1 kHz p50 between runs of one flight here (BENCHMARKS.md: 99–130 µs in three
+/// runs without the log).
+pub fn recording_targets(r: &super::Recording) -> Vec<Target> {
+    vec![
+        target(
+            "fast pace with --record",
+            "<= 1.3 x the wall time without",
+            format!(
+                "{:.2} x ({:.2} s vs {:.2} s; {} messages, {:.0} MB)",
+                r.fast_over_plain,
+                super::median(&r.fast_wall_s_runs),
+                super::median(&r.fast_plain_wall_s_runs),
+                r.log_messages,
+                r.log_bytes as f64 / 1e6
+            ),
+            r.fast_over_plain <= 1.3,
+            || {
+                "CPU: both cores are the graph's in fast pace, and the log writer's zstd (mcap-rs feeds its streaming API several small writes per message) needs about a core more for as long".into()
+            },
+        ),
+        target(
+            &format!("{} Hz p50 with --record", r.rate_hz),
+            "within 20 % of the p50 without (the run-to-run noise)",
+            format!("{:.2} x ({:.0} µs vs {:.0} µs)", r.realtime_p50_over_plain, r.realtime_us.p50, r.realtime_plain_us.p50),
+            (r.realtime_p50_over_plain - 1.0).abs() <= 0.2 && r.realtime_frames_lost == 0,
+            || format!("{} frames lost, {} deadline misses", r.realtime_frames_lost, r.realtime_deadline_misses),
+        ),
+    ]
+}
+
 /// The table printed at the end of a benchmark.
 pub fn render(r: &BenchReport) -> String {
     let t = &r.throughput_fps;
@@ -190,6 +222,20 @@ pub fn render(r: &BenchReport) -> String {
         for why in &r.interference_skipped {
             s += &format!("  left out: {why}\n");
         }
+    }
+    if let Some(g) = &r.recording {
+        s += &format!(
+            "\nflight log (--record): fast pace {:.2} s with vs {:.2} s without (median; {:.2} x), {} messages in {:.0} MB; {} Hz p50 {:.0} µs with vs {:.0} µs without, {} lost\n",
+            super::median(&g.fast_wall_s_runs),
+            super::median(&g.fast_plain_wall_s_runs),
+            g.fast_over_plain,
+            g.log_messages,
+            g.log_bytes as f64 / 1e6,
+            g.rate_hz,
+            g.realtime_us.p50,
+            g.realtime_plain_us.p50,
+            g.realtime_frames_lost
+        );
     }
     s += "\ntargets\n";
     for t in &r.targets {

@@ -57,6 +57,7 @@ impl Base {
             rt: Default::default(),
             cores: Vec::new(),
             supervisor_grace_s: None,
+            source: None,
         }
     }
 }

@@ -115,6 +115,17 @@ impl Campaign {
                 ),
             ));
         }
+        if !scenario.source.is_emulator() {
+            errs.push(InputError::new(
+                &origin,
+                "scenario",
+                format!(
+                    "{}: [source] kind = {:?}: a campaign draws its sensor faults into the emulator's samples",
+                    file.scenario,
+                    scenario.source.kind.name()
+                ),
+            ));
+        }
         if !scenario.process_faults.is_empty() || !scenario.commands.is_empty() {
             errs.push(InputError::new(
                 &origin,

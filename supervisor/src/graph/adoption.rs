@@ -115,6 +115,13 @@ pub(super) fn look(state: &StateDir, plan: &FlightPlan) -> Result<Found, FlightE
     Ok(Found::Flight(file, Box::new(snapshot), alive))
 }
 
+/// The log a supervisor that took the flight over writes: `flight.mcap` was its
+/// predecessor's, so `flight.1.mcap`, `flight.2.mcap`, … the first not there.
+fn continued_log(path: &Path) -> PathBuf {
+    let stem = path.file_stem().map_or_else(|| "flight".into(), |s| s.to_string_lossy().to_string());
+    (1..).map(|n| path.with_file_name(format!("{stem}.{n}.mcap"))).find(|p| !p.exists()).unwrap_or_else(|| path.to_path_buf())
+}
+
 /// Takes the flight over and flies it to its end.
 pub(super) fn take_over(
     plan: &FlightPlan,
@@ -124,7 +131,12 @@ pub(super) fn take_over(
     procs: Vec<StageProcess>,
 ) -> (Report, Option<FlightError>) {
     let began = Instant::now();
-    let plan = FlightPlan { run: snapshot.recorder.run_config().clone(), injection_s: plan.injection_s, notes: plan.notes.clone() };
+    let plan = FlightPlan {
+        run: snapshot.recorder.run_config().clone(),
+        injection_s: plan.injection_s,
+        notes: plan.notes.clone(),
+        log: plan.log.clone(),
+    };
     let failed = |e: FlightError, rec: FlightRecorder| (rec.report(&[], TRANSPORT, plan.notes.clone()).ended_early(e.to_string()), Some(e));
     let files = match RunFiles::adopt(&file.run_id, &file.run_dir) {
         Ok(f) => f,
@@ -141,7 +153,17 @@ pub(super) fn take_over(
     });
     let result = match opened {
         Ok((bus, services)) => {
-            let outcome = match Flight::resume(&plan, opts, &bus, &services, &run_json, snapshot, procs) {
+            // `--record`: the log of the supervisor that died ends where it died (its last
+            // chunk); the rest of the flight goes to a file of its own beside it.
+            let record = opts.record.as_deref().map(continued_log);
+            if let Some(path) = &record {
+                tracing::warn!(log = %path.display(), "the flight taken over is recorded on in a new log (what flew without a supervisor is in neither)");
+            }
+            let tap = match super::start_tap(&plan.run, record.as_deref()) {
+                Ok(t) => t,
+                Err(e) => return failed(e, snapshot.recorder),
+            };
+            let (report, mut error) = match Flight::resume(&plan, opts, &bus, &services, &run_json, snapshot, procs) {
                 Ok(mut f) => {
                     let resumed = f.adopt_stages(began);
                     let flown = resumed.and_then(|()| f.fly());
@@ -149,8 +171,9 @@ pub(super) fn take_over(
                 }
                 Err((e, rec)) => failed(e, *rec),
             };
+            super::finish_tap(tap, &report, &mut error);
             drop(services);
-            outcome
+            (report, error)
         }
         Err(e) => failed(e.into(), snapshot.recorder),
     };
@@ -199,6 +222,9 @@ impl<'a> Flight<'a> {
         // our ports, then send again what we missed — before any new frame or event, which
         // would otherwise overtake the replay and make its frames look like repeats.
         let event_from = self.recorder.next_event_numbers().clone();
+        for &s in &self.live {
+            self.recorder.await_event_replay(s);
+        }
         let commands = |s: Stage| {
             let mut c = vec![
                 ControlFrame { arg: me as i64, ..ControlFrame::command(ControlKind::Adopt, Some(s), 0) },
@@ -251,6 +277,13 @@ impl<'a> Flight<'a> {
             self.waker.wait(Duration::from_millis(5))?;
             self.drain()?;
         }
+        // A stage acknowledges the attach after it has replayed its events: once its
+        // acknowledgement is read, one more drain of the events holds all of the replay
+        // (the events are drained before the heartbeats).
+        self.drain()?;
+        for &s in &self.live {
+            self.recorder.events_replayed(s);
+        }
         let took_ms = began.elapsed().as_secs_f64() * 1e3;
         let gone_for_ms = self.opts.state.as_ref().and_then(|s| std::fs::metadata(s.snapshot_path()).ok()?.modified().ok()?.elapsed().ok());
         let gone_for_ms = gone_for_ms.map_or(0.0, |d| d.as_secs_f64() * 1e3);
@@ -273,6 +306,12 @@ impl<'a> Flight<'a> {
             },
             detail,
         );
+        // The emulator was held up while no supervisor drained it: its overdue samples go
+        // out now, late. As after a stage's restart, that catch-up is not slowness, so the
+        // slow-stage windows open a window after the adoption — not after the assembly,
+        // whose quiet the adoption itself may use up (it did, at 180 ms of a 200-ms quiet,
+        // and the emulator was named slow).
+        self.slow_quiet_until = Instant::now() + crate::health::SLOW_WINDOW;
         self.write_flight_file();
         self.save_state(true);
         let status = self.status_line("flying (adopted)");

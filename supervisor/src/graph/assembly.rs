@@ -43,16 +43,15 @@ impl<'a> Flight<'a> {
                 bus.inbox::<CoeffUpdate>(&COEFF)?,
                 bus.outbox::<ControlFrame>(&CONTROL, 4)?,
                 bus.waker(Stage::Supervisor)?,
+                telemetry::Telemetry::open(bus)?,
             );
             Ok((ports, stages()?))
         })();
-        let ((truth_in, nav_in, hb_in, ev_in, coeff_in, control, waker), (children, health)) = match ports {
+        let ((truth_in, nav_in, hb_in, ev_in, coeff_in, control, waker, telemetry), (children, health)) = match ports {
             Ok(p) => p,
             Err(e) => return Err((e, Box::new(carried))),
         };
         let crate::snapshot::Snapshot { recorder, tracker, live, watermark, attach_generation, process_faults, started } = carried;
-        // A take-over's catch-up (late, replayed frames) is not slowness.
-        let slow_quiet_for = if joining == Joining::TakeOver { crate::health::SLOW_WINDOW } else { Duration::ZERO };
         Ok(Flight {
             plan,
             opts,
@@ -81,13 +80,15 @@ impl<'a> Flight<'a> {
             injected: BTreeMap::new(),
             process_faults,
             slow: BTreeSet::new(),
-            slow_quiet_until: Instant::now() + slow_quiet_for,
+            // A take-over's catch-up is quieted once the stages are adopted (`adoption`).
+            slow_quiet_until: Instant::now(),
             cpu_at_go: (Instant::now(), BTreeMap::new(), 0.0),
             started,
             service: crate::service::ServiceManager::from_env(),
             steady: crate::target::SteadyState::default(),
             last_snapshot: Instant::now(),
             last_snapshot_frames: 0,
+            telemetry,
         })
     }
 }

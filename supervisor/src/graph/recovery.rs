@@ -172,6 +172,7 @@ impl Flight<'_> {
     /// A stage failed: restart it (or degrade, or stop) by the restart policy.
     pub(super) fn recover(&mut self, stage: Stage, failure: Failure, status: ExitStatus, log: &Option<PathBuf>) -> Result<(), FlightError> {
         let noticed = Instant::now();
+        self.end_if_source_silent(stage)?;
         let t_s = self.started.elapsed().as_secs_f64();
         let last_heard = self.health.heartbeat(stage).map(|h| h.t_mono_ns);
         let silent_ms = last_heard.map_or(0.0, |t| icd::frames::monotonic_ns().saturating_sub(t) as f64 / 1e6);
@@ -265,6 +266,9 @@ impl Flight<'_> {
             self.waker.wait(Duration::from_millis(2))?;
             self.drain()?;
         }
+        // Everything the dead process sent is in (drained above): the new one numbers its
+        // events from 0, and what it raises again for the frames it redoes is not new.
+        self.recorder.stage_restarted(stage);
         let pid = self.children.respawn(stage, &[self.run_json, &resume_path], self.opts, restart_no)?;
         self.health.expect(stage, pid);
         self.write_flight_file();
@@ -341,6 +345,9 @@ impl Flight<'_> {
         let generation = self.attach_generation;
         let mut phase = 0;
         let mut since = 0u64;
+        // Peers seen dead while this restart waits: each attaches to the new connections on
+        // its own restart, which follows this one (a stage killed with others as hung).
+        let mut dead: Vec<Stage> = Vec::new();
         loop {
             match phase {
                 0 if self.health.all_at_least(&[stage], StageState::Ready) => {
@@ -350,7 +357,7 @@ impl Flight<'_> {
                     }
                     phase = 1;
                 }
-                1 if peers.iter().all(|p| self.health.heartbeat(*p).is_some_and(|h| h.attached >= generation)) => {
+                1 if self.peers_to_await(&peers, &dead).iter().all(|p| self.health.heartbeat(*p).is_some_and(|h| h.attached >= generation)) => {
                     since = icd::frames::monotonic_ns();
                     phase = 2;
                 }
@@ -363,6 +370,9 @@ impl Flight<'_> {
             if let Some((s, status, log)) = self.children.poll_exit() {
                 if s == stage {
                     return Err(died(s, status, &log));
+                }
+                if !dead.contains(&s) {
+                    dead.push(s);
                 }
                 self.children.unpoll((s, status, log));
             }
@@ -384,6 +394,20 @@ impl Flight<'_> {
             self.waker.wait(Duration::from_millis(2))?;
             self.drain()?;
         }
+    }
+
+    /// The peers a restart waits for: none killed as hung or seen dead, and none silent
+    /// past the hang timeout (the hang watch kills it once this restart is done). Waiting for
+    /// one of them would wait for a heartbeat that cannot come: several stages judged hung on
+    /// one pass (a stalled core) left a restarted weigher waiting for its killed consumers
+    /// until the start timeout ended the flight.
+    fn peers_to_await(&self, peers: &[Stage], dead: &[Stage]) -> Vec<Stage> {
+        let silent = self.health.silent(peers, Instant::now(), self.opts.hang_timeout);
+        peers
+            .iter()
+            .copied()
+            .filter(|p| !self.hung.contains_key(p) && !dead.contains(p) && !silent.iter().any(|(s, _)| s == p))
+            .collect()
     }
 
     /// Where producer `p` must replay from: the restarted stage's resume point, or earlier

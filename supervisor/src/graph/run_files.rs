@@ -75,13 +75,8 @@ pub fn clean_stale_runs() -> Vec<String> {
         let dir = e.path();
         let run_id = e.file_name().to_string_lossy().to_string();
         // The run's own lists (a folder whose lists cannot be read is stale).
-        let alive = bus::admission::Membership::of_run(&dir).is_ok_and(|m| {
-            m.supervisor_pids.iter().chain(&m.stage_pids).any(|&pid| {
-                // SAFETY: kill with signal 0 only checks that the process exists.
-                let found = unsafe { libc::kill(pid as i32, 0) } == 0;
-                found || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
-            })
-        });
+        let alive = bus::admission::Membership::of_run(&dir)
+            .is_ok_and(|m| m.supervisor_pids.iter().chain(&m.stage_pids).any(|&pid| bus::admission::process_exists(pid)));
         let young = e.metadata().and_then(|m| m.modified()).is_ok_and(|t| t.elapsed().unwrap_or_default() < Duration::from_secs(2));
         if !alive && !young {
             remove_run_files(&run_id, &dir);

@@ -1,10 +1,12 @@
 //! Helpers shared by the end-to-end tests.
 #![allow(dead_code)]
 
+pub mod wakeups;
+
 use icd::run::Pace;
 use icd::scenario::Scenario;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, Command};
 use supervisor::graph::{self, GraphOptions};
 use supervisor::plan::FlightPlan;
 use supervisor::report::Report;
@@ -51,7 +53,27 @@ impl TempDir {
 
 impl Drop for TempDir {
     fn drop(&mut self) {
+        // HEXAD_TEST_KEEP=1 keeps a failed test's folder (reports, logs) to look at.
+        if std::thread::panicking() && std::env::var_os("HEXAD_TEST_KEEP").is_some() {
+            eprintln!("kept: {}", self.0.display());
+            return;
+        }
         let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A supervisor under test, stopped (SIGINT: it stops its stages and cleans up) if an
+/// assertion fails while it flies — else it would fly on and write into the test's folder
+/// after the folder was removed.
+pub struct StopOnDrop(pub Child);
+
+impl Drop for StopOnDrop {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            // SAFETY: signalling the child we started.
+            unsafe { libc::kill(self.0.id() as i32, libc::SIGINT) };
+            let _ = self.0.wait();
+        }
     }
 }
 
@@ -105,4 +127,30 @@ pub fn wait_until(timeout: std::time::Duration, mut f: impl FnMut() -> bool) -> 
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     false
+}
+
+/// A JSON file the flight wrote (a report, a campaign's run), or a panic naming it.
+pub fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap()
+}
+
+/// One flight of a test binary at a time, for tests whose verdicts are about time or
+/// scheduling: the guard is held for the flight (a failed test poisons the lock; the
+/// others still fly, one at a time). Each test binary has its own.
+pub fn fly_alone() -> std::sync::MutexGuard<'static, ()> {
+    static ONE_FLIGHT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    ONE_FLIGHT.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Matches `got` against `expected` as multisets (each expected item takes one equal item
+/// of `got`): the expected items left unmatched, and the items of `got` left over.
+pub fn unmatched<T: PartialEq + Clone>(expected: &[T], mut got: Vec<T>) -> (Vec<T>, Vec<T>) {
+    let mut missing = Vec::new();
+    for k in expected {
+        match got.iter().position(|x| x == k) {
+            Some(i) => drop(got.remove(i)),
+            None => missing.push(k.clone()),
+        }
+    }
+    (missing, got)
 }

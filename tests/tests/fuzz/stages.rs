@@ -244,7 +244,7 @@ fn calibrator_property(inputs: Vec<(icd::frames::CompFrame, icd::frames::EstFram
         for u in out {
             prop_assert!(u.watermark_seq >= watermark && u.watermark_seq <= cal.next_seq(), "{:?}", u);
             watermark = u.watermark_seq;
-            if u.sensors != 0 || u.condemn != 0 {
+            if u.is_decision() {
                 prop_assert!(u.version > version, "versions must increase: {} after {version}", u.version);
                 version = u.version;
                 prop_assert_eq!((u.sensors | u.condemn) & !ALL_ACCELS, 0);
