@@ -357,7 +357,11 @@ impl Flight<'_> {
                     }
                     phase = 1;
                 }
-                1 if self.peers_to_await(&peers, &dead).iter().all(|p| self.health.heartbeat(*p).is_some_and(|h| h.attached >= generation)) => {
+                1 if self
+                    .peers_to_await(&peers, &dead)
+                    .iter()
+                    .all(|p| self.health.heartbeat(*p).is_some_and(|h| h.attached >= generation)) =>
+                {
                     since = icd::frames::monotonic_ns();
                     phase = 2;
                 }
@@ -403,11 +407,7 @@ impl Flight<'_> {
     /// until the start timeout ended the flight.
     fn peers_to_await(&self, peers: &[Stage], dead: &[Stage]) -> Vec<Stage> {
         let silent = self.health.silent(peers, Instant::now(), self.opts.hang_timeout);
-        peers
-            .iter()
-            .copied()
-            .filter(|p| !self.hung.contains_key(p) && !dead.contains(p) && !silent.iter().any(|(s, _)| s == p))
-            .collect()
+        peers.iter().copied().filter(|p| !self.hung.contains_key(p) && !dead.contains(p) && !silent.iter().any(|(s, _)| s == p)).collect()
     }
 
     /// Where producer `p` must replay from: the restarted stage's resume point, or earlier
