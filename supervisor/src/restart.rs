@@ -235,4 +235,26 @@ mod tests {
         }
         assert_eq!(past.on_failure(Stage::Navigator, 60.000_001), Decision::Restart { after_s: 0.2, attempt: 3 });
     }
+
+    /// The graph's window has the same edges as a stage's: a failure of another stage exactly
+    /// window_s old still counts toward the global limit, one older does not (cargo-mutants
+    /// found `>` → `>=`, `==` and `-` → `+` in the global pruning caught by nothing). The
+    /// failures start at 5 s so that a sum in place of the difference would prune them all.
+    #[test]
+    fn the_global_window_holds_a_failure_exactly_window_s_old_and_not_one_older() {
+        let five = [Stage::Compensator, Stage::Navigator, Stage::SensorEmulator, Stage::Compensator, Stage::Navigator];
+        let fly = |last_s: f64| {
+            let mut t = RestartTracker::new(policy());
+            for (k, s) in five.iter().enumerate() {
+                assert!(matches!(t.on_failure(*s, 5.0 + k as f64 * 0.1), Decision::Restart { .. }));
+            }
+            // The sensor emulator's own count (one failure, at 5.2 s) stays under its limit
+            // of 3: only the graph's count decides.
+            t.on_failure(Stage::SensorEmulator, last_s)
+        };
+        // At 15.0 s the first failure (5.0 s) is exactly 10 s old: still in, six in all.
+        assert!(matches!(fly(15.0), Decision::Stop { ref reason } if reason.contains("restarts of the graph")), "{:?}", fly(15.0));
+        // At 15.25 s those at 5.0, 5.1 and 5.2 s are out: two left, a restart.
+        assert!(matches!(fly(15.25), Decision::Restart { .. }), "{:?}", fly(15.25));
+    }
 }
