@@ -36,16 +36,8 @@ const FAULTED: &str = "name = \"logged\"\nprofile = \"gto\"\nduration_s = 100.0\
 fn an_independent_reader_decodes_every_channel_of_a_recorded_flight_as_it_flew() {
     let python = python_with_mcap();
     let tmp = TempDir::new("log");
-    let file = tmp.path().join("logged.toml");
-    std::fs::write(&file, FAULTED).unwrap();
-    let out_dir = tmp.path().join("out");
-    let run = supervisor_cmd(tmp.path())
-        .args(["run", file.to_str().unwrap(), "--record", "--quiet", "--out", out_dir.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert_eq!(run.status.code(), Some(0), "{}", String::from_utf8_lossy(&run.stderr));
-    assert!(String::from_utf8_lossy(&run.stdout).contains("flight log: "));
-    let (log, report_path) = (out_dir.join("flight.mcap"), out_dir.join("report.json"));
+    let log = record_faulted(&tmp);
+    let report_path = log.with_file_name("report.json");
     let report: serde_json::Value = read_json(&report_path);
 
     let read = Command::new(python)
@@ -131,7 +123,7 @@ fn recording_is_refused_where_there_is_no_graph_to_tap_and_a_bad_log_names_itsel
     assert!(err.contains("bad.mcap") && err.contains("not an MCAP file"), "{err}");
 }
 
-/// Records the faulted flight into `tmp/out`; the log's path.
+/// Records the faulted flight into `tmp/out` (the run says where its log went); the log's path.
 fn record_faulted(tmp: &TempDir) -> PathBuf {
     let file = tmp.path().join("logged.toml");
     std::fs::write(&file, FAULTED).unwrap();
@@ -141,6 +133,7 @@ fn record_faulted(tmp: &TempDir) -> PathBuf {
         .output()
         .unwrap();
     assert_eq!(run.status.code(), Some(0), "{}", String::from_utf8_lossy(&run.stderr));
+    assert!(String::from_utf8_lossy(&run.stdout).contains("flight log: "));
     out_dir.join("flight.mcap")
 }
 

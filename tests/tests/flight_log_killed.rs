@@ -59,13 +59,6 @@ fn a_killed_flight_leaves_a_log_readable_up_to_about_a_second_before_the_kill() 
 
     // The killed run's files go with the next run, as after any crash.
     assert!(wait_until(Duration::from_secs(5), || processes_mentioning(&run_id).is_empty()), "orphaned stages");
-    std::thread::sleep(Duration::from_millis(2100));
-    let next = tmp.path().join("next.toml");
-    std::fs::write(&next, "name = \"next\"\nprofile = \"static\"\nduration_s = 1.0\n").unwrap();
-    let out = supervisor_cmd(tmp.path())
-        .args(["run", next.to_str().unwrap(), "--quiet", "--out", tmp.path().join("o2").to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    fly_the_run_after_a_crash(tmp.path(), 1.0, "o2");
     assert!(supervisor::graph::leftover_shm_files(&run_id).is_empty());
 }

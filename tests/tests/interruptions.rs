@@ -85,15 +85,8 @@ fn a_killed_supervisor_takes_its_stages_along_and_the_next_run_cleans_up() {
     );
     assert!(run_dir.exists(), "a SIGKILLed supervisor cannot clean up");
     assert!(!supervisor::graph::leftover_shm_files(&run_id).is_empty(), "stale shared memory expected");
-    std::thread::sleep(Duration::from_millis(2100));
     // The next run notices the dead run and removes what it left.
-    let next = tmp.path().join("next.toml");
-    std::fs::write(&next, "name = \"next\"\nprofile = \"static\"\nduration_s = 2.0\n").unwrap();
-    let out = supervisor_cmd(tmp.path())
-        .args(["run", next.to_str().unwrap(), "--quiet", "--out", tmp.path().join("out2").to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    fly_the_run_after_a_crash(tmp.path(), 2.0, "out2");
     assert!(!run_dir.exists(), "stale run folder not cleaned");
     assert!(supervisor::graph::leftover_shm_files(&run_id).is_empty(), "stale shared memory not cleaned");
 }

@@ -154,3 +154,14 @@ pub fn unmatched<T: PartialEq + Clone>(expected: &[T], mut got: Vec<T>) -> (Vec<
     }
     (missing, got)
 }
+
+/// The run after a crashed one: a short static flight in `tmp`, which must fly (exit 0).
+/// It removes what a dead run left once that run's folder is 2 s old, hence the wait.
+pub fn fly_the_run_after_a_crash(tmp: &Path, duration_s: f64, out: &str) {
+    std::thread::sleep(std::time::Duration::from_millis(2100));
+    let next = tmp.join("next.toml");
+    std::fs::write(&next, format!("name = \"next\"\nprofile = \"static\"\nduration_s = {duration_s:?}\n")).unwrap();
+    let run =
+        supervisor_cmd(tmp).args(["run", next.to_str().unwrap(), "--quiet", "--out", tmp.join(out).to_str().unwrap()]).output().unwrap();
+    assert_eq!(run.status.code(), Some(0), "{}", String::from_utf8_lossy(&run.stderr));
+}
