@@ -114,14 +114,7 @@ impl Calibrator {
             && self.evidence.len() < self.cfg.attribution_frames
         {
             let n = self.evidence.len() as f64;
-            let sigma_mean = if with_baseline {
-                // Δt from the baseline's centre to now (the evidence may have been judged
-                // again since).
-                let since_frames = (seq + 1).saturating_sub(self.baseline_end_seq) as f64 + self.baseline.len() as f64 / 2.0;
-                self.change_variance(n, since_frames).sqrt()
-            } else {
-                (self.cfg.sigma_white_mps2.powi(2) / n + self.cfg.sigma_bias_mps2.powi(2)).sqrt()
-            };
+            let sigma_mean = self.evidence_sigma(seq, n, with_baseline);
             let mean = self.evidence.mean();
             let change: [f64; ACCELS] = std::array::from_fn(|i| mean[i] - reference[i]);
             let current = self.hypothesis.take().unwrap_or_else(Hypothesis::none);
@@ -154,6 +147,20 @@ impl Calibrator {
                     .push(EventFrame::new(icd::frames::EventKind::Ambiguous, Stage::Calibrator, seq, t_ns).with_values(a as f64, b as f64));
             }
             self.hypothesis = Some(h);
+        }
+    }
+
+    /// The σ of one component of the mean change the evidence is judged on, its `n` frames
+    /// ending with `seq`: against the baseline, the white noise of both and the bias
+    /// instability's drift over the Δt from the baseline's centre to now (the evidence may
+    /// have been judged again since it began); without one, the white noise averaged and the
+    /// whole bias instability (the residue the baseline would have taken out).
+    pub(super) fn evidence_sigma(&self, seq: u64, n: f64, with_baseline: bool) -> f64 {
+        if with_baseline {
+            let since_frames = (seq + 1).saturating_sub(self.baseline_end_seq) as f64 + self.baseline.len() as f64 / 2.0;
+            self.change_variance(n, since_frames).sqrt()
+        } else {
+            (self.cfg.sigma_white_mps2.powi(2) / n + self.cfg.sigma_bias_mps2.powi(2)).sqrt()
         }
     }
 

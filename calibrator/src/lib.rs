@@ -501,4 +501,6 @@ impl Calibrator {
 #[cfg(test)]
 mod tests;
 #[cfg(test)]
+mod tests_evidence;
+#[cfg(test)]
 mod tests_units;

@@ -120,6 +120,18 @@ mod tests {
         assert!(eq.y == 0.0 && eq.z == 0.0 && pole.x == 0.0 && pole.y == 0.0);
     }
 
+    /// `thrust_rk4` adds its constant acceleration to gravity: far from the Earth (10¹² m,
+    /// where μ/r² = 4·10⁻¹⁰ m/s² moves the state by 2·10⁻⁶ m in 100 s) a thrust of 1 m/s²
+    /// gives r₀ + v₀t + ½at² and v₀ + at, to 1 mm and 1e-6 m/s; RK4 is exact for it.
+    #[test]
+    fn a_constant_thrust_far_from_the_earth_is_a_uniform_acceleration() {
+        let (r0, v0, a) = (Vector3::new(1e12, 0.0, 0.0), Vector3::new(0.0, 3.0, 0.0), Vector3::new(0.0, 0.6, -0.8));
+        let (t, steps) = (100.0, 100);
+        let (r, v) = thrust_rk4(r0, v0, a, t / steps as f64, steps);
+        assert!((r - (r0 + v0 * t + a * (0.5 * t * t))).norm() < 1e-3, "{r}");
+        assert!((v - (v0 + a * t)).norm() < 1e-6, "{v}");
+    }
+
     #[test]
     fn circular_orbit_has_zero_eccentricity() {
         let r = RE_M + 820e3;

@@ -561,6 +561,29 @@ mod tests {
         );
     }
 
+    /// An event names its sensor 1-based (as the report and DESIGN §5 do), whichever stage
+    /// raises it, and carries its stage, kind, seq, time and figures as given.
+    #[test]
+    fn an_event_names_its_sensor_from_one() {
+        let e = EventFrame::new(EventKind::Isolated, crate::stage::Stage::FdiWeigher, 7, 9).with_sensor(0).with_values(1.5, -2.0);
+        assert_eq!((e.sensor, e.seq, e.t_ns, e.value, e.value2), (1, 7, 9, 1.5, -2.0));
+        assert_eq!((e.stage, e.kind), (crate::stage::Stage::FdiWeigher as u32, EventKind::Isolated as u32));
+        assert_eq!(e.with_sensor(5).sensor, 6);
+    }
+
+    /// A command without a target is for every stage; one with a target for that stage alone.
+    #[test]
+    fn a_command_is_for_its_target_or_for_all() {
+        use crate::stage::Stage;
+        let all = ControlFrame::command(ControlKind::Go, None, 1);
+        let one = ControlFrame::command(ControlKind::Shutdown, Some(Stage::Calibrator), 2);
+        for s in [Stage::SensorEmulator, Stage::Compensator, Stage::FdiWeigher, Stage::Calibrator, Stage::Navigator] {
+            assert!(all.is_for(s), "{s:?}");
+            assert_eq!(one.is_for(s), s == Stage::Calibrator, "{s:?}");
+        }
+        assert_eq!((all.kind(), one.kind(), one.seq), (ControlKind::Go, ControlKind::Shutdown, 2));
+    }
+
     #[test]
     fn control_kinds_round_trip_through_a_control_frame() {
         // Every command the supervisor sends must reach the stage as itself: a kind that

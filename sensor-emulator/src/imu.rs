@@ -285,6 +285,57 @@ mod tests {
         assert!((sigma / want - 1.0).abs() < 0.02, "σ {sigma} want {want}");
     }
 
+    /// The gyros: each increment is the rotation about its axis, plus the flight's constant
+    /// bias times Δt, plus angle random walk of N(0, (ARW·√Δt)²) per sample (ARW in °/√h,
+    /// bias in °/h). The bias alone is exact; the walk's σ over 40 000 samples within 2 %
+    /// (the sample σ's relative sd is 1/√(2n) = 0.35 %: 6 sd); the bias is drawn once per
+    /// flight with σ `gyro_bias_deg_h`: over 200 seeds (600 draws) within 12 % (4 sd of
+    /// 1/√(2·600) = 2.9 %).
+    #[test]
+    fn the_gyros_have_their_bias_and_angle_random_walk() {
+        let gyro = |sensors: &str, seed: u64| {
+            Scenario::parse(
+                &format!("name = \"t\"\nprofile = \"static\"\nseed = {seed}\n[sensors]\naccel_noise_ug_rthz = 0.0\naccel_bias_instability_ug = 0.0\n{sensors}"),
+                "t",
+            )
+            .unwrap()
+        };
+        let dt = 0.0025;
+        let turn = Vector3::new(2e-4, -1e-4, 3e-4);
+        let rotation = gyro_triad() * turn;
+        let mut imu = Imu::new(&gyro("gyro_noise_deg_rth = 0.0\ngyro_bias_deg_h = 50.0", 1), &zero_ground());
+        let bias = imu.gyro_bias_radps;
+        assert!(bias.iter().all(|b| b.abs() > 0.0));
+        let s = imu.measure(dt, dt, &Vector3::zeros(), &turn);
+        for j in 0..GYROS {
+            assert!(
+                (s.gyro_rad[j] - (rotation[j] + bias[j] * dt)).abs() < 1e-18,
+                "gyro {j}: {} against {}",
+                s.gyro_rad[j],
+                rotation[j] + bias[j] * dt
+            );
+        }
+        let mut imu = Imu::new(&gyro("gyro_noise_deg_rth = 0.1\ngyro_bias_deg_h = 0.0", 1), &zero_ground());
+        let n = 40_000;
+        let mut sum2 = [0.0; GYROS];
+        for k in 0..n {
+            let s = imu.measure((k + 1) as f64 * dt, dt, &Vector3::zeros(), &Vector3::zeros());
+            for j in 0..GYROS {
+                sum2[j] += s.gyro_rad[j] * s.gyro_rad[j];
+            }
+        }
+        let want = 0.1f64.to_radians() / 60.0 * dt.sqrt();
+        for (j, s2) in sum2.iter().enumerate() {
+            let sigma = (s2 / n as f64).sqrt();
+            assert!((sigma / want - 1.0).abs() < 0.02, "gyro {j}: σ {sigma} rad against {want}");
+        }
+        let draws: Vec<f64> =
+            (1..=200).flat_map(|seed| Imu::new(&gyro("gyro_bias_deg_h = 3.0", seed), &zero_ground()).gyro_bias_radps).collect();
+        let sigma = (draws.iter().map(|b| b * b).sum::<f64>() / draws.len() as f64).sqrt();
+        let want = 3.0f64.to_radians() / 3600.0;
+        assert!((sigma / want - 1.0).abs() < 0.12, "bias σ {sigma} rad/s against {want}");
+    }
+
     #[test]
     fn quantization_carries_its_remainder() {
         let scn = Scenario::parse("name = \"t\"\nprofile = \"static\"\n[sensors]\naccel_noise_ug_rthz = 0.0\naccel_bias_instability_ug = 0.0\naccel_quantization_ug = 1.0\n", "t").unwrap();

@@ -140,8 +140,40 @@ mod tests {
         assert!((dropped - s1.dry_mass_kg - left_in_s1).abs() < 1e-3, "dropped {dropped}");
         assert_eq!(after.thrust_n, v.stages[1].thrust_n);
         assert_eq!(v.burn_at(v.burnout_s()).thrust_n, 0.0);
+        // The upper stage is never dropped: after its burn-out the payload flies on with it,
+        // its dry mass and the propellant it did not burn.
+        let upper = v.stages[2];
+        let left_in_upper = upper.propellant_kg - upper.mass_flow_kgps(v.upper_throttle) * (upper.burnout_s - upper.ignition_s);
+        let coasting = v.burn_at(v.burnout_s() + 100.0);
+        assert!((coasting.mass_kg - (v.payload_kg + upper.dry_mass_kg + left_in_upper)).abs() < 1e-6, "{coasting:?}");
         assert!(v.propellant_suffices());
         assert!(polar_vehicle().propellant_suffices());
+    }
+
+    /// SE-2: the truth's integration steps are split at every ignition and burn-out, where
+    /// thrust and mass jump (a step across one would carry the wrong thrust for part of it).
+    #[test]
+    fn the_steps_split_at_every_ignition_and_burn_out() {
+        assert_eq!(gto_vehicle().events_s(), [0.0, 140.0, 310.0, 1200.0]);
+        assert_eq!(polar_vehicle().events_s(), [0.0, 140.0, 310.0, 1000.0]);
+    }
+
+    /// A stage whose burn needs more propellant than it carries is refused (the profile would
+    /// fly on mass it does not have): exactly enough passes (the 1e-12 is rounding's slack),
+    /// a kilogram short does not, in any stage.
+    #[test]
+    fn a_stage_short_of_propellant_for_its_burn_is_refused() {
+        let with_upper = |short_kg: f64| {
+            let mut v = gto_vehicle();
+            let u = v.stages[2];
+            v.stages[2].propellant_kg = u.mass_flow_kgps(v.upper_throttle) * (u.burnout_s - u.ignition_s) - short_kg;
+            v
+        };
+        assert!(with_upper(0.0).propellant_suffices(), "exactly enough");
+        assert!(!with_upper(1.0).propellant_suffices(), "a kilogram short");
+        let mut v = gto_vehicle();
+        v.stages[0].burnout_s += 10.0;
+        assert!(!v.propellant_suffices(), "a first stage burning 10 s longer than its propellant lasts");
     }
 
     #[test]

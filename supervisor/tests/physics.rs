@@ -1,5 +1,8 @@
-//! Physics of whole flights, through the in-process pipeline (the same stage code as the
-//! process graph; the graph's equality to it is proven in the `tests` crate).
+//! Physics of whole flights, through the lockstep driver: the same stage code as the process
+//! graph, called in sequence on one thread (the graph's, the in-process pipeline's and the
+//! lockstep's bit-identity is proven in the `tests` crate, `graph.rs`). One thread per flight
+//! keeps both cores busy with the test harness's two threads; the in-process pipeline's six
+//! threads per flight contended for them (38 s for this file against 16 s).
 
 use icd::run::Pace;
 use icd::scenario::Scenario;
@@ -10,7 +13,7 @@ const CLASSICAL: &str = "[scheme]\nin_flight_calibration = false\nweighted_lse =
 
 fn fly(text: &str) -> Report {
     let s = Scenario::parse(text, "test").unwrap();
-    supervisor::fly_inproc(&FlightPlan::new(s, None, Pace::Fast).unwrap())
+    supervisor::fly_lockstep(&FlightPlan::new(s, None, Pace::Fast).unwrap())
 }
 
 /// Fault-free GTO ascent with accelerometer white noise only: the strapdown navigation
