@@ -2,7 +2,8 @@
 //! graph, called in sequence on one thread (the graph's, the in-process pipeline's and the
 //! lockstep's bit-identity is proven in the `tests` crate, `graph.rs`). One thread per flight
 //! keeps both cores busy with the test harness's two threads; the in-process pipeline's six
-//! threads per flight contended for them (38 s for this file against 16 s).
+//! threads per flight contended for them (measured beside two mutation runs, 2026-12-24:
+//! 99 s wall and 83 CPU-s through the in-process pipeline, 42 s and 53 CPU-s in lockstep).
 
 use icd::run::Pace;
 use icd::scenario::Scenario;
