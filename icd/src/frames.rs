@@ -571,6 +571,20 @@ mod tests {
         assert_eq!(e.with_sensor(5).sensor, 6);
     }
 
+    /// The integrity mode goes by the sensors in use (five or more: detect and isolate; four:
+    /// detect; three: solve only; fewer: no solution) and reaches the navigator as itself
+    /// through its code in the estimate frame.
+    #[test]
+    fn the_fdi_mode_follows_the_sensor_count_and_crosses_as_its_code() {
+        let modes: Vec<FdiMode> = (0..=6).rev().map(FdiMode::for_sensor_count).collect();
+        use FdiMode::*;
+        assert_eq!(modes, [DetectIsolate, DetectIsolate, DetectOnly, NoDetection, NoSolution, NoSolution, NoSolution]);
+        for m in [DetectIsolate, DetectOnly, NoDetection, NoSolution] {
+            assert_eq!(FdiMode::from_code(m as u8), m);
+        }
+        assert_eq!(FdiMode::from_code(200), NoSolution, "an unknown code solves nothing");
+    }
+
     /// A command without a target is for every stage; one with a target for that stage alone.
     #[test]
     fn a_command_is_for_its_target_or_for_all() {
