@@ -227,6 +227,13 @@ mod tests {
             ("a pair without geometry", GOOD.replace("geometry = \"120\"\n", ""), "family[2].geometry"),
             ("an unknown geometry", GOOD.replace("\"120\"", "\"90\""), "family[2].geometry"),
             ("three faults", GOOD.replace("faults = 2", "faults = 3"), "family[2].faults"),
+            ("a bias family without its sizes", GOOD.replace("bias_mg = [0.2, 0.5]\n", ""), "family[2].bias_mg"),
+            (
+                "sizes no kind uses",
+                GOOD.replace("bias_mg = [0.2, 0.5]\n", "bias_mg = [0.2, 0.5]\nscale_ppm = [1.0, 2.0]\n"),
+                "family[2].scale_ppm",
+            ),
+            ("a faulty family without its onset", GOOD.replace("start_s = [100.0, 100.0]\n", ""), "family[2].start_s"),
         ] {
             let e = CampaignFile::parse(&text, "c.toml").expect_err(what);
             assert_eq!((e[0].file.as_str(), e[0].field.as_str()), ("c.toml", field), "{what}: {}", e[0]);
@@ -243,5 +250,8 @@ mod tests {
             assert!((1..=6).all(|a| (1..=6).filter(|&b| g.holds(a, b)).count() == 2), "{g:?}");
         }
         assert!((1..=6).all(|a| (1..=6).filter(|&b| Geometry::Opposite.holds(a, b)).count() == 1));
+        // The names are the file's own words (runs.jsonl and summary.json carry them).
+        let names: Vec<_> = [Geometry::Adjacent, Geometry::Apart120, Geometry::Opposite, Geometry::Any].map(Geometry::name).into();
+        assert_eq!(names, ["adjacent", "120", "opposite", "any"]);
     }
 }

@@ -585,6 +585,25 @@ mod tests {
         assert_eq!(FdiMode::from_code(200), NoSolution, "an unknown code solves nothing");
     }
 
+    /// A scenario's operator commands reach the weigher at the frame of their time (at_s ×
+    /// rate), in time order whatever the file's, naming the sensor 0-based as the stages count.
+    #[test]
+    fn the_scenarios_commands_come_at_their_frames_in_time_order() {
+        let s = crate::scenario::Scenario::parse(
+            "name = \"c\"\nprofile = \"static\"\nduration_s = 10.0\n\
+             [[command]]\nat_s = 2.5\naction = \"reinstate\"\nsensor = 6\n\
+             [[command]]\nat_s = 1.0\naction = \"isolate\"\nsensor = 6\n\
+             [[command]]\nat_s = 3.0\naction = \"scheme\"\nscheme = \"classical\"\n",
+            "c",
+        )
+        .unwrap();
+        let at = |t: f64| (t * s.rate_hz as f64) as u64;
+        assert_eq!(
+            OperatorCommand::from_scenario(&s),
+            [(at(1.0), OperatorCommand::Isolate(5)), (at(2.5), OperatorCommand::Reinstate(5)), (at(3.0), OperatorCommand::Weighted(false))]
+        );
+    }
+
     /// A command without a target is for every stage; one with a target for that stage alone.
     #[test]
     fn a_command_is_for_its_target_or_for_all() {
