@@ -445,11 +445,24 @@ impl<T: ZeroCopySend + Debug + Copy + 'static> Outbox<T> {
             signals::clear_consumer_lost();
         }
         let mut slices = 0;
+        let mut delivered = 0;
         for chunk in frames.chunks(self.max_frames) {
             slices += 1;
             let sample = self.publisher.loan_slice_uninit(chunk.len()).map_err(on_topic("loan on", self.topic))?;
             match sample.write_from_slice(chunk).send() {
-                Ok(_) => {}
+                Ok(_) => delivered += chunk.len(),
+                // Asked to stop (a signal, or no supervisor back within the grace) while a
+                // consumer was full: the wait gave up on it. The stage stops in order on its
+                // next pass, as it would have between two sends; what the full consumer was
+                // not given is said, not hidden in a failure.
+                Err(e) if signals::terminated() => {
+                    tracing::warn!(
+                        topic = self.topic,
+                        frames = frames.len() - delivered,
+                        "stopping: frames not given to a full consumer ({e:?})"
+                    );
+                    return Ok(());
+                }
                 // The supervisor's signal cut short the wait on a full consumer (the wait
                 // fails on EINTR): the slice went to a subset of the consumers, and the ones
                 // it missed are given it again by the replay that follows the restart.

@@ -2,54 +2,15 @@
 //! "supervisor"): what the stage loop relies on when a wake-up does not come (BU-4) and when a
 //! publisher is restarted (BU-7).
 
+mod common;
+
 use bus::stage_loop::WAKE_TIMEOUT;
 use bus::{Bus, Connect};
+use common::{Run, est};
 use icd::frames::EstFrame;
 use icd::services::EST;
 use icd::stage::Stage;
-use std::path::PathBuf;
 use std::time::{Duration, Instant};
-
-/// A run folder of its own (iceoryx2's files under it and under its prefix in /dev/shm),
-/// removed with everything in it.
-struct Run {
-    id: String,
-    dir: PathBuf,
-}
-
-impl Run {
-    fn new(tag: &str) -> Run {
-        let id = format!("bt{}{tag}", std::process::id());
-        let dir = std::env::temp_dir().join(format!("hxb-{id}"));
-        std::fs::create_dir_all(&dir).unwrap();
-        std::fs::write(dir.join("supervisor.pid"), std::process::id().to_string()).unwrap();
-        Run { id, dir }
-    }
-
-    fn shm_files(&self) -> Vec<String> {
-        let prefix = bus::ports::iox_prefix(&self.id);
-        std::fs::read_dir("/dev/shm")
-            .map(|d| {
-                d.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).filter(|n| n.starts_with(&prefix)).collect()
-            })
-            .unwrap_or_default()
-    }
-}
-
-impl Drop for Run {
-    fn drop(&mut self) {
-        // As the supervisor's run files do: the folder, and what the run's prefix names in
-        // /dev/shm (a node's management file outlives its ports).
-        for f in self.shm_files() {
-            let _ = std::fs::remove_file(std::path::Path::new("/dev/shm").join(f));
-        }
-        let _ = std::fs::remove_dir_all(&self.dir);
-    }
-}
-
-fn est(seq: u64) -> EstFrame {
-    EstFrame { seq, ..Default::default() }
-}
 
 /// BU-4: a consumer whose wake-up never comes (here the calibrator, woken lazily, is not
 /// woken for a single frame: as if the notification were lost) still gets the frame — its

@@ -107,6 +107,10 @@ mod tests {
         assert!((el.perigee_km - 180.937).abs() < 1e-3, "perigee = {}", el.perigee_km);
         assert!((el.apogee_km - 36_767.000).abs() < 1e-3, "apogee = {}", el.apogee_km);
         assert!(el.flight_path_angle_deg.abs() < 1e-12);
+        // Climbing: the same speed turned 10° up out of the local horizontal.
+        let gamma = 10f64.to_radians();
+        let climbing = v * gamma.cos() + r.normalize() * (v.norm() * gamma.sin());
+        assert!((orbit_elements(&r, &climbing).flight_path_angle_deg - 10.0).abs() < 1e-9);
     }
 
     #[test]
