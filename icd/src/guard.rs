@@ -298,6 +298,11 @@ mod tests {
         assert_eq!(ev.len(), 4);
         // Repeats are not used at all.
         assert!(g.admit(5, 0, 2_500_000, &good, Stage::Navigator, &mut ev).is_none());
+        // A restarted stage's guard takes up the flight at its resume point: what came
+        // before is a repeat, the resume frame is the next one.
+        let mut resumed = FrameGuard::starting_at(40);
+        assert!(resumed.admit(39, 0, 2_500_000, &good, Stage::Navigator, &mut ev).is_none());
+        assert!(resumed.admit(40, 0, 2_500_000, &good, Stage::Navigator, &mut ev).is_some());
     }
 
     #[test]

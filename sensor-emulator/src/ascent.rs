@@ -328,6 +328,31 @@ mod tests {
         a.plane.downrange.dot(&east).atan2(a.plane.downrange.dot(&north))
     }
 
+    /// The target of an orbit given by its perigee and apogee altitudes is its perigee:
+    /// horizontal, at the perigee speed of vis-viva written the other way, √(2μ·r_a / (r_p·(r_a
+    /// + r_p))); a state there has that orbit's apogee and perigee (to 1 m). The tests above
+    /// take their target from it, so a wrong one would be reached just as well.
+    #[test]
+    fn the_injection_target_is_the_perigee_of_its_orbit() {
+        let t = InjectionTarget::at_perigee(180.0, 36_000.0, 19.4);
+        let (rp, ra) = (RE_M + 180e3, RE_M + 36_000e3);
+        assert_eq!((t.altitude_m, t.flight_path_deg, t.inclination_deg), (180e3, 0.0, 19.4));
+        let vp = (2.0 * MU_M3PS2 * ra / (rp * (ra + rp))).sqrt();
+        assert!((t.speed_mps / vp - 1.0).abs() < 1e-12, "{} against {vp}", t.speed_mps);
+        let el = orbit_elements(&Vector3::new(rp, 0.0, 0.0), &Vector3::new(0.0, t.speed_mps, 0.0));
+        assert!((el.apogee_km - 36_000.0).abs() < 1e-3 && (el.perigee_km - 180.0).abs() < 1e-3, "{el:?}");
+    }
+
+    /// A step is powered while an engine burns, and not in the coast after burn-out (the
+    /// truth frame's `powered`, which the flight log carries).
+    #[test]
+    fn a_step_is_powered_only_while_an_engine_burns() {
+        let mut a = Ascent::gto(1.0 / 800.0);
+        let end = a.injection_s().unwrap();
+        assert!(a.advance(0.0, 0.0025).powered);
+        assert!(!a.advance(end + 10.0, end + 10.0025).powered);
+    }
+
     #[test]
     fn gto_truth_reaches_the_transfer_orbit() {
         reaches_its_target(Ascent::gto(1.0 / 800.0), InjectionTarget::at_perigee(180.0, 36_000.0, 19.4));

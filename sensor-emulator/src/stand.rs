@@ -111,6 +111,21 @@ impl Trajectory for Stand {
 mod tests {
     use super::*;
 
+    /// The mean specific force of a step is the mean over the step (three-point
+    /// Gauss–Legendre, exact to degree 5): against a 20 000-point midpoint mean of the shaking
+    /// stand's specific force (its error f''·h²/24, ~1e-15 m/s² here) within 1e-9 m/s², where
+    /// a node off its place errs by ~1e-3 m/s² on the 3-Hz, half-g shake.
+    #[test]
+    fn the_mean_specific_force_of_a_step_is_its_mean_over_the_step() {
+        let mut s = Stand::sine();
+        let (t0, t1) = (0.4, 0.4 + 1.0 / 400.0);
+        let n = 20_000;
+        let h = (t1 - t0) / n as f64;
+        let mean = (0..n).map(|k| s.specific_force_body(t0 + (k as f64 + 0.5) * h)).sum::<Vector3<f64>>() / n as f64;
+        let m = s.advance(t0, t1);
+        assert!((m.f_body_mean_mps2 - mean).norm() < 1e-9, "{} against {mean}", m.f_body_mean_mps2);
+    }
+
     #[test]
     fn a_stand_at_rest_feels_one_g_up() {
         let mut s = Stand::at_rest();
