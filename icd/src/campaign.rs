@@ -233,6 +233,8 @@ mod tests {
                 GOOD.replace("bias_mg = [0.2, 0.5]\n", "bias_mg = [0.2, 0.5]\nscale_ppm = [1.0, 2.0]\n"),
                 "family[2].scale_ppm",
             ),
+            ("sizes on a fault-free family", GOOD.replace("faults = 0\n", "faults = 0\nbias_mg = [1.0, 2.0]\n"), "family[3].faults"),
+            ("an onset on a fault-free family", GOOD.replace("faults = 0\n", "faults = 0\nstart_s = [1.0, 2.0]\n"), "family[3].faults"),
             ("an onset before lift-off", GOOD.replace("start_s = [100.0, 100.0]", "start_s = [-5.0, 100.0]"), "family[2].start_s"),
             ("an onset range upside down", GOOD.replace("start_s = [100.0, 100.0]", "start_s = [100.0, 50.0]"), "family[2].start_s"),
             ("a faulty family without its onset", GOOD.replace("start_s = [100.0, 100.0]\n", ""), "family[2].start_s"),

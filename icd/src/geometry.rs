@@ -127,6 +127,14 @@ mod tests {
         let ip = SMatrix::<f64, ACCELS, ACCELS>::identity() - projector();
         assert!((residual_projector(crate::frames::ALL_ACCELS).unwrap() - ip).abs().max() < TOL);
         assert!(residual_projector(0b11).is_none());
+        // Five sensors: the residual projector of their own least squares — symmetric,
+        // idempotent, blind to any specific force (IP·H = 0 on their rows) — with the row and
+        // the column of the sensor out all zero.
+        let five = crate::frames::ALL_ACCELS & !(1 << 2);
+        let ip5 = residual_projector(five).unwrap();
+        assert!((ip5 * ip5 - ip5).abs().max() < TOL && (ip5 - ip5.transpose()).abs().max() < TOL);
+        assert!((ip5 * hexad_h()).abs().max() < TOL);
+        assert!((0..ACCELS).all(|k| ip5[(2, k)] == 0.0 && ip5[(k, 2)] == 0.0), "{ip5}");
     }
 
     #[test]

@@ -349,8 +349,15 @@ mod tests {
     fn a_step_is_powered_only_while_an_engine_burns() {
         let mut a = Ascent::gto(1.0 / 800.0);
         let end = a.injection_s().unwrap();
-        assert!(a.advance(0.0, 0.0025).powered);
+        let lift_off = a.advance(0.0, 0.0025);
+        assert!(lift_off.powered);
         assert!(!a.advance(end + 10.0, end + 10.0025).powered);
+        // The step's mean specific force is its thrust velocity increment over the step,
+        // along the body's x axis: the rocket equation T/ṁ·ln(m₀/(m₀ − ṁ·Δt)) at lift-off.
+        let b = gto_vehicle().burn_at(0.0);
+        let dv = b.thrust_n / b.mass_flow_kgps * (b.mass_kg / (b.mass_kg - b.mass_flow_kgps * 0.0025)).ln();
+        assert!((lift_off.f_body_mean_mps2.x / (dv / 0.0025) - 1.0).abs() < 1e-9, "{:?}", lift_off.f_body_mean_mps2);
+        assert_eq!((lift_off.f_body_mean_mps2.y, lift_off.f_body_mean_mps2.z), (0.0, 0.0));
     }
 
     #[test]

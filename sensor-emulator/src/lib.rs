@@ -268,6 +268,15 @@ mod tests {
     use super::*;
     use icd::frames::EventKind;
 
+    /// Sample k covers [k·Δt, (k + 1)·Δt] of flight time (it goes out when its interval
+    /// ends, DESIGN §3), from the integer nanoseconds, so that no rate accumulates rounding.
+    #[test]
+    fn a_sample_covers_its_own_interval_of_the_flight() {
+        assert_eq!(interval_s(0, 2_500_000), (0.0, 0.0025));
+        assert_eq!(interval_s(399, 2_500_000), (0.9975, 1.0));
+        assert_eq!(interval_s(3_600_000, 1_000_000), (3600.0, 3600.001));
+    }
+
     #[test]
     fn frames_are_numbered_and_timed() {
         let (s, _) = Scenario::load("gto-nominal").unwrap();

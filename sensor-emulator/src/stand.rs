@@ -126,6 +126,18 @@ mod tests {
         assert!((m.f_body_mean_mps2 - mean).norm() < 1e-9, "{} against {mean}", m.f_body_mean_mps2);
     }
 
+    /// The shaker swings the specific force along its direction by half a g either way:
+    /// over one period sampled 1000 times, (max − min)/2 is 0.5·g0 within 1e-4 (the
+    /// sampling misses the peak by ~5e-6, the Coriolis term of the 0.26-m/s shake is 8e-6).
+    #[test]
+    fn the_shaker_swings_half_a_g() {
+        let s = Stand::sine();
+        let dir = Vector3::new(0.6, 0.48, 0.64).normalize();
+        let along: Vec<f64> = (0..1000).map(|k| s.specific_force_body(k as f64 / 1000.0 / SINE_HZ).dot(&dir)).collect();
+        let (lo, hi) = along.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &f| (lo.min(f), hi.max(f)));
+        assert!(((hi - lo) / 2.0 / (0.5 * icd::G0_MPS2) - 1.0).abs() < 1e-4, "swing {} m/s²", (hi - lo) / 2.0);
+    }
+
     #[test]
     fn a_stand_at_rest_feels_one_g_up() {
         let mut s = Stand::at_rest();
