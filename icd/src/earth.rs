@@ -136,6 +136,25 @@ mod tests {
         assert!((v - (v0 + a * t)).norm() < 1e-6, "{v}");
     }
 
+    /// The RK4 reference conserves what J2 gravity conserves: the energy v²/2 + U (U the J2
+    /// potential, itself tested as gravity's potential above) over one inclined 500-km orbit
+    /// in 10-s steps, to 1e-9 of it. RK4's energy error over an orbit is of order (n·Δt)⁴ ≈
+    /// 1.5e-8 of a step's share (n·Δt = 0.011), far below; a stage of the scheme taken at the
+    /// wrong point makes it a first- or second-order method and the energy drifts by more.
+    #[test]
+    fn the_reference_integrator_conserves_the_j2_energy() {
+        let a = RE_M + 500e3;
+        let v0 = (MU_M3PS2 / a).sqrt();
+        let inc = 51.6f64.to_radians();
+        let (r0, v0) = (Vector3::new(a, 0.0, 0.0), Vector3::new(0.0, v0 * inc.cos(), v0 * inc.sin()));
+        let energy = |r: &Vector3<f64>, v: &Vector3<f64>| 0.5 * v.norm_squared() + potential_j2(r);
+        let period = 2.0 * std::f64::consts::PI * (a * a * a / MU_M3PS2).sqrt();
+        let steps = (period / 10.0).round() as usize;
+        let (r, v) = coast_rk4(r0, v0, 10.0, steps);
+        let (e0, e1) = (energy(&r0, &v0), energy(&r, &v));
+        assert!(((e1 - e0) / e0).abs() < 1e-9, "energy {e0} then {e1}");
+    }
+
     #[test]
     fn circular_orbit_has_zero_eccentricity() {
         let r = RE_M + 820e3;

@@ -604,6 +604,17 @@ mod tests {
         );
     }
 
+    /// Every stage state crosses the heartbeat as itself (the supervisor tells a blocked stage
+    /// from a hung one, a failed from a done one, by it); an unknown code is a stage starting.
+    #[test]
+    fn every_stage_state_crosses_as_its_code() {
+        use StageState::*;
+        for s in [Starting, Ready, Running, Done, Failed, Blocked] {
+            assert_eq!(StageState::from_code(s as u32), s);
+        }
+        assert_eq!(StageState::from_code(99), Starting);
+    }
+
     /// A command without a target is for every stage; one with a target for that stage alone.
     #[test]
     fn a_command_is_for_its_target_or_for_all() {

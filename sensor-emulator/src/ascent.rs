@@ -360,6 +360,38 @@ mod tests {
         assert_eq!((lift_off.f_body_mean_mps2.y, lift_off.f_body_mean_mps2.z), (0.0, 0.0));
     }
 
+    /// The body follows the thrust: its x axis is the thrust direction at every pitch, and a
+    /// step's gyro increment is the pitch it turned through, about body z.
+    #[test]
+    fn the_body_follows_the_thrust() {
+        let mut a = Ascent::gto(1.0 / 800.0);
+        for theta in [0.0, 0.3, 1.2] {
+            let x = a.plane.attitude(theta) * Vector3::x();
+            assert!((x - a.plane.thrust_dir(theta)).norm() < 1e-12, "θ {theta}: {x}");
+        }
+        let (t0, t1) = (100.0, 100.0025);
+        let m = a.advance(t0, t1);
+        let turned = a.steering.pitch_rad(t1) - a.steering.pitch_rad(t0);
+        assert!(turned > 0.0);
+        assert_eq!(m.dtheta_body_rad, Vector3::new(0.0, 0.0, turned));
+    }
+
+    /// SE-2: a step across a staging is split there. Across the first stage's burn-out
+    /// (140 s) the thrust increment is the first stage's 1 ms before it plus the second's 1.5 ms
+    /// after, not the first stage's 2.5 ms.
+    #[test]
+    fn a_step_across_a_staging_is_split_there() {
+        let mut a = Ascent::gto(1.0 / 800.0);
+        let (t0, t1) = (139.999, 140.0015);
+        let m = a.advance(t0, t1);
+        let v = gto_vehicle();
+        let split = v.burn_at(t0).delta_v(140.0 - t0) + v.burn_at(140.0).delta_v(t1 - 140.0);
+        let whole = v.burn_at(t0).delta_v(t1 - t0);
+        let got = m.f_body_mean_mps2.x * (t1 - t0);
+        assert!((got - split).abs() < 1e-9 * split, "{got} against {split}");
+        assert!((whole - split).abs() > 1e-3 * split, "the two differ: {whole} against {split}");
+    }
+
     #[test]
     fn gto_truth_reaches_the_transfer_orbit() {
         reaches_its_target(Ascent::gto(1.0 / 800.0), InjectionTarget::at_perigee(180.0, 36_000.0, 19.4));

@@ -277,6 +277,20 @@ mod tests {
         assert_eq!(interval_s(3_600_000, 1_000_000), (3600.0, 3600.001));
     }
 
+    /// Each sample's gyro bias is its rate times that sample's own interval: a stand at rest
+    /// with noiseless gyros reads the same increments in its first and its thousandth sample.
+    #[test]
+    fn a_resting_stands_gyros_read_the_same_every_sample() {
+        let s = Scenario::parse("name = \"t\"\nprofile = \"static\"\n[sensors]\ngyro_noise_deg_rth = 0.0\ngyro_bias_deg_h = 10.0\n", "t")
+            .unwrap();
+        let mut e = Emulator::new(&s, &GroundCalibration::builtin());
+        let first = e.step().unwrap().0.gyro_rad;
+        let thousandth = (1..1000).map(|_| e.step().unwrap().0.gyro_rad).last().unwrap();
+        for j in 0..3 {
+            assert!((first[j] - thousandth[j]).abs() < 1e-15, "gyro {j}: {} then {}", first[j], thousandth[j]);
+        }
+    }
+
     #[test]
     fn frames_are_numbered_and_timed() {
         let (s, _) = Scenario::load("gto-nominal").unwrap();

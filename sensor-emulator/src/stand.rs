@@ -138,6 +138,32 @@ mod tests {
         assert!(((hi - lo) / 2.0 / (0.5 * icd::G0_MPS2) - 1.0).abs() < 1e-4, "swing {} m/s²", (hi - lo) / 2.0);
     }
 
+    /// The stand turns with the Earth: an hour later its position has turned ω_E·3600 s about
+    /// the pole, at the same latitude and radius.
+    #[test]
+    fn the_stand_turns_with_the_earth() {
+        let s = Stand::at_rest();
+        let ((r0, _, _), (r1, _, _)) = (s.state(0.0), s.state(3600.0));
+        let turned = r1.y.atan2(r1.x) - r0.y.atan2(r0.x);
+        assert!((turned - OMEGA_E_RADPS * 3600.0).abs() < 1e-12, "{turned} rad");
+        assert!((r1.z - r0.z).abs() < 1e-6 && (r1.norm() - r0.norm()).abs() < 1e-6);
+    }
+
+    /// The shaking stand's inertial acceleration is the derivative of its inertial velocity
+    /// (Coriolis' 2ω×v and the shake's own sign included): against a central difference with
+    /// h = 0.1 ms, whose error (the acceleration's second derivative times h²/6, ≈ 3e-6 m/s²)
+    /// is a sixth of what halving the Coriolis term would change.
+    #[test]
+    fn the_acceleration_is_the_derivative_of_the_velocity() {
+        let s = Stand::sine();
+        let h = 1e-4;
+        for t in [0.01, 0.1, 0.27] {
+            let ((_, v_lo, _), (_, _, a), (_, v_hi, _)) = (s.state(t - h), s.state(t), s.state(t + h));
+            let dv = (v_hi - v_lo) / (2.0 * h);
+            assert!((a - dv).norm() < 1e-5, "t {t}: {a} against {dv}");
+        }
+    }
+
     #[test]
     fn a_stand_at_rest_feels_one_g_up() {
         let mut s = Stand::at_rest();
