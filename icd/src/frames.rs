@@ -615,6 +615,32 @@ mod tests {
         assert_eq!(StageState::from_code(99), Starting);
     }
 
+    /// An update is a decision when it changes coefficients or condemns a sensor; one that
+    /// only moves the watermark is not (the compensator and the report count decisions).
+    #[test]
+    fn an_update_is_a_decision_only_when_it_changes_something() {
+        let watermark = CoeffUpdate { watermark_seq: 9, ..Default::default() };
+        assert!(!watermark.is_decision());
+        assert!(CoeffUpdate { sensors: 0b100, ..watermark }.is_decision());
+        assert!(CoeffUpdate { condemn: 0b1, ..watermark }.is_decision());
+    }
+
+    /// The monotonic clock in nanoseconds is the kernel's seconds times 10⁹ plus its
+    /// nanoseconds: its whole seconds are the kernel's (read just before and after), and an
+    /// event's seq is its own (the guards order events by it).
+    #[test]
+    fn the_monotonic_clock_counts_nanoseconds_of_the_kernels_seconds() {
+        let kernel_s = || {
+            let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+            // SAFETY: clock_gettime writes one timespec into memory we own.
+            unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+            ts.tv_sec as u64
+        };
+        let (before, ns, after) = (kernel_s(), monotonic_ns(), kernel_s());
+        assert!((before..=after).contains(&(ns / 1_000_000_000)), "{before} s ≤ {ns} ns ≤ {after} s");
+        assert_eq!(Sequenced::seq(&EventFrame::new(EventKind::Detected, crate::stage::Stage::FdiWeigher, 42, 0)), 42);
+    }
+
     /// A command without a target is for every stage; one with a target for that stage alone.
     #[test]
     fn a_command_is_for_its_target_or_for_all() {
