@@ -325,6 +325,13 @@ mod tests {
             }
             assert_eq!(b.step(), None);
         }
+        // A replay of a replay half flown starts from the first sample again.
+        let mut half = recorded.replay();
+        let first = half.advance(0.0, 0.0);
+        for _ in 1..100 {
+            half.advance(0.0, 0.0);
+        }
+        assert_eq!(half.replay().advance(0.0, 0.0), first);
     }
 
     #[test]
