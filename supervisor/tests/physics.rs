@@ -3,7 +3,8 @@
 //! lockstep's bit-identity is proven in the `tests` crate, `graph.rs`). One thread per flight
 //! keeps both cores busy with the test harness's two threads; the in-process pipeline's six
 //! threads per flight contended for them (measured beside two mutation runs, 2026-12-24:
-//! 99 s wall and 83 CPU-s through the in-process pipeline, 42 s and 53 CPU-s in lockstep).
+//! 99 s wall and 83 CPU-s through the in-process pipeline, 42 s and 53 CPU-s in lockstep;
+//! in the README's test command on a quiet machine, 38 s before and 25 s after).
 
 use icd::run::Pace;
 use icd::scenario::Scenario;
