@@ -179,7 +179,7 @@ impl Calibrator {
     /// Whether the mean residual of `window` (its last frame just before `end_seq`) differs
     /// from the baseline's by more than the detection threshold allows, with the σ of that
     /// difference.
-    fn stands_off_the_baseline(&self, valid: SensorMask, window: &ResidualWindow, end_seq: u64) -> bool {
+    pub(super) fn stands_off_the_baseline(&self, valid: SensorMask, window: &ResidualWindow, end_seq: u64) -> bool {
         let n = valid.count_ones() as usize;
         if n < 5 || window.is_empty() || self.baseline.len() < self.cfg.min_fit_frames || self.baseline_set != valid {
             return false;
@@ -218,57 +218,5 @@ impl Calibrator {
             return None;
         }
         Some(attribution::Hypothesis::of(ip, tracked & valid)?.errors(r))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use attribution::ResidualWindow;
-
-    /// A calibrator whose baseline over `valid` is `frames` frames of `level` on every
-    /// sensor of it (zero elsewhere).
-    fn with_baseline(valid: SensorMask, frames: usize, level: f64) -> Calibrator {
-        let mut cal = Calibrator::new(crate::tests::config(true));
-        cal.baseline_set = valid;
-        let r: [f64; ACCELS] = std::array::from_fn(|i| if valid & (1 << i) != 0 { level } else { 0.0 });
-        for _ in 0..frames {
-            cal.baseline.push(&r);
-        }
-        cal
-    }
-
-    fn window(r: [f64; ACCELS], frames: usize) -> ResidualWindow {
-        let mut w = ResidualWindow::new(frames.max(1));
-        for _ in 0..frames {
-            w.push(&r);
-        }
-        w
-    }
-
-    /// What the test of a window against the baseline needs, each alone: five sensors or
-    /// more (four leave one parity dimension, judged by the weigher alone), a window, a
-    /// baseline of at least `min_fit_frames`, of the same sensor set. And the change is
-    /// over the set's own sensors, from the baseline's mean (not its sum with it).
-    #[test]
-    fn a_window_stands_off_the_baseline_only_where_the_test_means_something() {
-        let cfg = crate::tests::config(true);
-        let (six, five, four) = (icd::frames::ALL_ACCELS, icd::frames::ALL_ACCELS & !(1 << 5), 0b001111);
-        let big = 5.0 * MG_MPS2;
-        let full = cfg.attribution_frames;
-        let off = |valid: SensorMask| window(std::array::from_fn(|i| if valid & (1 << i) != 0 { big } else { 0.0 }), 4000);
-        assert!(with_baseline(six, full, 0.0).stands_off_the_baseline(six, &off(six), 20_000));
-        assert!(with_baseline(five, full, 0.0).stands_off_the_baseline(five, &off(five), 20_000));
-        assert!(!with_baseline(four, full, 0.0).stands_off_the_baseline(four, &off(four), 20_000), "four sensors");
-        assert!(!with_baseline(six, full, 0.0).stands_off_the_baseline(six, &window([0.0; ACCELS], 0), 20_000), "no window");
-        let min = cfg.min_fit_frames;
-        assert!(with_baseline(six, min, 0.0).stands_off_the_baseline(six, &off(six), 20_000), "a baseline of min_fit_frames");
-        assert!(!with_baseline(six, min - 1, 0.0).stands_off_the_baseline(six, &off(six), 20_000), "a baseline too short");
-        assert!(!with_baseline(five, full, 0.0).stands_off_the_baseline(six, &off(six), 20_000), "a baseline of another set");
-        // A sensor outside the set does not count, however far off; nor does a level the
-        // baseline had already.
-        let outside = window(std::array::from_fn(|i| if i == 5 { big } else { 0.0 }), 4000);
-        assert!(!with_baseline(five, full, 0.0).stands_off_the_baseline(five, &outside, 20_000), "sensor 6 is out of the set");
-        assert!(!with_baseline(six, full, big).stands_off_the_baseline(six, &off(six), 20_000), "no change from the baseline");
     }
 }

@@ -6,7 +6,7 @@
 //! a worse flight, or not at all.
 
 use super::*;
-use attribution::{AMBIGUITY_CHI2, Hypothesis, MORE_FAULTS_CHI2};
+use attribution::{AMBIGUITY_CHI2, Hypothesis, MORE_FAULTS_CHI2, ResidualWindow};
 use icd::frames::ALL_ACCELS;
 
 fn ip(valid: SensorMask) -> SMatrix<f64, ACCELS, ACCELS> {
@@ -24,10 +24,60 @@ fn sensor_1_off() -> [f64; ACCELS] {
     residual(ALL_ACCELS, [2.0 * MG_MPS2, 0.0, 0.0, 0.0, 0.0, 0.0])
 }
 
+/// A calibrator whose baseline over `valid` is `frames` frames of `level` on every
+/// sensor of it (zero elsewhere).
+fn with_baseline(valid: SensorMask, frames: usize, level: f64) -> Calibrator {
+    let mut cal = Calibrator::new(crate::tests::config(true));
+    cal.baseline_set = valid;
+    let r: [f64; ACCELS] = std::array::from_fn(|i| if valid & (1 << i) != 0 { level } else { 0.0 });
+    for _ in 0..frames {
+        cal.baseline.push(&r);
+    }
+    cal
+}
+
+fn window(r: [f64; ACCELS], frames: usize) -> ResidualWindow {
+    let mut w = ResidualWindow::new(frames.max(1));
+    for _ in 0..frames {
+        w.push(&r);
+    }
+    w
+}
+
+/// What the test of a window against the baseline needs, each alone: five sensors or
+/// more (four leave one parity dimension, judged by the weigher alone), a window, a
+/// baseline of at least `min_fit_frames`, of the same sensor set. And the change is
+/// over the set's own sensors, from the baseline's mean (not its sum with it).
+#[test]
+fn a_window_stands_off_the_baseline_only_where_the_test_means_something() {
+    let cfg = crate::tests::config(true);
+    let (six, five, four) = (icd::frames::ALL_ACCELS, icd::frames::ALL_ACCELS & !(1 << 5), 0b001111);
+    let big = 5.0 * MG_MPS2;
+    let full = cfg.attribution_frames;
+    let off = |valid: SensorMask| window(std::array::from_fn(|i| if valid & (1 << i) != 0 { big } else { 0.0 }), 4000);
+    assert!(with_baseline(six, full, 0.0).stands_off_the_baseline(six, &off(six), 20_000));
+    assert!(with_baseline(five, full, 0.0).stands_off_the_baseline(five, &off(five), 20_000));
+    assert!(!with_baseline(four, full, 0.0).stands_off_the_baseline(four, &off(four), 20_000), "four sensors");
+    assert!(!with_baseline(six, full, 0.0).stands_off_the_baseline(six, &window([0.0; ACCELS], 0), 20_000), "no window");
+    let min = cfg.min_fit_frames;
+    assert!(with_baseline(six, min, 0.0).stands_off_the_baseline(six, &off(six), 20_000), "a baseline of min_fit_frames");
+    assert!(!with_baseline(six, min - 1, 0.0).stands_off_the_baseline(six, &off(six), 20_000), "a baseline too short");
+    assert!(!with_baseline(five, full, 0.0).stands_off_the_baseline(six, &off(six), 20_000), "a baseline of another set");
+    // A sensor outside the set does not count, however far off; nor does a level the
+    // baseline had already.
+    let outside = window(std::array::from_fn(|i| if i == 5 { big } else { 0.0 }), 4000);
+    assert!(!with_baseline(five, full, 0.0).stands_off_the_baseline(five, &outside, 20_000), "sensor 6 is out of the set");
+    assert!(!with_baseline(six, full, big).stands_off_the_baseline(six, &off(six), 20_000), "no change from the baseline");
+}
+
 /// A calibrator with something to explain on six sensors: its evidence `frames` frames of
 /// `r` over a fresh evidence set, `hypothesis` the judgement in force, no baseline.
 fn explaining(r: [f64; ACCELS], frames: usize, hypothesis: Option<Hypothesis>) -> Calibrator {
-    let mut cal = Calibrator::new(crate::tests::config(true));
+    explaining_beside(Calibrator::new(crate::tests::config(true)), r, frames, hypothesis)
+}
+
+/// [`explaining`] on a calibrator set up beforehand (its baseline).
+fn explaining_beside(mut cal: Calibrator, r: [f64; ACCELS], frames: usize, hypothesis: Option<Hypothesis>) -> Calibrator {
     cal.evidence_set = ALL_ACCELS;
     for _ in 0..frames {
         cal.evidence.push(&r);
@@ -82,11 +132,7 @@ fn a_finished_attribution_is_judged_again_only_when_it_named_no_one_or_a_single_
     let named = Hypothesis::of(&ip(ALL_ACCELS), 0b1).unwrap();
     // A calibrator whose full evidence is `r` against a zero baseline just before it, alarmed.
     let judged_on = |h: Hypothesis, r: [f64; ACCELS]| {
-        let mut cal = explaining(r, full, Some(h));
-        cal.baseline_set = ALL_ACCELS;
-        for _ in 0..full {
-            cal.baseline.push(&[0.0; ACCELS]);
-        }
+        let mut cal = explaining_beside(with_baseline(ALL_ACCELS, full, 0.0), r, full, Some(h));
         cal.baseline_end_seq = full as u64;
         cal.alarm = true;
         // Not on the judging grid: the fresh window is not judged on its first frame.
@@ -155,14 +201,10 @@ fn the_evidence_takes_the_baseline_only_of_its_own_set_and_long_enough() {
 /// changes σ² by 7·10⁻⁶ of itself, far above the 10⁻¹² asked.
 #[test]
 fn the_sigma_of_a_judgement_is_the_noise_of_the_change_it_judges() {
-    let mut cal = Calibrator::new(crate::tests::config(true));
+    let baseline = 4_000;
+    let mut cal = with_baseline(ALL_ACCELS, baseline, 0.0);
     let (w, b, tau) = (cal.cfg.sigma_white_mps2, cal.cfg.sigma_bias_mps2, cal.cfg.bias_correlation_frames);
     assert_eq!(tau, 120_000.0, "τ 300 s at 400 Hz");
-    let baseline = 4_000;
-    cal.baseline_set = ALL_ACCELS;
-    for _ in 0..baseline {
-        cal.baseline.push(&[0.0; ACCELS]);
-    }
     cal.baseline_end_seq = 10_000;
     let (seq, n) = (10_999, 800.0);
     let dt = 1_000.0 + baseline as f64 / 2.0;

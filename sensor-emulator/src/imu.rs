@@ -294,11 +294,9 @@ mod tests {
     #[test]
     fn the_gyros_have_their_bias_and_angle_random_walk() {
         let gyro = |sensors: &str, seed: u64| {
-            Scenario::parse(
-                &format!("name = \"t\"\nprofile = \"static\"\nseed = {seed}\n[sensors]\naccel_noise_ug_rthz = 0.0\naccel_bias_instability_ug = 0.0\n{sensors}"),
-                "t",
-            )
-            .unwrap()
+            let mut s = static_with(&format!("accel_noise_ug_rthz = 0.0\naccel_bias_instability_ug = 0.0\n{sensors}"), "");
+            s.seed = seed;
+            s
         };
         let dt = 0.0025;
         let turn = Vector3::new(2e-4, -1e-4, 3e-4);
