@@ -182,7 +182,7 @@ impl Ascent {
     }
 
     fn solved(mut vehicle: Vehicle, target: InjectionTarget, max_step_s: f64) -> Ascent {
-        let x = solve_steering(&vehicle, &target);
+        let x = solve_steering(&vehicle, &target).x;
         vehicle.upper_throttle = x[2];
         let steering = Steering { theta_a_rad: x[0], theta_b_rad: x[1], end_s: vehicle.burnout_s() };
         Ascent::build(vehicle, steering, x[3], max_step_s)
@@ -245,18 +245,59 @@ fn miss(vehicle: &Vehicle, target: &InjectionTarget, x: &Vector4<f64>) -> Option
 
 /// Damped Newton shooting on the coarse ascent. Deterministic: same vehicle and target,
 /// same answer, in every process.
-fn solve_steering(vehicle: &Vehicle, target: &InjectionTarget) -> Vector4<f64> {
-    let (lat, _) = LAUNCH_SITE_DEG;
-    let sin_az = (target.inclination_deg.to_radians().cos() / lat.to_radians().cos()).clamp(-1.0, 1.0);
-    // Northern-hemisphere site: prograde orbits head east of north, retrograde ones south-west.
-    let az = if sin_az >= 0.0 { sin_az.asin() } else { std::f64::consts::PI - sin_az.asin() };
-    let mut x = Vector4::new(1.0, 1.2, 0.95, az);
+fn solve_steering(vehicle: &Vehicle, target: &InjectionTarget) -> Shooting {
+    let x0 = Vector4::new(1.0, 1.2, 0.95, launch_azimuth_rad(LAUNCH_SITE_DEG.0, target.inclination_deg));
+    shoot_from(vehicle, target, x0)
+}
+
+/// The launch azimuth (from north, towards east) whose great circle from a site at latitude
+/// φ has inclination i on a non-rotating Earth: at the site, cos i = cos φ · sin Az (the
+/// spherical triangle of the pole, the site and the node). From a northern-hemisphere
+/// site a prograde orbit heads east of north (the pass going north), a retrograde one
+/// west of south; an inclination no azimuth reaches (below the latitude, or above 180°
+/// less it) gets due east or due west, the nearest. The shooting's first guess for the azimuth.
+fn launch_azimuth_rad(latitude_deg: f64, inclination_deg: f64) -> f64 {
+    let sin_az = (inclination_deg.to_radians().cos() / latitude_deg.to_radians().cos()).clamp(-1.0, 1.0);
+    if sin_az >= 0.0 { sin_az.asin() } else { std::f64::consts::PI - sin_az.asin() }
+}
+
+/// What the shooting found and what it cost.
+#[derive(Debug, Clone)]
+struct Shooting {
+    /// [θ_A, θ_B, throttle, azimuth].
+    x: Vector4<f64>,
+    /// The scaled miss of `x` (see [`miss`]).
+    miss: Vector4<f64>,
+    /// Each Newton step taken, in order.
+    steps: Vec<NewtonStep>,
+    /// Coarse ascents flown, every Jacobian column and damped trial counted.
+    ascents_flown: usize,
+}
+
+/// One step of the shooting: the Newton step's length ‖dx‖, the damping λ it was taken
+/// with, the length of the step taken (λ·dx, less where the throttle met its limit) and
+/// the norm of the miss it left.
+#[derive(Debug, Clone, Copy)]
+struct NewtonStep {
+    newton_len: f64,
+    lambda: f64,
+    taken_len: f64,
+    miss_norm: f64,
+}
+
+/// Damped Newton shooting from the guess `x`: a Newton step from a finite-difference
+/// Jacobian, halved until it lowers the miss's norm (taken anyway below λ = 10⁻³, where
+/// the search has stalled), until every scaled component is under 0.05.
+fn shoot_from(vehicle: &Vehicle, target: &InjectionTarget, mut x: Vector4<f64>) -> Shooting {
+    let mut ascents_flown = 1;
+    let mut taken = Vec::new();
     let mut f = miss(vehicle, target, &x).expect("steering initial guess must fly");
     let steps = Vector4::new(1e-5, 1e-5, 1e-5, 1e-6);
     for _ in 0..60 {
         if f.abs().max() < 0.05 {
             break;
         }
+        ascents_flown += 4;
         let mut jac = Matrix4::zeros();
         for j in 0..4 {
             let mut xp = x;
@@ -269,8 +310,10 @@ fn solve_steering(vehicle: &Vehicle, target: &InjectionTarget) -> Vector4<f64> {
         loop {
             let mut xn = x + dx * lambda;
             xn[2] = xn[2].clamp(0.3, 1.0);
+            ascents_flown += 1;
             if let Some(fn_) = miss(vehicle, target, &xn) {
                 if fn_.norm() < f.norm() || lambda < 1e-3 {
+                    taken.push(NewtonStep { newton_len: dx.norm(), lambda, taken_len: (xn - x).norm(), miss_norm: fn_.norm() });
                     x = xn;
                     f = fn_;
                     break;
@@ -281,7 +324,7 @@ fn solve_steering(vehicle: &Vehicle, target: &InjectionTarget) -> Vector4<f64> {
         }
     }
     assert!(f.abs().max() < 0.5, "steering did not converge: x = {x:?}, miss = {f:?}");
-    x
+    Shooting { x, miss: f, steps: taken, ascents_flown }
 }
 
 #[cfg(test)]
@@ -326,6 +369,78 @@ mod tests {
         let east = Vector3::z().cross(&up).normalize();
         let north = up.cross(&east);
         a.plane.downrange.dot(&east).atan2(a.plane.downrange.dot(&north))
+    }
+
+    /// The first guess of the azimuth: its great circle has the inclination asked for
+    /// (cos i = cos φ · sin Az, to rounding), heading north for a prograde orbit and south
+    /// for a retrograde one from this northern site; one out of reach gets due east or
+    /// due west. (The shooting corrects a wrong guess, at the cost of its steps.)
+    #[test]
+    fn the_azimuth_guess_has_the_inclination_of_its_great_circle() {
+        let lat = LAUNCH_SITE_DEG.0;
+        for i in [19.4, 45.0, 89.0, 98.7, 120.0, 160.0] {
+            let az = launch_azimuth_rad(lat, i);
+            let cos_i = lat.to_radians().cos() * az.sin();
+            assert!((cos_i - i.to_radians().cos()).abs() < 1e-12, "i {i}°: Az {}° gives cos i {cos_i}", az.to_degrees());
+            assert_eq!(az.cos() > 0.0, i < 90.0, "i {i}°: Az {}° heads the wrong way", az.to_degrees());
+        }
+        assert_eq!(launch_azimuth_rad(lat, 5.0), std::f64::consts::FRAC_PI_2, "below the latitude: due east");
+        assert_eq!(launch_azimuth_rad(lat, 175.0), 1.5 * std::f64::consts::PI, "beyond 180° less the latitude: due west");
+    }
+
+    /// A shooting's steps: none longer than its damping allows (λ·‖dx‖, λ a power of ½ up
+    /// to 1), each lowering the miss, ending within the tolerance.
+    fn assert_damped_newton(s: &Shooting, what: &str) {
+        let mut before = f64::INFINITY;
+        for (k, step) in s.steps.iter().enumerate() {
+            assert!(step.lambda <= 1.0 && step.lambda.log2().fract() == 0.0, "{what}, step {k}: λ {}", step.lambda);
+            assert!(step.taken_len <= step.lambda * step.newton_len * (1.0 + 1e-9), "{what}, step {k}: {step:?}");
+            assert!(step.miss_norm < before, "{what}, step {k}: the miss grew, {step:?}");
+            before = step.miss_norm;
+        }
+        assert!(s.miss.abs().max() < 0.05, "{what}: {s:?}");
+        assert_eq!(s.ascents_flown, 1 + s.steps.len() * 4 + s.steps.len() + extra_trials(s), "{what}: every ascent counted");
+    }
+
+    /// The damped trials besides each step's accepted one: one per halving.
+    fn extra_trials(s: &Shooting) -> usize {
+        s.steps.iter().map(|st| (-st.lambda.log2()) as usize).sum()
+    }
+
+    /// From its guess the shooting takes full Newton steps and converges quadratically: each
+    /// miss at most 10⁻³ × the square of the one before (Newton's local rate; measured here
+    /// 1.5–6.6 × 10⁻⁴ in the scaled units), so that from first misses of ~600 (gto) and
+    /// ~1800 (polar) it is done in 3 steps, 16 coarse ascents, a few milliseconds of every
+    /// emitter's start-up; 4 steps allowed. A search that went on past the tolerance, or
+    /// missed the quadratic rate with a wrong Jacobian, takes more.
+    #[test]
+    fn the_shooting_converges_quadratically_from_its_guess() {
+        for (what, vehicle, target) in [
+            ("gto", gto_vehicle(), InjectionTarget::at_perigee(180.0, 36_000.0, 19.4)),
+            ("polar", polar_vehicle(), InjectionTarget::at_perigee(820.0, 820.0, 98.7)),
+        ] {
+            let s = solve_steering(&vehicle, &target);
+            assert_damped_newton(&s, what);
+            assert!(s.steps.len() <= 4 && s.steps.iter().all(|st| st.lambda == 1.0), "{what}: {s:?}");
+            for w in s.steps.windows(2) {
+                assert!(w[1].miss_norm <= 1e-3 * w[0].miss_norm.powi(2), "{what}: not quadratic, {w:?}");
+            }
+        }
+    }
+
+    /// From a guess whose first Newton step overshoots (θ_A = 0.8, θ_B = 1.2 rad at 60 %
+    /// throttle for the gto: the full step misses worse than the guess), the step is halved
+    /// until it helps, and the search still ends within the tolerance — at the guess's
+    /// solution (to 10⁻⁶ rad: the same steering).
+    #[test]
+    fn a_step_that_overshoots_is_halved_until_it_helps() {
+        let (vehicle, target) = (gto_vehicle(), InjectionTarget::at_perigee(180.0, 36_000.0, 19.4));
+        let az = launch_azimuth_rad(LAUNCH_SITE_DEG.0, target.inclination_deg);
+        let s = shoot_from(&vehicle, &target, Vector4::new(0.8, 1.2, 0.6, az));
+        assert!(s.steps.iter().any(|st| st.lambda < 1.0), "the test's own premise: a damped step, {s:?}");
+        assert_damped_newton(&s, "damped");
+        let nominal = solve_steering(&vehicle, &target).x;
+        assert!((s.x - nominal).abs().max() < 1e-6, "{:?} vs {nominal:?}", s.x);
     }
 
     /// The target of an orbit given by its perigee and apogee altitudes is its perigee:

@@ -253,6 +253,11 @@ mod tests {
         let h = icd::source::CSV_HEADER;
         assert_eq!(err("seq,t\n1,2\n").field, "line 1");
         assert_eq!(err(&format!("{h}\n1,2,3\n")).field, "line 2");
+        // The row's seq, time and interval must each be a whole number: the time too, though
+        // the flight times each sample by its slot (seq and interval), not by it.
+        assert_eq!(err(&format!("{h}\n-1,1,2500000,1,1,1,1,1,1,0,0,0\n")).field, "line 2.seq");
+        assert_eq!(err(&format!("{h}\n0,1.5,2500000,1,1,1,1,1,1,0,0,0\n")).field, "line 2.t_ns");
+        assert_eq!(err(&format!("{h}\n0,1,x,1,1,1,1,1,1,0,0,0\n")).field, "line 2.dt_ns");
         let e = err(&format!("{h}\n0,1,2500000,1,1,1,x,1,1,0,0,0\n"));
         assert_eq!(e.field, "line 2.a4_mps2");
         let e = err(&format!("{h}\n0,1,2500000,1,1,1,1,1,1,0,0,NaN\n"));
