@@ -182,7 +182,19 @@ impl Ascent {
     }
 
     fn solved(mut vehicle: Vehicle, target: InjectionTarget, max_step_s: f64) -> Ascent {
-        let x = solve_steering(&vehicle, &target).x;
+        let shot = solve_steering(&vehicle, &target);
+        for (k, s) in shot.steps.iter().enumerate() {
+            tracing::trace!(
+                step = k + 1,
+                newton_len = s.newton_len,
+                lambda = s.lambda,
+                taken_len = s.taken_len,
+                miss_norm = s.miss_norm,
+                "steering: a Newton step"
+            );
+        }
+        tracing::debug!(newton_steps = shot.steps.len(), ascents_flown = shot.ascents_flown, miss = ?shot.miss.as_slice(), "steering solved");
+        let x = shot.x;
         vehicle.upper_throttle = x[2];
         let steering = Steering { theta_a_rad: x[0], theta_b_rad: x[1], end_s: vehicle.burnout_s() };
         Ascent::build(vehicle, steering, x[3], max_step_s)
@@ -386,6 +398,30 @@ mod tests {
         }
         assert_eq!(launch_azimuth_rad(lat, 5.0), std::f64::consts::FRAC_PI_2, "below the latitude: due east");
         assert_eq!(launch_azimuth_rad(lat, 175.0), 1.5 * std::f64::consts::PI, "beyond 180° less the latitude: due west");
+    }
+
+    /// The miss is in the units the tolerance is set in: 1 km of altitude, 1 m/s of speed,
+    /// 0.01° of flight-path angle and of inclination. The target enters only the miss, not
+    /// the flight, so moving it by one unit of a component moves that component by −1 and
+    /// leaves the others (to rounding); a trial that falls back to the ground is no ascent.
+    #[test]
+    fn the_miss_is_in_the_tolerances_units() {
+        let (vehicle, target) = (gto_vehicle(), InjectionTarget::at_perigee(180.0, 36_000.0, 19.4));
+        let x = solve_steering(&vehicle, &target).x;
+        let at = miss(&vehicle, &target, &x).unwrap();
+        let moved = [
+            InjectionTarget { altitude_m: target.altitude_m + 1e3, ..target },
+            InjectionTarget { speed_mps: target.speed_mps + 1.0, ..target },
+            InjectionTarget { flight_path_deg: target.flight_path_deg + 0.01, ..target },
+            InjectionTarget { inclination_deg: target.inclination_deg + 0.01, ..target },
+        ];
+        for (k, t) in moved.iter().enumerate() {
+            let d = miss(&vehicle, t, &x).unwrap() - at;
+            let want = -Vector4::ith(k, 1.0);
+            assert!((d - want).abs().max() < 1e-6, "component {k}: moved by {d:?}");
+        }
+        let az = launch_azimuth_rad(LAUNCH_SITE_DEG.0, target.inclination_deg);
+        assert_eq!(miss(&vehicle, &target, &Vector4::new(1.4, 2.0, 0.95, az)), None, "pitched over 80° after the rise: it falls");
     }
 
     /// A shooting's steps: none longer than its damping allows (λ·‖dx‖, λ a power of ½ up
