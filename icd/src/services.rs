@@ -188,6 +188,33 @@ mod tests {
         }
     }
 
+    /// The coefficient stream must never make the calibrator wait on the compensator, which
+    /// may itself be waiting for the calibrator to drain its comp frames (a deadlock). While
+    /// the compensator waits, the calibrator works off at most the comp frames its buffer
+    /// holds, and sends at most two coefficient frames for each (a watermark every frame
+    /// at the smallest update latency, `watermark_every_frames`, and an update): twice the
+    /// comp buffer must fit.
+    #[test]
+    fn the_coefficient_stream_holds_what_the_calibrator_sends_while_the_compensator_waits() {
+        assert_eq!(watermark_every_frames(1), 1, "a watermark every frame at the least");
+        assert!(COEFF.buffer_samples >= 2 * COMP.buffer_samples, "{} against {}", COEFF.buffer_samples, COMP.buffer_samples);
+    }
+
+    /// Every stage of the graph beats on the one heartbeat stream (a publisher each), and
+    /// no stage ever waits for the supervisor to read its beats: a supervisor gone or slow
+    /// must not stop the flight (BU-10) — so the stream overflows, keeping the newest.
+    #[test]
+    fn every_stage_beats_on_the_heartbeat_stream_and_none_waits_for_it() {
+        assert!(HEARTBEAT.safe_overflow);
+        assert!(
+            HEARTBEAT.max_publishers >= Stage::GRAPH.len(),
+            "{} publishers for {} stages",
+            HEARTBEAT.max_publishers,
+            Stage::GRAPH.len()
+        );
+        assert!(HEARTBEAT.woken().is_empty(), "the supervisor reads beats on its own pace");
+    }
+
     #[test]
     fn the_status_service_never_waits_for_an_observer_and_wakes_none() {
         // The supervisor alone publishes; observers (8 at most) lose old statuses rather than
