@@ -190,6 +190,8 @@ impl Ascent {
                 lambda = s.lambda,
                 taken_len = s.taken_len,
                 miss_norm = s.miss_norm,
+                worse_trials = s.worse_trials,
+                unflown_trials = s.unflown_trials,
                 "steering: a Newton step"
             );
         }
@@ -287,14 +289,17 @@ struct Shooting {
 }
 
 /// One step of the shooting: the Newton step's length ‖dx‖, the damping λ it was taken
-/// with, the length of the step taken (λ·dx, less where the throttle met its limit) and
-/// the norm of the miss it left.
+/// with, the length of the step taken (λ·dx, less where the throttle met its limit), the
+/// norm of the miss it left, and the trials halved away before it: those that flew and
+/// missed worse, and those that did not fly.
 #[derive(Debug, Clone, Copy)]
 struct NewtonStep {
     newton_len: f64,
     lambda: f64,
     taken_len: f64,
     miss_norm: f64,
+    worse_trials: usize,
+    unflown_trials: usize,
 }
 
 /// Damped Newton shooting from the guess `x`: a Newton step from a finite-difference
@@ -319,17 +324,21 @@ fn shoot_from(vehicle: &Vehicle, target: &InjectionTarget, mut x: Vector4<f64>) 
         }
         let dx = jac.lu().solve(&(-f)).expect("steering Jacobian is regular");
         let mut lambda = 1.0;
+        let (mut worse_trials, mut unflown_trials) = (0, 0);
         loop {
             let mut xn = x + dx * lambda;
             xn[2] = xn[2].clamp(0.3, 1.0);
             ascents_flown += 1;
-            if let Some(fn_) = miss(vehicle, target, &xn) {
-                if fn_.norm() < f.norm() || lambda < 1e-3 {
-                    taken.push(NewtonStep { newton_len: dx.norm(), lambda, taken_len: (xn - x).norm(), miss_norm: fn_.norm() });
+            match miss(vehicle, target, &xn) {
+                Some(fn_) if fn_.norm() < f.norm() || lambda < 1e-3 => {
+                    let (newton_len, taken_len, miss_norm) = (dx.norm(), (xn - x).norm(), fn_.norm());
+                    taken.push(NewtonStep { newton_len, lambda, taken_len, miss_norm, worse_trials, unflown_trials });
                     x = xn;
                     f = fn_;
                     break;
                 }
+                Some(_) => worse_trials += 1,
+                None => unflown_trials += 1,
             }
             lambda *= 0.5;
             assert!(lambda > 1e-6, "steering solution stalled at {x:?}, miss {f:?}");
@@ -435,12 +444,12 @@ mod tests {
             before = step.miss_norm;
         }
         assert!(s.miss.abs().max() < 0.05, "{what}: {s:?}");
-        assert_eq!(s.ascents_flown, 1 + s.steps.len() * 4 + s.steps.len() + extra_trials(s), "{what}: every ascent counted");
-    }
-
-    /// The damped trials besides each step's accepted one: one per halving.
-    fn extra_trials(s: &Shooting) -> usize {
-        s.steps.iter().map(|st| (-st.lambda.log2()) as usize).sum()
+        // The guess, four Jacobian columns a step, and each trial: one per halving.
+        let trials: usize = s.steps.iter().map(|st| 1 + st.worse_trials + st.unflown_trials).sum();
+        assert_eq!(s.ascents_flown, 1 + s.steps.len() * 4 + trials, "{what}: every ascent counted");
+        for st in &s.steps {
+            assert_eq!(st.lambda, 0.5f64.powi((st.worse_trials + st.unflown_trials) as i32), "{what}: halved once a trial, {st:?}");
+        }
     }
 
     /// From its guess the shooting takes full Newton steps and converges quadratically: each
@@ -464,19 +473,23 @@ mod tests {
         }
     }
 
-    /// From a guess whose first Newton step overshoots (θ_A = 0.8, θ_B = 1.2 rad at 60 %
-    /// throttle for the gto: the full step misses worse than the guess), the step is halved
-    /// until it helps, and the search still ends within the tolerance — at the guess's
-    /// solution (to 10⁻⁶ rad: the same steering).
+    /// From a guess whose first Newton step overshoots (θ_A = θ_B = 0.8 rad at half throttle
+    /// for the polar orbit: the full step flies and misses worse than the guess), the step
+    /// is halved until it helps, and the search still ends within the tolerance, at the
+    /// nominal guess's steering: two answers within 0.05 of the target differ by about
+    /// 2 × 0.05 over the miss's sensitivity, ~10³ scaled units per radian here (the first
+    /// Newton step is 2.9 long for a miss of ~2 000): 10⁻⁴ allowed, 6 × 10⁻⁶ measured.
     #[test]
     fn a_step_that_overshoots_is_halved_until_it_helps() {
-        let (vehicle, target) = (gto_vehicle(), InjectionTarget::at_perigee(180.0, 36_000.0, 19.4));
+        let (vehicle, target) = (polar_vehicle(), InjectionTarget::at_perigee(820.0, 820.0, 98.7));
         let az = launch_azimuth_rad(LAUNCH_SITE_DEG.0, target.inclination_deg);
-        let s = shoot_from(&vehicle, &target, Vector4::new(0.8, 1.2, 0.6, az));
-        assert!(s.steps.iter().any(|st| st.lambda < 1.0), "the test's own premise: a damped step, {s:?}");
+        let s = shoot_from(&vehicle, &target, Vector4::new(0.8, 0.8, 0.5, az));
+        let first = s.steps[0];
+        assert!(first.worse_trials > 0 && first.unflown_trials == 0, "the test's premise, a full step that flies worse: {first:?}");
+        assert!(first.lambda < 1.0, "{first:?}");
         assert_damped_newton(&s, "damped");
         let nominal = solve_steering(&vehicle, &target).x;
-        assert!((s.x - nominal).abs().max() < 1e-6, "{:?} vs {nominal:?}", s.x);
+        assert!((s.x - nominal).abs().max() < 1e-4, "{:?} vs {nominal:?}", s.x);
     }
 
     /// The target of an orbit given by its perigee and apogee altitudes is its perigee:
