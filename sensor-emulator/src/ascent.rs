@@ -490,6 +490,13 @@ mod tests {
         assert_damped_newton(&s, "damped");
         let nominal = solve_steering(&vehicle, &target).x;
         assert!((s.x - nominal).abs().max() < 1e-4, "{:?} vs {nominal:?}", s.x);
+        // A trial that does not fly at all (the gto from θ_A = 0.8, θ_B = 1.2 at 60 %:
+        // the full step and the half step fall back to the ground) is halved the same way.
+        let (vehicle, target) = (gto_vehicle(), InjectionTarget::at_perigee(180.0, 36_000.0, 19.4));
+        let az = launch_azimuth_rad(LAUNCH_SITE_DEG.0, target.inclination_deg);
+        let s = shoot_from(&vehicle, &target, Vector4::new(0.8, 1.2, 0.6, az));
+        assert!(s.steps[0].unflown_trials == 2 && s.steps[0].worse_trials == 0, "the premise, trials that do not fly: {:?}", s.steps[0]);
+        assert_damped_newton(&s, "unflown");
     }
 
     /// The target of an orbit given by its perigee and apogee altitudes is its perigee:
