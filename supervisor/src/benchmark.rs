@@ -70,7 +70,8 @@ impl BenchOptions {
         BenchOptions {
             repeats: 1,
             throughput_duration_s: Some(120.0),
-            latency_s: 0.5,
+            // 100 samples at 400 Hz: a median and a p99 of one sample, a first look.
+            latency_s: 0.25,
             cpu_run_s: 1.0,
             long_s: 1.0,
             interference_s: 0.5,

@@ -4,18 +4,56 @@
 //! keeps both cores busy with the test harness's two threads; the in-process pipeline's six
 //! threads per flight contended for them (measured beside two mutation runs, 2026-12-24:
 //! 99 s wall and 83 CPU-s through the in-process pipeline, 42 s and 53 CPU-s in lockstep;
-//! in the README's test command on a quiet machine, 38 s before and 25 s after).
+//! in the README's test command on a quiet machine, 38 s before and 25 s after; 21.5 s with
+//! the shared references flown once and each test's flights spread over the cores).
 
 use icd::run::Pace;
 use icd::scenario::Scenario;
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
 use supervisor::plan::FlightPlan;
 use supervisor::report::Report;
 
 const CLASSICAL: &str = "[scheme]\nin_flight_calibration = false\nweighted_lse = false\n";
 
+/// A flight is deterministic (the same text, the same report), and several tests fly the
+/// same references (the fault-free flights of each scheme, the classical 10-mg case): each
+/// text is flown once in this test process, by the first test to ask.
 fn fly(text: &str) -> Report {
-    let s = Scenario::parse(text, "test").unwrap();
-    supervisor::fly_lockstep(&FlightPlan::new(s, None, Pace::Fast).unwrap())
+    type Flown = Arc<OnceLock<Report>>;
+    static FLOWN: Mutex<BTreeMap<String, Flown>> = Mutex::new(BTreeMap::new());
+    let once = FLOWN.lock().unwrap().entry(text.to_string()).or_default().clone();
+    once.get_or_init(|| {
+        let s = Scenario::parse(text, "test").unwrap();
+        supervisor::fly_lockstep(&FlightPlan::new(s, None, Pace::Fast).unwrap())
+    })
+    .clone()
+}
+
+/// Flies every text, a flight per core at a time, the reports in the texts' order: a test
+/// of many flights keeps both cores busy to its end instead of leaving one idle while the
+/// harness has no other test to give it.
+fn fly_each(texts: &[String]) -> Vec<Report> {
+    let next = AtomicUsize::new(0);
+    let workers = std::thread::available_parallelism().map_or(2, |n| n.get()).min(texts.len());
+    let mut flown: Vec<(usize, Report)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..workers)
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut mine = Vec::new();
+                    loop {
+                        let k = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(text) = texts.get(k) else { return mine };
+                        mine.push((k, fly(text)));
+                    }
+                })
+            })
+            .collect();
+        handles.into_iter().flat_map(|h| h.join().unwrap()).collect()
+    });
+    flown.sort_by_key(|(k, _)| *k);
+    flown.into_iter().map(|(_, r)| r).collect()
 }
 
 /// Fault-free GTO ascent with accelerometer white noise only: the strapdown navigation
@@ -44,20 +82,24 @@ fn fault_free_gto_with_white_noise_only_keeps_apogee_within_2_km() {
 /// 61.5 km of apogee per m/s (∂r_a/∂v_p = v_p(r_a + r_p)²/μ) × ½·98 mm/s²·1100 s ≈ 3300 km.
 #[test]
 fn a_10mg_bias_goes_into_the_classical_solution_and_its_apogee_error_is_linear_in_it() {
-    let apogee = |k: u32, mg: f64| {
+    let text = |k: u32, mg: f64| {
         let fault = if mg == 0.0 {
             String::new()
         } else {
             format!("[[fault]]\nsensor = {k}\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = {mg}\n")
         };
-        let r = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}{fault}"));
-        (r.injection.as_ref().unwrap().error.apogee_km, r)
+        format!("name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}{fault}")
     };
-    let (nominal, _) = apogee(1, 0.0);
+    let mut texts = vec![text(1, 0.0)];
     for k in 1..=6 {
-        let (e10, r) = apogee(k, 10.0);
-        let (e5, _) = apogee(k, 5.0);
-        let (em10, _) = apogee(k, -10.0);
+        texts.extend([text(k, 10.0), text(k, 5.0), text(k, -10.0)]);
+    }
+    let flown = fly_each(&texts);
+    let apogee = |i: usize| flown[i].injection.as_ref().unwrap().error.apogee_km;
+    let nominal = apogee(0);
+    for k in 1..=6 {
+        let i = 1 + 3 * (k as usize - 1);
+        let (e10, r, e5, em10) = (apogee(i), &flown[i], apogee(i + 1), apogee(i + 2));
         let (d10, d5, dm10) = (e10 - nominal, e5 - nominal, em10 - nominal);
         assert!(d10.abs() <= 3300.0, "sensor {k}: {d10} km");
         let q = d10 * d10 / 42_378.0;
@@ -144,8 +186,8 @@ fn ten_mg_bias_is_suspended_at_once_by_the_proposed_weigher() {
 /// weight below 100 %, no isolation, no coefficient update (20 seeds).
 #[test]
 fn fault_free_flights_keep_every_weight_and_coefficient() {
-    for seed in 1..=20 {
-        let r = fly(&format!("name = \"t\"\nprofile = \"gto\"\nseed = {seed}\n{PROPOSED}"));
+    let texts: Vec<String> = (1..=20).map(|seed| format!("name = \"t\"\nprofile = \"gto\"\nseed = {seed}\n{PROPOSED}")).collect();
+    for (r, seed) in fly_each(&texts).iter().zip(1..) {
         let changes: Vec<_> = r.events.iter().filter(|e| e.kind != "detected").collect();
         assert!(changes.is_empty(), "seed {seed}: {changes:?}");
         assert!(r.coefficient_updates.is_empty(), "seed {seed}: {:?}", r.coefficient_updates);
@@ -193,12 +235,17 @@ fn the_calibration_loop_removes_a_10mg_bias() {
 #[test]
 fn two_small_faults_are_calibrated_out_on_the_right_sensors_or_said_ambiguous() {
     let nominal = apogee_error(&fly(&format!("name = \"t\"\nprofile = \"gto\"\n{PROPOSED}")));
-    for (j, k, separable) in [(1u32, 2u32, false), (1, 3, false), (1, 4, true)] {
+    let pairs = [(1u32, 2u32, false), (1, 3, false), (1, 4, true)];
+    let mut texts = Vec::new();
+    for (j, k, _) in pairs {
         let faults = format!(
             "[[fault]]\nsensor = {j}\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 0.25\n[[fault]]\nsensor = {k}\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = 0.4\n"
         );
-        let without = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}{faults}"));
-        let with = fly(&format!("name = \"t\"\nprofile = \"gto\"\n{PROPOSED}{faults}"));
+        texts.extend([CLASSICAL, PROPOSED].map(|scheme| format!("name = \"t\"\nprofile = \"gto\"\n{scheme}{faults}")));
+    }
+    let flown = fly_each(&texts);
+    for (pair, (j, k, separable)) in flown.chunks(2).zip(pairs) {
+        let (without, with) = (&pair[0], &pair[1]);
         assert!(
             apogee_error(&with) <= apogee_error(&without) + 1.0,
             "pair {j},{k}: {} vs {} without",
@@ -235,9 +282,15 @@ fn scale_and_combined_faults_are_calibrated_out() {
         ),
         ("gto", "[[fault]]\nsensor = 2\nkind = \"scale\"\nstart_s = 100.0\nmagnitude = 10000.0\n", gto_nominal),
     ];
-    for (profile, faults, nominal) in cases {
-        let without = apogee_error(&fly(&format!("name = \"t\"\nprofile = \"{profile}\"\n{CLASSICAL}{faults}")));
-        let with = apogee_error(&fly(&format!("name = \"t\"\nprofile = \"{profile}\"\n{PROPOSED}{faults}")));
+    let texts: Vec<String> = cases
+        .iter()
+        .flat_map(|(profile, faults, _)| {
+            [CLASSICAL, PROPOSED].map(|scheme| format!("name = \"t\"\nprofile = \"{profile}\"\n{scheme}{faults}"))
+        })
+        .collect();
+    let flown = fly_each(&texts);
+    for (pair, (profile, faults, nominal)) in flown.chunks(2).zip(cases) {
+        let (without, with) = (apogee_error(&pair[0]), apogee_error(&pair[1]));
         assert!(with * 10.0 <= without, "{profile} {faults}: {with} vs {without}");
         assert!(with <= 2.0 * nominal + 2.0, "{profile} {faults}: {with} km vs fault-free {nominal} km");
     }

@@ -218,7 +218,7 @@ fn bench_measures_every_figure_and_keeps_the_contract() {
         let frames = l["frames"].as_u64().unwrap();
         let duration_s = l["duration_s"].as_f64().unwrap();
         let cpu_run = l["rate_hz"] == 1000 && l["placement"] == "unpinned";
-        assert_eq!(duration_s, if cpu_run { 1.0 } else { 0.5 }, "{l}");
+        assert_eq!(duration_s, if cpu_run { 1.0 } else { 0.25 }, "{l}");
         assert_eq!(frames, (l["rate_hz"].as_f64().unwrap() * duration_s) as u64);
         assert_eq!((l["graph_frames_lost"].as_u64(), l["bare_frames_lost"].as_u64()), (Some(0), Some(0)), "{l}");
         // A latency no process graph can have is a clock or bookkeeping error: the path from

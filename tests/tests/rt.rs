@@ -14,7 +14,9 @@ use common::*;
 use std::os::unix::fs::PermissionsExt;
 use std::process::Command;
 
-const STAND: &str = "name = \"stand\"\nprofile = \"static\"\nduration_s = 6.0\nrate_hz = 1000\n";
+// 3 s at 1 kHz: long enough for what the kernel gave each stage to be read back, and for
+// the steady state (the middle second, 20 heartbeats) to give its page-fault figure.
+const STAND: &str = "name = \"stand\"\nprofile = \"static\"\nduration_s = 3.0\nrate_hz = 1000\n";
 
 /// A folder `nobody` can write in, and the scenario in it.
 fn setup(tag: &str) -> (TempDir, std::path::PathBuf) {

@@ -97,7 +97,9 @@ fn top_shows_a_live_flight_detaches_on_q_and_ctrl_c_and_holds_nothing_up() {
     let _alone = fly_alone();
     let tmp = TempDir::new("top");
     let scenario = tmp.path().join("stand.toml");
-    std::fs::write(&scenario, "name = \"stand\"\nprofile = \"static\"\nduration_s = 14.0\n").unwrap();
+    // 11 s: what the monitors do below takes ~6 s of it (an attach, 200 frames, a 2-s stop,
+    // a detach, a second attach), and the second must attach before the flight ends.
+    std::fs::write(&scenario, "name = \"stand\"\nprofile = \"static\"\nduration_s = 11.0\n").unwrap();
     // The undisturbed flight (fast pace navigates a fault-free flight as realtime does).
     let reference = tmp.path().join("ref");
     let st = supervisor_cmd(tmp.path())
@@ -177,7 +179,7 @@ fn top_shows_a_live_flight_detaches_on_q_and_ctrl_c_and_holds_nothing_up() {
     let status = flight.0.wait().unwrap();
     assert!(status.success(), "the flight under the monitor: {status}");
     let over = tmux.wait_for("b", Duration::from_secs(5), |s| s.contains("the flight is over: detached")).unwrap_or_else(|s| panic!("{s}"));
-    assert!(over.contains("over") && frame_shown(&over) == Some(5600), "the last page is the whole flight's:\n{over}");
+    assert!(over.contains("over") && frame_shown(&over) == Some(4400), "the last page is the whole flight's:\n{over}");
     tmux.keys("b", "C-c");
     tmux.wait_for("b", Duration::from_secs(5), |s| s.contains("top exited 0")).unwrap_or_else(|s| panic!("Ctrl-C did not leave:\n{s}"));
 
@@ -186,7 +188,7 @@ fn top_shows_a_live_flight_detaches_on_q_and_ctrl_c_and_holds_nothing_up() {
     let read = |dir: &Path| read_json(&dir.join("report.json"));
     let (r, reference) = (read(&out), read(&reference));
     assert_eq!(r["nav_digest"], reference["nav_digest"]);
-    assert_eq!((r["frames"]["navigated"].as_u64(), r["frames"]["dropped"].as_u64()), (Some(5600), Some(0)));
+    assert_eq!((r["frames"]["navigated"].as_u64(), r["frames"]["dropped"].as_u64()), (Some(4400), Some(0)));
     let kinds: Vec<&str> = r["events"].as_array().unwrap().iter().filter_map(|e| e["kind"].as_str()).collect();
     assert!(!kinds.iter().any(|k| *k == "foreign_port" || *k == "frame_gap" || *k == "events_lost"), "{kinds:?}");
     let late = r["frames_late"].as_u64().expect("frames_late in the report");
