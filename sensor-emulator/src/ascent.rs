@@ -392,6 +392,20 @@ mod tests {
         a.plane.downrange.dot(&east).atan2(a.plane.downrange.dot(&north))
     }
 
+    /// The pitch program is the module's law: vertical for the rise, then θ_A(1 − e^{−s/τ})
+    /// + θ_B·s/(T − t_v) with s = t − t_v — so θ_B is the pitch the linear term adds by
+    /// burn-out T (another scaling of it would fly the same ascents with a θ_B of another
+    /// meaning, and the shooting would not notice).
+    #[test]
+    fn the_pitch_follows_its_law() {
+        let st = Steering { theta_a_rad: 0.9, theta_b_rad: 0.6, end_s: 1000.0 };
+        assert_eq!((st.pitch_rad(0.0), st.pitch_rad(VERTICAL_RISE_S)), (0.0, 0.0));
+        let at_tau = 0.9 * (1.0 - (-1.0f64).exp()) + 0.6 * PITCH_TAU_S / (1000.0 - VERTICAL_RISE_S);
+        assert!((st.pitch_rad(VERTICAL_RISE_S + PITCH_TAU_S) - at_tau).abs() < 1e-12);
+        let at_end = 0.9 * (1.0 - (-(1000.0 - VERTICAL_RISE_S) / PITCH_TAU_S).exp()) + 0.6;
+        assert!((st.pitch_rad(1000.0) - at_end).abs() < 1e-12, "{} vs {at_end}", st.pitch_rad(1000.0));
+    }
+
     /// The first guess of the azimuth: its great circle has the inclination asked for
     /// (cos i = cos φ · sin Az, to rounding), heading north for a prograde orbit and south
     /// for a retrograde one from this northern site; one out of reach gets due east or

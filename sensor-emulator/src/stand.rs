@@ -164,6 +164,26 @@ mod tests {
         }
     }
 
+    /// What the gyros sense on a stand is the Earth's rotation: a sample's angle increment
+    /// is ω_E·Δt about the pole, and it carries the attitude from the sample's start to its
+    /// end (q(t1) = q(t0)·exp(Δθ), to 1e-15 rad: the navigation integrates exactly this).
+    /// A stand reaches no orbit: no injection.
+    #[test]
+    fn the_stand_s_gyros_turn_it_with_the_earth() {
+        for mut s in [Stand::at_rest(), Stand::sine()] {
+            let (t0, t1) = (0.1, 0.1025);
+            let m = s.advance(t0, t1);
+            let dtheta = m.dtheta_body_rad;
+            assert!((dtheta.norm() - OMEGA_E_RADPS * (t1 - t0)).abs() < 1e-18, "{dtheta}");
+            let axis_eci = s.body_to_eci(t0) * dtheta.normalize();
+            assert!((axis_eci - Vector3::z()).norm() < 1e-9, "{axis_eci}");
+            let q0 = UnitQuaternion::from_rotation_matrix(&s.body_to_eci(t0));
+            let turned = (q0.inverse() * m.q_body_to_eci).scaled_axis();
+            assert!((turned - dtheta).norm() < 1e-15, "{turned} against {dtheta}");
+            assert_eq!(s.injection_s(), None);
+        }
+    }
+
     #[test]
     fn a_stand_at_rest_feels_one_g_up() {
         let mut s = Stand::at_rest();
