@@ -86,7 +86,9 @@ fn a_10mg_bias_goes_into_the_classical_solution_and_its_apogee_error_is_linear_i
         let fault = if mg == 0.0 {
             String::new()
         } else {
-            format!("[[fault]]\nsensor = {k}\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = {mg}\n")
+            // `{mg:?}` writes 10.0: the very text of the classical 10-mg flights of the two
+            // calibration tests below, so sensor 3's is flown once for all three.
+            format!("[[fault]]\nsensor = {k}\nkind = \"bias\"\nstart_s = 100.0\nmagnitude = {mg:?}\n")
         };
         format!("name = \"t\"\nprofile = \"gto\"\n{CLASSICAL}{fault}")
     };
