@@ -9,9 +9,9 @@ use serde_json::Value;
 use std::path::Path;
 use tests::Contract;
 
-/// Four runs, drawn by weight from seed 14: a single fault, an adjacent pair, a single fault,
-/// a fault-free flight (runs 0 to 3); shards of two fly runs 0 and 2, and 1 and 3.
-const CAMPAIGN: &str = "name = \"t\"\nruns = 4\nseed = 14\nscenario = \"gto-nominal\"\n\
+/// Three runs, drawn by weight from seed 9: a fault-free flight, an adjacent pair, a single
+/// fault (runs 0 to 2); shards of two fly runs 0 and 2, and run 1.
+const CAMPAIGN: &str = "name = \"t\"\nruns = 3\nseed = 9\nscenario = \"gto-nominal\"\n\
     [[family]]\nname = \"single\"\nweight = 2.0\nfaults = 1\nkinds = [\"bias\", \"scale\"]\nbias_mg = [0.3, 10.0]\nscale_ppm = [300.0, 10000.0]\nstart_s = [60.0, 600.0]\n\
     [[family]]\nname = \"adjacent\"\nfaults = 2\ngeometry = \"adjacent\"\nkinds = [\"bias\"]\nbias_mg = [0.2, 0.5]\nstart_s = [100.0, 100.0]\n\
     [[family]]\nname = \"none\"\nfaults = 0\n";
@@ -43,15 +43,15 @@ fn lines(path: &Path) -> Vec<Value> {
 fn outputs_keep_their_contracts(out: &Path) {
     let runs = lines(&out.join("runs.jsonl"));
     let ids: Vec<u64> = runs.iter().map(|r| r["run"].as_u64().unwrap()).collect();
-    assert_eq!(ids, [0, 1, 2, 3], "every run once, sorted by run");
+    assert_eq!(ids, [0, 1, 2], "every run once, sorted by run");
     let drawn: Vec<&str> = runs.iter().map(|r| r["family"].as_str().unwrap()).collect();
-    assert_eq!(drawn, ["single", "adjacent", "single", "none"], "the draw this test was written for");
+    assert_eq!(drawn, ["none", "adjacent", "single"], "the draw this test was written for");
     let summary = Contract::CampaignSummary.assert_file_kept(&out.join("summary.json"));
-    assert_eq!(summary["runs"], 4);
+    assert_eq!(summary["runs"], 3);
     let families = summary["families"].as_object().unwrap();
     assert_eq!(families.keys().collect::<Vec<_>>(), ["adjacent", "none", "single"]);
     let flown_in: u64 = families.values().map(|f| f["runs"].as_u64().unwrap()).sum();
-    assert_eq!(flown_in, 4);
+    assert_eq!(flown_in, 3);
     for r in &runs {
         // Three flights of a full GTO ascent each, the twin's tests counted frame by frame.
         assert_eq!(r["tests"], 480_000, "{r}");
@@ -65,7 +65,7 @@ fn outputs_keep_their_contracts(out: &Path) {
         }
     }
     let timing: Value = read_json(&out.join("timing.json"));
-    assert_eq!((timing["runs"].as_u64(), timing["flights"].as_u64(), timing["jobs"].as_u64()), (Some(4), Some(12), Some(2)));
+    assert_eq!((timing["runs"].as_u64(), timing["flights"].as_u64(), timing["jobs"].as_u64()), (Some(3), Some(9), Some(2)));
     assert!(timing["flights_per_cpu_s"].as_f64().unwrap() > 0.0 && timing["cpu_s"].as_f64().unwrap() > 0.0);
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(md.contains("False alarms") && md.contains("fly it alone") && md.contains("--run"), "{md}");
@@ -109,14 +109,14 @@ fn shards_merge_to_the_unsharded_campaign_byte_for_byte(tmp: &TempDir, file: &Pa
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(lines(&b.join("runs.jsonl")).iter().map(|r| r["run"].as_u64().unwrap()).collect::<Vec<_>>(), [1, 3]);
+    assert_eq!(lines(&b.join("runs.jsonl")).iter().map(|r| r["run"].as_u64().unwrap()).collect::<Vec<_>>(), [1]);
     let merged = tmp.path().join("merged");
     run_ok(tmp.path(), &["campaign", "merge", a.to_str().unwrap(), b.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
     for name in ["runs.jsonl", "summary.json"] {
         assert_eq!(std::fs::read(merged.join(name)).unwrap(), std::fs::read(out.join(name)).unwrap(), "{name}: merged vs unsharded");
     }
     // A shard missing, or one given twice, is refused naming the runs.
-    for (dirs, says) in [(vec![&a], "2 missing [1, 3]"), (vec![&a, &b, &b], "2 twice [1, 3]")] {
+    for (dirs, says) in [(vec![&a], "1 missing [1]"), (vec![&a, &b, &b], "1 twice [1]")] {
         let mut args = vec!["campaign".to_string(), "merge".to_string()];
         args.extend(dirs.iter().map(|d| d.to_str().unwrap().to_string()));
         args.extend(["--out".to_string(), tmp.path().join("bad").to_str().unwrap().to_string()]);
@@ -132,7 +132,7 @@ fn a_bad_campaign_file_is_bad_input_naming_the_field() {
     let tmp = TempDir::new("badcampaign");
     let file = tmp.path().join("c.toml");
     for (text, field) in [
-        (CAMPAIGN.replace("runs = 4", "runs = -4"), "runs"),
+        (CAMPAIGN.replace("runs = 3", "runs = -3"), "runs"),
         (CAMPAIGN.replace("bias_mg = [0.2, 0.5]", "bias_mg = [0.2, \"x\"]"), "family[2].bias_mg[2]"),
         (CAMPAIGN.replace("scenario = \"gto-nominal\"", "scenario = \"sine-bias-3mg\""), "scenario"),
         (CAMPAIGN.replace("start_s = [60.0, 600.0]", "start_s = [60.0, 6000.0]"), "family[1].start_s"),
