@@ -277,6 +277,21 @@ mod tests {
         assert_eq!(err("name = 'x'\ninner = 3\n").field, "inner");
     }
 
+    /// A value where a list of values belongs (a campaign's `kinds`, say) is told what is
+    /// allowed in the file's own terms: an array (where a list of tables belongs, the
+    /// `[[name]]` entries: `the_wrong_table_kind_says_which_kind_is_wanted`).
+    #[test]
+    fn a_value_where_an_array_belongs_says_an_array_is_wanted() {
+        #[derive(Debug, Deserialize)]
+        #[allow(dead_code)]
+        struct Listed {
+            values: Vec<f64>,
+        }
+        let e = from_toml::<Listed>("values = 3\n", "l.toml", TableKinds { tables: &[], arrays: &[] }).unwrap_err();
+        assert_eq!(e.field, "values");
+        assert!(e.message.contains("want an array (for tables: [[name]] entries)"), "{e}");
+    }
+
     #[test]
     fn unknown_keys_and_syntax_errors_are_named() {
         let e = err("name = 'x'\n[inner]\nnoisy = 1.0\n");

@@ -173,6 +173,32 @@ mod tests {
     use super::*;
     use crate::source::{SourceKind, SourceSummary};
 
+    /// A resume file is checked beyond its types (IC-7): a frame of the flight, a
+    /// navigation state finite and just before it, updates in the order decided — each
+    /// refusal naming its field; a file that holds all three is taken.
+    #[test]
+    fn a_resume_file_names_a_frame_a_state_before_it_and_updates_in_order() {
+        let update = |version| crate::frames::CoeffUpdate { version, ..Default::default() };
+        let nav = crate::frames::NavFrame { seq: 99, ..Default::default() };
+        let good = Resume {
+            from_seq: 100,
+            nav: Some(nav),
+            coeff_updates: vec![update(1), update(2)],
+            watermark_seq: 0,
+            calibration_off: false,
+            plain_lse: false,
+            schedule_t0_ns: 0,
+        };
+        assert_eq!(good.check("r.json", 100), Ok(()));
+        let field = |r: &Resume| r.check("r.json", 100).unwrap_err().field;
+        assert_eq!(field(&Resume { from_seq: 101, nav: None, ..good.clone() }), "from_seq");
+        assert_eq!(field(&Resume { nav: Some(crate::frames::NavFrame { seq: 98, ..nav }), ..good.clone() }), "nav.seq");
+        let mut broken = nav;
+        broken.v_eci_mps[1] = f64::NAN;
+        assert_eq!(field(&Resume { nav: Some(broken), ..good.clone() }), "nav");
+        assert_eq!(field(&Resume { coeff_updates: vec![update(2), update(2)], ..good.clone() }), "coeff_updates[2].version");
+    }
+
     /// The emulator's flight has truth; a source's only when its log covered the flight.
     #[test]
     fn a_flight_has_truth_unless_its_source_lacks_it() {
