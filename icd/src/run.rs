@@ -197,6 +197,10 @@ mod tests {
         broken.v_eci_mps[1] = f64::NAN;
         assert_eq!(field(&Resume { nav: Some(broken), ..good.clone() }), "nav");
         assert_eq!(field(&Resume { coeff_updates: vec![update(2), update(2)], ..good.clone() }), "coeff_updates[2].version");
+        // Its text is read back as written, and checked.
+        let text = serde_json::to_string(&good).unwrap();
+        assert_eq!(Resume::parse(&text, "r.json", 100), Ok(good.clone()));
+        assert_eq!(Resume::parse(&text, "r.json", 99).unwrap_err().field, "from_seq");
     }
 
     /// The emulator's flight has truth; a source's only when its log covered the flight.
@@ -221,5 +225,14 @@ mod tests {
         assert!(run.has_truth());
         run.source = Some(SourceSummary { kind: SourceKind::Udp, truth: false, ..SourceSummary::default() });
         assert!(!run.has_truth());
+        // The run file goes where the stages look for it, and reads back as written.
+        let dir = std::env::temp_dir().join(format!("hexad-icd-run-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        run.run_dir = dir.clone();
+        let path = run.write().unwrap();
+        assert_eq!(path, dir.join(RunConfig::FILE_NAME));
+        let back = RunConfig::read(&path);
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(back.unwrap(), run);
     }
 }

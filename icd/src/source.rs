@@ -197,6 +197,13 @@ pub struct SourceGap {
 mod tests {
     use super::*;
 
+    /// A gap's event is timed at the end of its sample's interval, like the sample.
+    #[test]
+    fn a_gap_event_is_timed_at_the_end_of_its_sample() {
+        let e = gap_event(9, 2_500_000, 3.0, GAP_HELD);
+        assert_eq!((e.seq, e.t_ns, e.value, e.value2), (9, 25_000_000, 3.0, GAP_HELD));
+    }
+
     fn fields(spec: &SourceSpec, faults: usize) -> Vec<String> {
         spec.validate("s.toml", faults).into_iter().map(|e| e.field).collect()
     }

@@ -121,6 +121,26 @@ fn magnitude_rules_follow_the_kind() {
     assert_eq!(e[0].field, "fault[1].start_s");
 }
 
+/// The edges of a fault's and a process fault's times and of a magnitude's sign, each
+/// alone (a shard-1 sample of icd's mutants moved every one of them unseen): a duration
+/// must be > 0, an end after the start (not at it), a bias may be negative, noise only
+/// positive, a process fault at a time of the flight; a sensor counts from 1.
+#[test]
+fn the_edges_of_times_and_signs_are_where_the_design_puts_them() {
+    let base = "name = \"x\"\nprofile = \"gto\"\n";
+    let fault = |body: &str| format!("{base}[[fault]]\nsensor = 2\nstart_s = 10.0\n{body}");
+    assert_eq!(errors_of(&format!("{base}duration_s = -5.0\n"))[0].field, "duration_s");
+    assert_eq!(errors_of(&fault("kind = \"bias\"\nmagnitude = 1.0\nend_s = 10.0\n"))[0].field, "fault[1].end_s");
+    assert_eq!(errors_of(&fault("kind = \"noise\"\nmagnitude = -0.5\n"))[0].field, "fault[1].magnitude");
+    for ok in ["kind = \"bias\"\nmagnitude = -2.0\nend_s = 10.5\n", "kind = \"noise\"\nmagnitude = 0.5\n"] {
+        let s = Scenario::parse(&fault(ok), "t.toml").unwrap_or_else(|e| panic!("{ok}: {e:?}"));
+        assert_eq!(s.faults[0].index(), 1, "sensor 2 is index 1");
+    }
+    let process = |at: &str| format!("{base}[[process_fault]]\nprocess = \"navigator\"\nat_s = {at}\naction = \"kill\"\n");
+    assert!(Scenario::parse(&process("3.0"), "t.toml").is_ok());
+    assert_eq!(errors_of(&process("-1.0"))[0].field, "process_fault[1].at_s");
+}
+
 #[test]
 fn process_fault_names_a_stage() {
     let e = errors_of("name = \"x\"\nprofile = \"gto\"\n[[process_fault]]\nprocess = \"gyro\"\nat_s = 3.0\naction = \"kill\"\n");
