@@ -173,6 +173,12 @@ mod tests {
     use super::*;
     use crate::source::{SourceKind, SourceSummary};
 
+    /// A pace is said by its CLI name (`--pace fast|realtime`, the report's `pace`).
+    #[test]
+    fn a_pace_is_named_as_the_command_line_names_it() {
+        assert_eq!((Pace::Fast.name(), Pace::Realtime.name()), ("fast", "realtime"));
+    }
+
     /// A resume file is checked beyond its types (IC-7): a frame of the flight, a
     /// navigation state finite and just before it, updates in the order decided — each
     /// refusal naming its field; a file that holds all three is taken.

@@ -17,6 +17,7 @@ fn every_builtin_parses() {
 fn defaults_are_the_design_defaults() {
     let s = Scenario::parse("name = \"x\"\nprofile = \"gto\"\n", "t.toml").unwrap();
     assert_eq!(s.rate_hz, 400);
+    assert_eq!(s.seed, 1, "DESIGN §7: seed = 1");
     assert_eq!(s.duration_s(), 1200.0);
     assert_eq!(s.frame_count(), 480_000);
     assert_eq!(s.scheme, Scheme::PROPOSED);
