@@ -253,6 +253,13 @@ pub const ACCEL_RANGE_MPS2: f64 = 50.0 * crate::G0_MPS2;
 mod tests {
     use super::*;
 
+    /// An output is plausible up to the 50-g range, either sign, and finite (IC-6).
+    #[test]
+    fn an_output_is_plausible_within_the_range_and_finite() {
+        assert!(plausible_accel_mps2(ACCEL_RANGE_MPS2) && plausible_accel_mps2(-ACCEL_RANGE_MPS2) && plausible_accel_mps2(9.8));
+        assert!(!plausible_accel_mps2(ACCEL_RANGE_MPS2 * 1.001) && !plausible_accel_mps2(f64::NAN) && !plausible_accel_mps2(f64::INFINITY));
+    }
+
     #[test]
     fn gaps_and_repeats_are_told_apart() {
         let mut g = SeqGuard::default();

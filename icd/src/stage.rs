@@ -56,6 +56,8 @@ mod tests {
 
     #[test]
     fn names_and_codes_round_trip() {
+        // The executable the supervisor starts for a stage is `hexad-<name>` (Cargo's bins).
+        assert_eq!(Stage::FdiWeigher.executable(), "hexad-fdi-weigher");
         for s in Stage::GRAPH.into_iter().chain([Stage::Supervisor]) {
             assert_eq!(Stage::from_name(s.name()), Some(s));
             assert_eq!(Stage::from_code(s as u32), Some(s));
