@@ -44,6 +44,16 @@ impl InjectionTarget {
             inclination_deg,
         }
     }
+
+    /// The gto profile's: 180 × 36 000 km at 19.4°.
+    pub fn gto() -> Self {
+        InjectionTarget::at_perigee(180.0, 36_000.0, 19.4)
+    }
+
+    /// The polar profile's: 820 km circular at 98.7°.
+    pub fn polar() -> Self {
+        InjectionTarget::at_perigee(820.0, 820.0, 98.7)
+    }
 }
 
 /// Solved steering parameters.
@@ -122,12 +132,12 @@ impl Ascent {
 
     /// The gto profile: ~180 × ~36 000 km at ~19.4°, steering solved.
     pub fn gto(max_step_s: f64) -> Ascent {
-        Ascent::solved(gto_vehicle(), InjectionTarget::at_perigee(180.0, 36_000.0, 19.4), max_step_s)
+        Ascent::solved(gto_vehicle(), InjectionTarget::gto(), max_step_s)
     }
 
     /// The polar profile: ~820 km circular at ~98.7°, steering solved.
     pub fn polar(max_step_s: f64) -> Ascent {
-        Ascent::solved(polar_vehicle(), InjectionTarget::at_perigee(820.0, 820.0, 98.7), max_step_s)
+        Ascent::solved(polar_vehicle(), InjectionTarget::polar(), max_step_s)
     }
 
     pub fn steering(&self) -> Steering {
@@ -429,7 +439,7 @@ mod tests {
     /// leaves the others (to rounding); a trial that falls back to the ground is no ascent.
     #[test]
     fn the_miss_is_in_the_tolerances_units() {
-        let (vehicle, target) = (gto_vehicle(), InjectionTarget::at_perigee(180.0, 36_000.0, 19.4));
+        let (vehicle, target) = (gto_vehicle(), InjectionTarget::gto());
         let x = solve_steering(&vehicle, &target).x;
         let at = miss(&vehicle, &target, &x).unwrap();
         let moved = [
@@ -474,10 +484,9 @@ mod tests {
     /// missed the quadratic rate with a wrong Jacobian, takes more.
     #[test]
     fn the_shooting_converges_quadratically_from_its_guess() {
-        for (what, vehicle, target) in [
-            ("gto", gto_vehicle(), InjectionTarget::at_perigee(180.0, 36_000.0, 19.4)),
-            ("polar", polar_vehicle(), InjectionTarget::at_perigee(820.0, 820.0, 98.7)),
-        ] {
+        for (what, vehicle, target) in
+            [("gto", gto_vehicle(), InjectionTarget::gto()), ("polar", polar_vehicle(), InjectionTarget::polar())]
+        {
             let s = solve_steering(&vehicle, &target);
             assert_damped_newton(&s, what);
             assert!(s.steps.len() <= 4 && s.steps.iter().all(|st| st.lambda == 1.0), "{what}: {s:?}");
@@ -495,7 +504,7 @@ mod tests {
     /// Newton step is 2.9 long for a miss of ~2 000): 10⁻⁴ allowed, 6 × 10⁻⁶ measured.
     #[test]
     fn a_step_that_overshoots_is_halved_until_it_helps() {
-        let (vehicle, target) = (polar_vehicle(), InjectionTarget::at_perigee(820.0, 820.0, 98.7));
+        let (vehicle, target) = (polar_vehicle(), InjectionTarget::polar());
         let az = launch_azimuth_rad(LAUNCH_SITE_DEG.0, target.inclination_deg);
         let s = shoot_from(&vehicle, &target, Vector4::new(0.8, 0.8, 0.5, az));
         let first = s.steps[0];
@@ -506,7 +515,7 @@ mod tests {
         assert!((s.x - nominal).abs().max() < 1e-4, "{:?} vs {nominal:?}", s.x);
         // A trial that does not fly at all (the gto from θ_A = 0.8, θ_B = 1.2 at 60 %:
         // the full step and the half step fall back to the ground) is halved the same way.
-        let (vehicle, target) = (gto_vehicle(), InjectionTarget::at_perigee(180.0, 36_000.0, 19.4));
+        let (vehicle, target) = (gto_vehicle(), InjectionTarget::gto());
         let az = launch_azimuth_rad(LAUNCH_SITE_DEG.0, target.inclination_deg);
         let s = shoot_from(&vehicle, &target, Vector4::new(0.8, 1.2, 0.6, az));
         assert!(s.steps[0].unflown_trials == 2 && s.steps[0].worse_trials == 0, "the premise, trials that do not fly: {:?}", s.steps[0]);
@@ -577,6 +586,8 @@ mod tests {
         assert!((whole - split).abs() > 1e-3 * split, "the two differ: {whole} against {split}");
     }
 
+    // These two give the profiles' orbits by their numbers, not by `InjectionTarget::gto()`
+    // and `polar()`: they pin what each profile flies.
     #[test]
     fn gto_truth_reaches_the_transfer_orbit() {
         reaches_its_target(Ascent::gto(1.0 / 800.0), InjectionTarget::at_perigee(180.0, 36_000.0, 19.4));
