@@ -37,6 +37,7 @@ pub mod inproc;
 #[cfg(feature = "ground")]
 pub mod log_export;
 pub mod log_tap;
+pub mod parallel;
 pub mod plan;
 #[cfg(feature = "ground")]
 pub mod plot;

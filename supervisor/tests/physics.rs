@@ -10,7 +10,6 @@
 use icd::run::Pace;
 use icd::scenario::Scenario;
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use supervisor::plan::FlightPlan;
 use supervisor::report::Report;
@@ -35,25 +34,8 @@ fn fly(text: &str) -> Report {
 /// of many flights keeps both cores busy to its end instead of leaving one idle while the
 /// harness has no other test to give it.
 fn fly_each(texts: &[String]) -> Vec<Report> {
-    let next = AtomicUsize::new(0);
-    let workers = std::thread::available_parallelism().map_or(2, |n| n.get()).min(texts.len());
-    let mut flown: Vec<(usize, Report)> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..workers)
-            .map(|_| {
-                scope.spawn(|| {
-                    let mut mine = Vec::new();
-                    loop {
-                        let k = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(text) = texts.get(k) else { return mine };
-                        mine.push((k, fly(text)));
-                    }
-                })
-            })
-            .collect();
-        handles.into_iter().flat_map(|h| h.join().unwrap()).collect()
-    });
-    flown.sort_by_key(|(k, _)| *k);
-    flown.into_iter().map(|(_, r)| r).collect()
+    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+    supervisor::parallel::map_on_threads(texts, cores, || false, |text| fly(text))
 }
 
 /// Fault-free GTO ascent with accelerometer white noise only: the strapdown navigation

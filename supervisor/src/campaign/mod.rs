@@ -26,7 +26,7 @@ use icd::input::InputError;
 use icd::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 /// What a campaign is, beyond its file: kept in `campaign.json` beside its runs, so that a
@@ -186,32 +186,16 @@ impl Campaign {
     }
 
     /// Flies every run of `shard` on `jobs` threads (one run — three flights — per thread
-    /// at a time); `progress(done, total)` after each run. Returns the records sorted by run.
+    /// at a time); `progress(done, total)` after each run. Returns the records sorted by run
+    /// (the shard's runs are in order).
     pub fn fly_shard(&self, shard: Shard, jobs: usize, progress: impl Fn(u64, u64) + Sync) -> Vec<fly::RunRecord> {
         let runs: Vec<u32> = (0..self.info.file.runs).filter(|r| shard.holds(*r)).collect();
-        let next = AtomicU32::new(0);
         let done = std::sync::atomic::AtomicU64::new(0);
-        let mut records: Vec<fly::RunRecord> = std::thread::scope(|scope| {
-            let workers: Vec<_> = (0..jobs.max(1))
-                .map(|_| {
-                    scope.spawn(|| {
-                        let mut mine = Vec::new();
-                        loop {
-                            let k = next.fetch_add(1, Ordering::Relaxed) as usize;
-                            if k >= runs.len() || bus::signals::terminated() {
-                                break;
-                            }
-                            mine.push(self.fly(runs[k], false).record);
-                            progress(done.fetch_add(1, Ordering::Relaxed) + 1, runs.len() as u64);
-                        }
-                        mine
-                    })
-                })
-                .collect();
-            workers.into_iter().flat_map(|w| w.join().expect("a campaign worker panicked")).collect()
-        });
-        records.sort_by_key(|r| r.run);
-        records
+        crate::parallel::map_on_threads(&runs, jobs, bus::signals::terminated, |&r| {
+            let record = self.fly(r, false).record;
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, runs.len() as u64);
+            record
+        })
     }
 }
 
