@@ -232,13 +232,18 @@ mod tests {
         run.source = Some(SourceSummary { kind: SourceKind::Udp, truth: false, ..SourceSummary::default() });
         assert!(!run.has_truth());
         // The run file goes where the stages look for it, and reads back as written.
-        let dir = std::env::temp_dir().join(format!("hexad-icd-run-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        run.run_dir = dir.clone();
+        // Removed when dropped, so a failing (or mutated) run leaves nothing in /tmp.
+        struct Scratch(std::path::PathBuf);
+        impl Drop for Scratch {
+            fn drop(&mut self) {
+                let _ = std::fs::remove_dir_all(&self.0);
+            }
+        }
+        let dir = Scratch(std::env::temp_dir().join(format!("hexad-icd-run-{}", std::process::id())));
+        std::fs::create_dir_all(&dir.0).unwrap();
+        run.run_dir = dir.0.clone();
         let path = run.write().unwrap();
-        assert_eq!(path, dir.join(RunConfig::FILE_NAME));
-        let back = RunConfig::read(&path);
-        std::fs::remove_dir_all(&dir).unwrap();
-        assert_eq!(back.unwrap(), run);
+        assert_eq!(path, dir.0.join(RunConfig::FILE_NAME));
+        assert_eq!(RunConfig::read(&path).unwrap(), run);
     }
 }

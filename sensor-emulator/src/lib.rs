@@ -406,7 +406,8 @@ mod tests {
         assert!(emu.has_truth() && emu.gap_at(0).is_none() && emu.gap_event(0).is_none());
         assert_eq!(emu.injection_s(), Some(1200.0));
         assert_eq!(emu.step(), Emulator::new(&s, &GroundCalibration::builtin()).step());
-        let csv = std::env::temp_dir().join(format!("hexad-se-run-{}.csv", std::process::id()));
+        let scratch = crate::source::tests::Scratch::new("run");
+        let csv = scratch.0.join("raw.csv");
         std::fs::write(
             &csv,
             format!("{}\n0,2500000,2500000,1,2,3,4,5,6,0,0,0\n1,5000000,2500000,1,2,3,4,5,7,0,0,0\n", icd::source::CSV_HEADER),
@@ -418,9 +419,7 @@ mod tests {
             samples: 2,
             ..Default::default()
         });
-        let got = Emulator::for_run(&run);
-        let _ = std::fs::remove_file(&csv);
-        let mut emu = got.unwrap();
+        let mut emu = Emulator::for_run(&run).unwrap();
         assert!(!emu.has_truth() && emu.injection_s().is_none());
         assert_eq!(emu.step().unwrap().0.accel_mps2, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
         assert_eq!(emu.step().unwrap().0.accel_mps2[5], 7.0);

@@ -182,7 +182,7 @@ pub fn csv_row(r: &RawFrame) -> String {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     fn raw(seq: u64, a: f64) -> RawFrame {
@@ -269,10 +269,11 @@ mod tests {
         assert!(err(&format!("{h}\n")).message.contains("no sample"));
     }
 
-    /// A scratch folder of this test process, removed when dropped.
-    struct Scratch(std::path::PathBuf);
+    /// A scratch folder of this test process, removed when dropped (even when a test fails,
+    /// so a failing or mutated run leaves nothing in /tmp).
+    pub(crate) struct Scratch(pub(crate) std::path::PathBuf);
     impl Scratch {
-        fn new(tag: &str) -> Scratch {
+        pub(crate) fn new(tag: &str) -> Scratch {
             let d = std::env::temp_dir().join(format!("hexad-se-{tag}-{}", std::process::id()));
             std::fs::create_dir_all(&d).unwrap();
             Scratch(d)
