@@ -258,6 +258,9 @@ mod tests {
     fn an_output_is_plausible_within_the_range_and_finite() {
         assert!(plausible_accel_mps2(ACCEL_RANGE_MPS2) && plausible_accel_mps2(-ACCEL_RANGE_MPS2) && plausible_accel_mps2(9.8));
         assert!(!plausible_accel_mps2(ACCEL_RANGE_MPS2 * 1.001) && !plausible_accel_mps2(f64::NAN) && !plausible_accel_mps2(f64::INFINITY));
+        // 50 g in m/s² (g0 = 9.80665 exactly): a 40-g reading is a measurement, 51 g is not.
+        assert!((ACCEL_RANGE_MPS2 - 490.3325).abs() < 1e-9, "{ACCEL_RANGE_MPS2}");
+        assert!(plausible_accel_mps2(40.0 * 9.80665) && !plausible_accel_mps2(-51.0 * 9.80665));
     }
 
     #[test]
@@ -310,6 +313,19 @@ mod tests {
         let mut resumed = FrameGuard::starting_at(40);
         assert!(resumed.admit(39, 0, 2_500_000, &good, Stage::Navigator, &mut ev).is_none());
         assert!(resumed.admit(40, 0, 2_500_000, &good, Stage::Navigator, &mut ev).is_some());
+    }
+
+    /// "Within half of it" at its edges, each from a fresh guard (so no earlier episode hides
+    /// a refusal): 2.5 ms ± 1.25 ms is used as it came, 1 ns further is replaced.
+    #[test]
+    fn the_flights_interval_is_held_within_half_of_it() {
+        let n = 2_500_000;
+        for (dt, kept) in [(n, true), (n - n / 2, true), (n + n / 2, true), (n - n / 2 - 1, false), (n + n / 2 + 1, false)] {
+            let mut g = FrameGuard::default().with_nominal_dt_ns(n);
+            let mut ev = Vec::new();
+            let a = g.admit(0, 0, dt, &[0.0; 3], Stage::Navigator, &mut ev).unwrap();
+            assert_eq!((a.dt_ns == dt, ev.is_empty()), (kept, kept), "dt {dt} ns against {n} ns");
+        }
     }
 
     #[test]

@@ -95,9 +95,10 @@ fn humane(message: &str) -> String {
     m.to_string()
 }
 
-/// Line (from 1) of a byte offset.
+/// Line (from 1) of a byte offset: the newlines before it, plus one (an offset at a line's
+/// start is on that line, not the one before).
 fn line_of(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())].lines().count().max(1)
+    text.as_bytes()[..offset.min(text.len())].iter().filter(|&&b| b == b'\n').count() + 1
 }
 
 /// How many `[[name]]` headers stand in `text` before `offset`: which entry of that array
@@ -242,6 +243,68 @@ mod tests {
         let e = err("name = 'x'\n[[entry]]\nsensor = 1\n[[entry]]\nsensor = 2\nmagnitude = 'big'\n");
         assert_eq!((e.file.as_str(), e.field.as_str()), ("d.toml", "entry[2].magnitude"));
         assert!(e.message.contains("want a number") && e.message.contains("line 6"), "{e}");
+    }
+
+    /// Every expectation serde can state for our files' fields, said as what the file
+    /// allows (SU-5: "what is allowed"), with the limit of the narrow counts; anything else
+    /// is kept as serde said it.
+    #[test]
+    fn each_expected_type_is_said_as_what_the_field_allows() {
+        let whole = "a whole number ≥ 0";
+        for (serde_says, user_reads) in [
+            ("u16", whole.to_string()),
+            ("u64", whole.to_string()),
+            ("usize", whole.to_string()),
+            ("u32", format!("{whole} (at most 4294967295)")),
+            ("u8", format!("{whole} (at most 255)")),
+            ("i8", "a whole number".into()),
+            ("i64", "a whole number".into()),
+            ("f32", "a number".into()),
+            (" f64 ", "a number".into()),
+            ("a boolean", "true or false".into()),
+            ("a string", "a string".into()),
+            ("a sequence", "an array (for tables: [[name]] entries)".into()),
+            ("struct Fault", "a table".into()),
+            ("a struct", "a struct".into()),
+            ("one of `gto`, `polar`", "one of `gto`, `polar`".into()),
+        ] {
+            assert_eq!(allowed(serde_says), user_reads, "serde's {serde_says:?}");
+        }
+    }
+
+    /// An error about the file as a whole (its root is of the wrong kind, a JSON file cut
+    /// short) names no field of it: the field is "(file)", never an empty path.
+    #[test]
+    fn an_error_of_the_whole_file_is_said_of_the_file() {
+        let e = from_toml::<Vec<u32>>("a = 1\n", "f.toml", TableKinds::NONE).unwrap_err();
+        assert_eq!(e.field, "(file)", "{e}");
+        assert!(e.message.starts_with("got map: want an array"), "{e}");
+        let e = from_json::<Doc>("{\"name\": \"x\"", "f.json").unwrap_err();
+        assert_eq!(e.field, "(file)", "{e}");
+        assert!(e.message.contains("EOF while parsing"), "{e}");
+    }
+
+    /// An unknown key's error gives the key's own line, at the top level, in a table and in
+    /// the n-th entry of an array of tables (toml's span starts at the key's line; counted as
+    /// the lines before it, it had named the line before).
+    #[test]
+    fn an_unknown_key_is_said_at_its_own_line() {
+        let e = err("name = 'x'\nrate_hz = 3\nbogus = 1\n");
+        assert_eq!(e.field, "bogus");
+        assert!(e.message.ends_with("(line 3)"), "{e}");
+        let e = err("name = 'x'\n[inner]\nnoise = 1.0\n\"bogus\" = 1\n");
+        assert_eq!(e.field, "inner.bogus");
+        assert!(e.message.ends_with("(line 4)"), "{e}");
+        let e = err("name = 'x'\n[[entry]]\nsensor = 1\nbogus = 2\n[[entry]]\nsensor = 2\nbogus = 3\n");
+        assert_eq!(e.field, "entry[1].bogus");
+        assert!(e.message.ends_with("(line 4)"), "{e}");
+    }
+
+    /// What a user reads on stderr: the file, the field path and what is allowed, in that order.
+    #[test]
+    fn an_error_reads_file_field_then_what_is_allowed() {
+        let e = InputError::new("s.toml", "fault[2].magnitude", "want a number");
+        assert_eq!(e.to_string(), "s.toml: fault[2].magnitude: want a number");
     }
 
     #[test]
