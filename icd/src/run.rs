@@ -245,5 +245,15 @@ mod tests {
         let path = run.write().unwrap();
         assert_eq!(path, dir.0.join(RunConfig::FILE_NAME));
         assert_eq!(RunConfig::read(&path).unwrap(), run);
+        // The flight's length in frames: 1200 s at 400 Hz.
+        assert_eq!(run.frames_total(), 480_000);
+        // A restarted stage's resume file, named by stage and restart, written and read back
+        // (and checked against the flight's length) from the run folder.
+        let file = dir.0.join(Resume::file_name(crate::stage::Stage::Navigator, 2));
+        assert_eq!(file.file_name().unwrap(), "resume-navigator-2.json");
+        let resume = Resume { from_seq: 7, watermark_seq: 5, plain_lse: true, ..Resume::default() };
+        resume.write(&file).unwrap();
+        assert_eq!(Resume::read(&file, run.frames_total()), Ok(resume));
+        assert_eq!(Resume::read(&file, 6).unwrap_err().field, "from_seq");
     }
 }

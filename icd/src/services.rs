@@ -197,6 +197,8 @@ mod tests {
     #[test]
     fn the_coefficient_stream_holds_what_the_calibrator_sends_while_the_compensator_waits() {
         assert_eq!(watermark_every_frames(1), 1, "a watermark every frame at the least");
+        // A quarter of the latency the compensator may run ahead (the default 128: 32).
+        assert_eq!([watermark_every_frames(3), watermark_every_frames(128), watermark_every_frames(1000)], [1, 32, 250]);
         assert!(COEFF.buffer_samples >= 2 * COMP.buffer_samples, "{} against {}", COEFF.buffer_samples, COMP.buffer_samples);
     }
 

@@ -63,5 +63,7 @@ mod tests {
             assert_eq!(Stage::from_code(s as u32), Some(s));
         }
         assert_eq!(Stage::from_name("gyro"), None);
+        // Logs and messages say a stage by its name.
+        assert_eq!(format!("{} and {}", Stage::FdiWeigher, Stage::Supervisor), "fdi-weigher and supervisor");
     }
 }

@@ -156,4 +156,64 @@ fn fault_magnitudes_convert_to_si() {
     // 1 µg/g² at 1 g is 1 µg.
     let c2 = f(FaultKind::SecondOrder, 1.0).magnitude_si();
     assert!((c2 * crate::G0_MPS2 * crate::G0_MPS2 - crate::UG_MPS2).abs() < 1e-18);
+    // Drift in µg/s and noise density in µg/√Hz: 1 µg = 9.80665e-6 m/s².
+    assert!((f(FaultKind::Drift, 2.0).magnitude_si() - 2.0 * 9.80665e-6).abs() < 1e-20);
+    assert!((f(FaultKind::Noise, 3.0).magnitude_si() - 3.0 * 9.80665e-6).abs() < 1e-20);
+    assert_eq!(SensorFault { kind: FaultKind::Dead, magnitude: None, ..f(FaultKind::Bias, 0.0) }.magnitude_si(), 0.0);
+    // Sensors are numbered 1..6 as the paper does; the index counts from 0.
+    assert_eq!([1, 6].map(|k| SensorFault { sensor: k, ..f(FaultKind::Bias, 1.0) }.index()), [0, 5]);
+}
+
+/// The names the file uses are the names reports and events say (DESIGN §7), and only the
+/// ascents have an injection to report.
+#[test]
+fn profiles_and_fault_kinds_are_said_by_their_file_names() {
+    for (p, name, orbit) in
+        [(Profile::Gto, "gto", true), (Profile::Polar, "polar", true), (Profile::Sine, "sine", false), (Profile::Static, "static", false)]
+    {
+        assert_eq!((p.name(), p.reaches_orbit()), (name, orbit));
+        let s = Scenario::parse(&format!("name = \"x\"\nprofile = \"{name}\"\n"), "t.toml").unwrap();
+        assert_eq!(s.profile, p);
+    }
+    for (k, name) in [
+        (FaultKind::Bias, "bias"),
+        (FaultKind::Scale, "scale"),
+        (FaultKind::SecondOrder, "second_order"),
+        (FaultKind::Drift, "drift"),
+        (FaultKind::Noise, "noise"),
+        (FaultKind::Stuck, "stuck"),
+        (FaultKind::Dead, "dead"),
+        (FaultKind::Spike, "spike"),
+    ] {
+        assert_eq!(k.name(), name);
+        let magnitude = if k.unit().is_some() { "magnitude = 1.0\n" } else { "" };
+        let text = format!("name = \"x\"\nprofile = \"gto\"\n[[fault]]\nsensor = 1\nkind = \"{name}\"\nstart_s = 1.0\n{magnitude}");
+        assert_eq!(Scenario::parse(&text, "t.toml").unwrap().faults[0].kind, k);
+    }
+}
+
+/// A sample's white-noise σ is the density times √f_s (the mean over 1/f_s of noise of
+/// density N): 20 µg/√Hz at 400 Hz is 400 µg; and the sample interval is whole ns.
+#[test]
+fn the_sample_noise_and_interval_follow_the_rate() {
+    let s = SensorSpec::default();
+    assert!((s.accel_white_sigma_mps2(400) - 400.0 * 9.80665e-6).abs() < 1e-15, "{}", s.accel_white_sigma_mps2(400));
+    assert!((s.accel_white_sigma_mps2(100) - 200.0 * 9.80665e-6).abs() < 1e-15);
+    let at = |rate: u32| Scenario::parse(&format!("name = \"x\"\nprofile = \"gto\"\nrate_hz = {rate}\n"), "t.toml").unwrap();
+    assert_eq!([at(400).dt_ns(), at(1000).dt_ns(), at(20_000).dt_ns()], [2_500_000, 1_000_000, 50_000]);
+}
+
+/// `supervisor check` says every fault with its magnitude in its kind's unit (none for a
+/// kind that takes none) and when it ends.
+#[test]
+fn a_description_says_each_fault_with_its_unit() {
+    let s = Scenario::parse(
+        "name = \"x\"\nprofile = \"gto\"\n[[fault]]\nsensor = 2\nkind = \"scale\"\nstart_s = 10.0\nmagnitude = 300.0\nend_s = 20.0\n\
+         [[fault]]\nsensor = 5\nkind = \"dead\"\nstart_s = 30.0\n",
+        "t.toml",
+    )
+    .unwrap();
+    let d = s.describe();
+    assert!(d.contains("  sensor fault: accelerometer 2 scale 300 ppm from 10 s until 20 s\n"), "{d}");
+    assert!(d.contains("  sensor fault: accelerometer 5 dead from 30 s\n"), "{d}");
 }
