@@ -125,9 +125,9 @@ impl CampaignFile {
     pub fn validate(&self, origin: &str) -> Vec<InputError> {
         let mut errs = Vec::new();
         let mut bad = |field: String, msg: String| errs.push(InputError::new(origin, field, msg));
-        let name_ok = |n: &str| !n.is_empty() && n.len() <= 64 && n.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
+        let name_ok = crate::input::is_valid_name;
         if !name_ok(&self.name) {
-            bad("name".into(), format!("{:?}: want 1 to 64 characters of A-Z a-z 0-9 - _ .", self.name));
+            bad("name".into(), format!("{:?}: {}", self.name, crate::input::VALID_NAME));
         }
         if !(1..=MAX_RUNS).contains(&self.runs) {
             bad("runs".into(), format!("{}: want 1..={MAX_RUNS}", self.runs));
@@ -141,7 +141,7 @@ impl CampaignFile {
         for (i, f) in self.families.iter().enumerate() {
             let at = |k: &str| format!("family[{}].{k}", i + 1);
             if !name_ok(&f.name) {
-                bad(at("name"), format!("{:?}: want 1 to 64 characters of A-Z a-z 0-9 - _ .", f.name));
+                bad(at("name"), format!("{:?}: {}", f.name, crate::input::VALID_NAME));
             } else if self.families[..i].iter().any(|g| g.name == f.name) {
                 bad(at("name"), format!("{:?}: given twice: a family's name is its key in the summary", f.name));
             }
@@ -250,6 +250,52 @@ mod tests {
             let e = CampaignFile::parse(&text, "c.toml").expect_err(what);
             assert_eq!((e[0].file.as_str(), e[0].field.as_str()), ("c.toml", field), "{what}: {}", e[0]);
         }
+    }
+
+    /// Every limit at its edge and just past it, each alone (a full cargo-mutants pass over
+    /// icd moved several unseen: the tests above take values far outside): at the edge the
+    /// file is taken, past it refused naming that field and no other.
+    #[test]
+    fn every_limit_holds_at_its_edge_and_refuses_past_it() {
+        let refused = |text: &str| match CampaignFile::parse(text, "c.toml") {
+            Ok(_) => Vec::new(),
+            Err(e) => e.into_iter().map(|e| e.field).collect::<Vec<_>>(),
+        };
+        let edges = |field: &str, from: &str, ok: &[&str], bad: &[&str]| {
+            for v in ok {
+                assert_eq!(refused(&GOOD.replacen(from, v, 1)), Vec::<String>::new(), "{v} is within the limits of {field}");
+            }
+            for v in bad {
+                assert_eq!(refused(&GOOD.replacen(from, v, 1)), [field.to_string()], "{v} is past a limit of {field}");
+            }
+        };
+        edges("runs", "runs = 10", &["runs = 1", "runs = 10000000"], &["runs = 0", "runs = 10000001"]);
+        let w = "weight = 2.0";
+        edges("family[1].weight", w, &["weight = 1e-9", "weight = 1e6"], &["weight = 0.0", "weight = 1.000001e6", "weight = inf"]);
+        edges("family[2].faults", "faults = 2", &[], &["faults = 3"]);
+        // Magnitudes: 0 < lo ≤ hi ≤ the kind's largest (1000 mg, 100 000 ppm).
+        let b = "bias_mg = [0.3, 10.0]";
+        edges(
+            "family[1].bias_mg",
+            b,
+            &["bias_mg = [1e-9, 1.0]", "bias_mg = [1.0, 1.0]", "bias_mg = [1.0, 1000.0]"],
+            &["bias_mg = [0.0, 1.0]", "bias_mg = [1.0, 0.9]", "bias_mg = [1.0, 1000.001]", "bias_mg = [1.0, inf]", "bias_mg = [nan, 1.0]"],
+        );
+        let p = "scale_ppm = [300.0, 10000.0]";
+        edges("family[1].scale_ppm", p, &["scale_ppm = [1.0, 100000.0]"], &["scale_ppm = [1.0, 100000.1]", "scale_ppm = [-1.0, 1.0]"]);
+        // The onset: 0 ≤ lo ≤ hi.
+        let o = "start_s = [60.0, 600.0]";
+        edges(
+            "family[1].start_s",
+            o,
+            &["start_s = [0.0, 0.0]", "start_s = [5.0, 5.0]"],
+            &["start_s = [-1e-9, 0.0]", "start_s = [5.0, 4.9]", "start_s = [0.0, inf]"],
+        );
+        // A geometry only for a pair, on a single or a fault-free family alike.
+        let single = "faults = 1\n";
+        edges("family[1].geometry", single, &[], &["faults = 1\ngeometry = \"adjacent\"\n"]);
+        let none = "faults = 0\n";
+        edges("family[3].geometry", none, &[], &["faults = 0\ngeometry = \"any\"\n"]);
     }
 
     #[test]

@@ -69,9 +69,9 @@ fn allowed(expected: &str) -> String {
         "i8" | "i16" | "i32" | "i64" => "a whole number".to_string(),
         "f32" | "f64" => "a number".to_string(),
         "a boolean" => "true or false".to_string(),
-        "a string" => "a string".to_string(),
         "a sequence" => "an array (for tables: [[name]] entries)".to_string(),
         _ if e.starts_with("struct ") => "a table".to_string(),
+        // serde's own words where they already say it ("a string", "one of …").
         _ => e.to_string(),
     };
     match e {
@@ -196,6 +196,16 @@ pub fn from_json<T: DeserializeOwned>(text: &str, origin: &str) -> Result<T, Inp
     Ok(value)
 }
 
+/// The rule for a name a file gives (a scenario's, a campaign's, a family's): it becomes a
+/// folder and a key in reports, so 1 to 64 characters of A-Z a-z 0-9 - _ . and nothing
+/// else.
+pub fn is_valid_name(name: &str) -> bool {
+    !name.is_empty() && name.len() <= 64 && name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+}
+
+/// What [`is_valid_name`] allows, as an error says it.
+pub const VALID_NAME: &str = "want 1 to 64 characters of A-Z a-z 0-9 - _ .";
+
 /// Reads a file; a failure names it.
 pub fn read_file(path: &std::path::Path, what: &str) -> Result<String, InputError> {
     std::fs::read_to_string(path)
@@ -298,6 +308,17 @@ mod tests {
         let e = err("name = 'x'\n[[entry]]\nsensor = 1\nbogus = 2\n[[entry]]\nsensor = 2\nbogus = 3\n");
         assert_eq!(e.field, "entry[1].bogus");
         assert!(e.message.ends_with("(line 4)"), "{e}");
+    }
+
+    /// A name: 1 to 64 characters of A-Z a-z 0-9 - _ . (it becomes a folder and a key).
+    #[test]
+    fn a_name_has_1_to_64_of_the_allowed_characters() {
+        for ok in ["a", "A-z_0.9", &"n".repeat(64)] {
+            assert!(is_valid_name(ok), "{ok:?}");
+        }
+        for bad in ["", "a b", &"n".repeat(65), "é", "a/b", "..\u{0}"] {
+            assert!(!is_valid_name(bad), "{bad:?}");
+        }
     }
 
     /// What a user reads on stderr: the file, the field path and what is allowed, in that order.

@@ -439,8 +439,8 @@ impl Scenario {
         let mut errs = Vec::new();
         let mut bad = |field: &str, msg: String| errs.push(InputError::new(origin, field, msg));
 
-        if self.name.is_empty() || self.name.len() > 64 || !self.name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)) {
-            bad("name", format!("{:?}: want 1 to 64 characters of A-Z a-z 0-9 - _ .", self.name));
+        if !crate::input::is_valid_name(&self.name) {
+            bad("name", format!("{:?}: {}", self.name, crate::input::VALID_NAME));
         }
         if let Some(d) = self.duration_s {
             if !(d.is_finite() && d > 0.0 && d <= MAX_DURATION_S) {

@@ -68,8 +68,15 @@ pub enum Transport {
 
 /// Flies a plan with the stages called in sequence on one thread (`lockstep`) and reports.
 pub fn fly_lockstep(plan: &FlightPlan) -> Report {
+    fly_lockstep_with(plan, plan.emulator())
+}
+
+/// [`fly_lockstep`] on the samples of `emulator`: the plan's own, or the same samples from
+/// a truth integrated once and replayed ([`sensor_emulator::Recorded`]) by a caller that
+/// flies many flights of one profile and rate.
+pub fn fly_lockstep_with(plan: &FlightPlan, emulator: sensor_emulator::Emulator) -> Report {
     let mut recorder = record::FlightRecorder::new(&plan.run, plan.injection_s);
-    let counts = lockstep::fly_from(plan.emulator(), &plan.run, &mut recorder);
+    let counts = lockstep::fly_from(emulator, &plan.run, &mut recorder);
     recorder.report(&record::lockstep_counters(&counts), LOCKSTEP, in_process_notes(plan))
 }
 

@@ -9,12 +9,26 @@
 
 use icd::run::Pace;
 use icd::scenario::Scenario;
+use sensor_emulator::{Emulator, Recorded};
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex, OnceLock};
 use supervisor::plan::FlightPlan;
 use supervisor::report::Report;
 
 const CLASSICAL: &str = "[scheme]\nin_flight_calibration = false\nweighted_lse = false\n";
+
+/// Integrated once per profile, rate and length in this test process: the truth depends on
+/// nothing else (no seed, no fault moves the vehicle), and its replay hands the emulator
+/// the very motions it would integrate itself — the campaign's flights do the same, and
+/// `tests/tests/campaign.rs` proves them bit for bit against the process graph. A third of
+/// a lockstep GTO flight's CPU is that integration (perf, 2026-12-24).
+fn truth_of(s: &Scenario) -> Recorded {
+    type Integrated = Arc<OnceLock<Recorded>>;
+    static TRUTHS: Mutex<BTreeMap<(&'static str, u32, u64), Integrated>> = Mutex::new(BTreeMap::new());
+    let key = (s.profile.name(), s.rate_hz, s.frame_count());
+    let once = TRUTHS.lock().unwrap().entry(key).or_default().clone();
+    once.get_or_init(|| Recorded::of(s)).replay()
+}
 
 /// A flight is deterministic (the same text, the same report), and several tests fly the
 /// same references (the fault-free flights of each scheme, the classical 10-mg case): each
@@ -25,7 +39,9 @@ fn fly(text: &str) -> Report {
     let once = FLOWN.lock().unwrap().entry(text.to_string()).or_default().clone();
     once.get_or_init(|| {
         let s = Scenario::parse(text, "test").unwrap();
-        supervisor::fly_lockstep(&FlightPlan::new(s, None, Pace::Fast).unwrap())
+        let plan = FlightPlan::new(s, None, Pace::Fast).unwrap();
+        let emulator = Emulator::with_trajectory(&plan.run.scenario, &plan.run.ground, Box::new(truth_of(&plan.run.scenario)));
+        supervisor::fly_lockstep_with(&plan, emulator)
     })
     .clone()
 }
