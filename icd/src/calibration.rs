@@ -99,6 +99,20 @@ mod tests {
         }
     }
 
+    /// A file may list its sensors in any order; each index reads its own sensor's
+    /// coefficients (index 3 is accelerometer 4).
+    #[test]
+    fn each_index_reads_its_own_sensors_coefficients() {
+        let text: String = [4u32, 1, 6, 2, 5, 3]
+            .iter()
+            .map(|&s| format!("[[accel]]\nsensor = {s}\nc0_mps2 = {}\nc1 = 0.0\nc2_per_mps2 = 0.0\n", s as f64 * 1e-4))
+            .collect();
+        let cal = GroundCalibration::parse(&text, "g.toml").unwrap();
+        for i in 0..6 {
+            assert_eq!((cal.sensor(i).sensor, cal.sensor(i).c0_mps2), (i as u32 + 1, (i + 1) as f64 * 1e-4));
+        }
+    }
+
     #[test]
     fn missing_and_duplicate_sensors_are_errors() {
         let one = "[[accel]]\nsensor = 1\nc0_mps2 = 0.0\nc1 = 0.0\nc2_per_mps2 = 0.0\n";

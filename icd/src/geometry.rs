@@ -127,6 +127,9 @@ mod tests {
         let ip = SMatrix::<f64, ACCELS, ACCELS>::identity() - projector();
         assert!((residual_projector(crate::frames::ALL_ACCELS).unwrap() - ip).abs().max() < TOL);
         assert!(residual_projector(0b11).is_none());
+        // Three sensors (any three of the hexad span space): a solution, and nothing left to
+        // test it by — the residual projector is zero.
+        assert!(residual_projector(0b000111).unwrap().abs().max() < TOL);
         // Five sensors: the residual projector of their own least squares — symmetric,
         // idempotent, blind to any specific force (IP·H = 0 on their rows) — with the row and
         // the column of the sensor out all zero.
