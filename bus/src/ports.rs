@@ -652,11 +652,20 @@ impl<T: ZeroCopySend + Debug + Copy + Sequenced + 'static> ReplayOutbox<T> {
 
     /// Sends again every kept frame from `seq` on; returns how many, or the oldest seq
     /// still kept when `seq` is older (the replay is then incomplete).
+    ///
+    /// Straight from the ring, without a copy (BU-9): the kept frames are in seq order, so
+    /// those from `seq` on are its tail, at most two slices of its storage. Collected into
+    /// a `Vec`, a replay of the whole ring (64 Ki frames, ~13 MB of nav frames) was a fresh
+    /// allocation whose every page faulted on first touch, in a stage just taken over.
     pub fn replay_from(&self, seq: u64) -> Result<Result<usize, u64>, BusError> {
-        let frames: Vec<T> = self.ring.borrow().iter().filter(|f| f.seq() >= seq).copied().collect();
-        let oldest = self.ring.borrow().front().map_or(seq, |f| f.seq());
-        self.outbox.send(&frames)?;
-        Ok(if oldest > seq { Err(oldest) } else { Ok(frames.len()) })
+        let ring = self.ring.borrow();
+        let oldest = ring.front().map_or(seq, |f| f.seq());
+        let from = ring.partition_point(|f| f.seq() < seq);
+        let (front, back) = ring.as_slices();
+        let (front, back) = if from <= front.len() { (&front[from..], back) } else { (&front[..0], &back[from - front.len()..]) };
+        self.outbox.send(front)?;
+        self.outbox.send(back)?;
+        Ok(if oldest > seq { Err(oldest) } else { Ok(front.len() + back.len()) })
     }
 }
 

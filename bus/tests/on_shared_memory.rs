@@ -77,3 +77,53 @@ fn frames_of_publishers_that_went_away_are_still_read() {
         assert_eq!(got, [0, 1, 2, 3, 100]);
     }
 }
+
+/// A producer replays to a restarted consumer the frames it kept from the seq asked, in
+/// order, once each — also when they straddle the end of its ring's storage (filled past
+/// its 64 Ki frames, the ring wraps) — and says the oldest it still keeps when asked for an
+/// older one. 66 000 frames sent in slices of 64, drained as they go; then a replay of the
+/// last 914, across seq 65 536 (where the ring's storage begins again when it was allocated at its
+/// capacity), which the consumer's 16 slices of 64 hold.
+#[test]
+fn a_replay_sends_the_kept_frames_from_the_seq_asked_in_order() {
+    let run = Run::new("r");
+    {
+        let bus = Bus::open(&run.id, &run.dir, "supervisor").unwrap();
+        let _services = bus.create_graph_services().unwrap();
+        let inbox = bus.inbox::<EstFrame>(&EST).unwrap();
+        let mut got = Vec::new();
+        {
+            let out = bus::ReplayOutbox::new(bus.outbox::<EstFrame>(&EST, 64).unwrap());
+            out.connect().unwrap();
+            inbox.connect().unwrap();
+            let sent = 66_000u64;
+            let mut batch = Vec::with_capacity(64);
+            for first in (0..sent).step_by(64) {
+                batch.clear();
+                batch.extend((first..(first + 64).min(sent)).map(est));
+                out.send(&batch).unwrap();
+                inbox.drain(|_| {}).unwrap();
+            }
+            let from = 65_536 - 450;
+            assert_eq!(out.replay_from(from).unwrap(), Ok((sent - from) as usize));
+            inbox.drain(|f| got.push(f.seq)).unwrap();
+            assert_eq!(got, (from..sent).collect::<Vec<_>>(), "the kept frames from {from} on, in order, once each");
+            got.clear();
+            assert_eq!(out.replay_from(sent - 10).unwrap(), Ok(10));
+            assert_eq!(out.replay_from(sent).unwrap(), Ok(0), "nothing after the last frame");
+            inbox.drain(|f| got.push(f.seq)).unwrap();
+            assert_eq!(got, (sent - 10..sent).collect::<Vec<_>>());
+        }
+        // Asked for frames older than any it keeps (a producer that kept three), it sends
+        // what it keeps and names the oldest.
+        got.clear();
+        let out = bus::ReplayOutbox::new(bus.outbox::<EstFrame>(&EST, 64).unwrap());
+        out.connect().unwrap();
+        inbox.connect().unwrap();
+        out.send(&[est(500), est(501), est(502)]).unwrap();
+        inbox.drain(|_| {}).unwrap();
+        assert_eq!(out.replay_from(400).unwrap(), Err(500), "the oldest kept when asked for an older one");
+        inbox.drain(|f| got.push(f.seq)).unwrap();
+        assert_eq!(got, [500, 501, 502], "… and what is kept, sent all the same");
+    }
+}
