@@ -257,17 +257,10 @@ mod tests {
     /// file is taken, past it refused naming that field and no other.
     #[test]
     fn every_limit_holds_at_its_edge_and_refuses_past_it() {
-        let refused = |text: &str| match CampaignFile::parse(text, "c.toml") {
-            Ok(_) => Vec::new(),
-            Err(e) => e.into_iter().map(|e| e.field).collect::<Vec<_>>(),
-        };
+        use crate::input::edge_checks::{assert_edges, fields_refused};
+        // `from`, the good file's text, replaced by each value's.
         let edges = |field: &str, from: &str, ok: &[&str], bad: &[&str]| {
-            for v in ok {
-                assert_eq!(refused(&GOOD.replacen(from, v, 1)), Vec::<String>::new(), "{v} is within the limits of {field}");
-            }
-            for v in bad {
-                assert_eq!(refused(&GOOD.replacen(from, v, 1)), [field.to_string()], "{v} is past a limit of {field}");
-            }
+            assert_edges(field, |v| fields_refused(CampaignFile::parse(&GOOD.replacen(from, v, 1), "c.toml")), ok, bad);
         };
         edges("runs", "runs = 10", &["runs = 1", "runs = 10000000"], &["runs = 0", "runs = 10000001"]);
         let w = "weight = 2.0";

@@ -212,6 +212,28 @@ pub fn read_file(path: &std::path::Path, what: &str) -> Result<String, InputErro
         .map_err(|e| InputError::new(&path.display().to_string(), "(file)", format!("cannot read the {what}: {e}")))
 }
 
+/// What the edge tests of every file kind share (`scenario::tests_edges`, the campaign's).
+#[cfg(test)]
+pub(crate) mod edge_checks {
+    use super::InputError;
+
+    /// The fields a parse refused, in the order said; `[]` when it was taken.
+    pub(crate) fn fields_refused<T>(parsed: Result<T, Vec<InputError>>) -> Vec<String> {
+        parsed.err().unwrap_or_default().into_iter().map(|e| e.field).collect()
+    }
+
+    /// Every value of `ok` is taken (no error at all), every value of `bad` refused for
+    /// `field` alone, once; `refused(v)` parses the file with the field set to `v`.
+    pub(crate) fn assert_edges(field: &str, refused: impl Fn(&str) -> Vec<String>, ok: &[&str], bad: &[&str]) {
+        for v in ok {
+            assert_eq!(refused(v), Vec::<String>::new(), "{field} = {v} is within its limits");
+        }
+        for v in bad {
+            assert_eq!(refused(v), [field.to_string()], "{field} = {v} is past its limit");
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

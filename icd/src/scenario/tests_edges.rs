@@ -6,30 +6,19 @@
 //! outside.
 
 use super::*;
+use crate::input::edge_checks::{assert_edges, fields_refused};
 
 const BASE: &str = "name = \"x\"\nprofile = \"gto\"\n";
 
 /// The fields `text` (after the base) is refused for, `[]` when it flies.
 fn refused(text: &str) -> Vec<String> {
-    match Scenario::parse(&format!("{BASE}{text}"), "t.toml") {
-        Ok(_) => Vec::new(),
-        Err(errors) => errors.into_iter().map(|e| e.field).collect(),
-    }
+    fields_refused(Scenario::parse(&format!("{BASE}{text}"), "t.toml"))
 }
 
 /// `make(v)` is the text that sets the field to `v`: every `ok` flies, every `bad` is
 /// refused for `field` alone.
 fn edges(field: &str, make: impl Fn(&str) -> String, ok: &[&str], bad: &[&str]) {
-    for v in ok {
-        assert_eq!(refused(&make(v)), Vec::<String>::new(), "{field} = {v} is within its limits");
-    }
-    for v in bad {
-        // Past two of its limits at once (above its largest and above the window), a field
-        // may be refused twice: the fields named are what counts.
-        let mut fields = refused(&make(v));
-        fields.dedup();
-        assert_eq!(fields, [field.to_string()], "{field} = {v} is past its limit");
-    }
+    assert_edges(field, |v| refused(&make(v)), ok, bad);
 }
 
 fn top(key: &'static str) -> impl Fn(&str) -> String {
@@ -96,7 +85,9 @@ fn the_calibration_settings_hold_at_their_edges() {
     // A window of 0 is refused, and so is any min_fit_s (> 0) beside it.
     assert_eq!(refused(&window("0.0")), ["calibration.window_s", "calibration.min_fit_s"]);
     let min_fit = |v: &str| format!("[calibration]\nwindow_s = 3600.0\nmin_fit_s = {v}\n");
-    edges("calibration.min_fit_s", min_fit, &["1e-9", "3600.0"], &["0.0", "3600.01"]);
+    edges("calibration.min_fit_s", min_fit, &["1e-9", "3600.0"], &["0.0"]);
+    // Past its largest and past the window at once: refused for both.
+    assert_eq!(refused(&min_fit("3600.01")), ["calibration.min_fit_s", "calibration.min_fit_s"]);
     // At most the window: equal to the default 10 s flies, past it does not.
     edges("calibration.min_fit_s", in_table("calibration", "min_fit_s"), &["10.0"], &["10.001"]);
     edges("calibration.lms_taps", in_table("calibration", "lms_taps"), &["1", "256"], &["0", "257"]);
