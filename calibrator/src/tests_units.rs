@@ -182,6 +182,129 @@ fn with_no_parity_the_fits_take_the_weighers_estimate_back_to_the_ground_calibra
     assert!((0..ACCELS).filter(|&i| i != 2).all(|i| cal.tracks[i].fit.is_empty()), "only the suspect is fitted");
 }
 
+/// Four usable sensors leave one parity dimension: the evidence can still name a sensor,
+/// but no joint estimate of it can be made (fewer than five), so the fits fall back on the
+/// weigher's suspect and its estimate. What is corrected is still only what the evidence
+/// names (CA-9): here the evidence holds sensor 1 and the weigher suspects sensor 3 of
+/// 1 mg (fifty dead bands) for three times min_fit_s — sensor 3 is followed but never corrected, and
+/// sensor 1, with no fit of its own, is not corrected either. A calibrator that judged
+/// every followed sensor would correct sensor 3 at the first judgement past min_fit_s.
+#[test]
+fn without_a_joint_estimate_only_a_sensor_the_evidence_names_is_corrected() {
+    let four: SensorMask = 0b001111;
+    let mut cal = Calibrator::new(proposed());
+    let ip = icd::geometry::residual_projector(four).unwrap();
+    // The evidence over these four sensors is full and named sensor 1: it is not judged
+    // again (see `attribute`), so the judgement holds through the flight.
+    cal.evidence_set = four;
+    for _ in 0..cal.cfg.attribution_frames {
+        cal.evidence.push(&[0.0; ACCELS]);
+    }
+    cal.hypothesis = Some(attribution::Hypothesis::of(&ip, 1 << 0).unwrap());
+    let frames = 3 * cal.cfg.min_fit_frames as u64;
+    let mut out = Vec::new();
+    for seq in 0..frames {
+        cal.push_comp(&CompFrame { seq, valid: four, ..Default::default() });
+        let mut e = EstFrame { seq, f_body_mps2: [20.0, 3.0, -1.0], suspects: 1 << 2, ..Default::default() };
+        e.fault_estimate_mps2[2] = 1.0 * MG_MPS2;
+        cal.push_est(&e);
+        cal.drain(&mut out, &mut Vec::new());
+    }
+    assert_eq!(cal.hypothesis.as_ref().map(|h| h.suspects), Some(1 << 0), "the evidence held sensor 1 throughout");
+    assert_eq!(cal.tracks[2].fit.len(), frames as usize, "sensor 3, the weigher's suspect, followed throughout");
+    assert!(cal.tracks[0].fit.is_empty(), "sensor 1 is not followed without a joint estimate");
+    assert!(out.iter().all(|u| !u.is_decision()), "{out:?}");
+}
+
+/// Sensor 3 corrected by 4 mg (version 1) while its ground error is 5 mg: the compensated
+/// output still carries 1 mg, on six sensors, for 600 frames (1.5 s at 400 Hz). `hypothesis` is the judgement
+/// in force when the frames start, `weigher_suspects` whether the weigher suspects sensor 3
+/// of the remaining 1 mg. Returns the first decision, and the calibrator.
+fn a_corrected_sensor_still_off(hypothesis: Option<attribution::Hypothesis>, weigher_suspects: bool) -> (Option<CoeffUpdate>, Calibrator) {
+    let h = hexad_h();
+    let mut u = CoeffUpdate { version: 1, sensors: 1 << 2, effective_seq: 0, ..Default::default() };
+    u.dc0_mps2[2] = 4.0 * MG_MPS2;
+    let mut cal = Calibrator::new(proposed()).resumed(0, &[u], 0);
+    if hypothesis.is_some() {
+        // The evidence that named it is full: it is not judged again (see `attribute`).
+        cal.evidence_set = icd::frames::ALL_ACCELS;
+        for _ in 0..cal.cfg.attribution_frames {
+            cal.evidence.push(&[0.0; ACCELS]);
+        }
+    }
+    cal.hypothesis = hypothesis;
+    let mut out = Vec::new();
+    for seq in 0..600 {
+        let mut accel: [f64; ACCELS] = std::array::from_fn(|i| h[(i, 0)] * 20.0);
+        accel[2] += 1.0 * MG_MPS2;
+        cal.push_comp(&CompFrame { seq, coeff_version: 1, valid: icd::frames::ALL_ACCELS, accel_mps2: accel, ..Default::default() });
+        let mut e = EstFrame { seq, f_body_mps2: [20.0, 0.0, 0.0], ..Default::default() };
+        if weigher_suspects {
+            e.suspects = 1 << 2;
+            e.fault_estimate_mps2[2] = 1.0 * MG_MPS2;
+        }
+        cal.push_est(&e);
+        cal.drain(&mut out, &mut Vec::new());
+    }
+    (out.into_iter().find(|u| u.is_decision()), cal)
+}
+
+/// A corrected sensor still off is something to explain whoever says so, and its correction
+/// is refined to the whole 5 mg (1 % close, as a first correction is). Twice: with the
+/// weigher quiet while the evidence still names sensor 3 (after a correction, the usual
+/// case), and on a restarted calibrator, whose evidence is empty, while the weigher
+/// suspects exactly the sensor already corrected. Not one of its frames goes towards the
+/// baseline (the recent window stays empty) and the evidence is never restarted: it holds
+/// sensor 3 at the end, full in the first case, grown over every frame in the second. A
+/// calibrator that took a single frame for nothing to explain would feed the error into
+/// its baseline and drop the judgement, the evidence starting again from nothing.
+#[test]
+fn a_corrected_sensor_still_off_is_corrected_again() {
+    let ip = icd::geometry::residual_projector(icd::frames::ALL_ACCELS).unwrap();
+    let full = proposed().attribution_frames;
+    for (case, hypothesis, weigher_suspects, evidence) in [
+        ("the weigher quiet", Some(attribution::Hypothesis::of(&ip, 1 << 2).unwrap()), false, full),
+        ("a restart, the weigher suspecting it", None, true, 600),
+    ] {
+        let (u, cal) = a_corrected_sensor_still_off(hypothesis, weigher_suspects);
+        let u = u.unwrap_or_else(|| panic!("{case}: no decision"));
+        assert_eq!((u.sensors, u.condemn), (1 << 2, 0), "{case}");
+        assert!((u.dc0_mps2[2] - 5.0 * MG_MPS2).abs() < 0.01 * 5.0 * MG_MPS2, "{case}: {}", u.dc0_mps2[2]);
+        assert_eq!((cal.recent.len(), cal.baseline.len()), (0, 0), "{case}: a frame went towards the baseline");
+        assert_eq!(cal.hypothesis.as_ref().map(|h| h.suspects), Some(1 << 2), "{case}");
+        assert_eq!(cal.evidence.len(), evidence, "{case}: the evidence restarted");
+    }
+}
+
+/// Until the evidence names its own suspects the fits follow the weigher's and the sensors
+/// already corrected — all of them, one that is both included: sensor 3, corrected, and
+/// sensor 5, both suspected by the weigher, are followed jointly for the 300 frames before
+/// the evidence reaches min_fit_s. Had the two sets been told apart by an exclusive or,
+/// sensor 3 would drop out of the joint estimate and its fit be cleared, to start again only
+/// once the evidence named it.
+#[test]
+fn before_the_evidence_names_anyone_a_corrected_suspect_is_followed_with_the_others() {
+    let h = hexad_h();
+    let mut u = CoeffUpdate { version: 1, sensors: 1 << 2, effective_seq: 0, ..Default::default() };
+    u.dc0_mps2[2] = 4.0 * MG_MPS2;
+    let mut cal = Calibrator::new(proposed()).resumed(0, &[u], 0);
+    let frames = 300;
+    assert!(frames < cal.cfg.min_fit_frames, "before the evidence may name anyone");
+    for seq in 0..frames as u64 {
+        let mut accel: [f64; ACCELS] = std::array::from_fn(|i| h[(i, 0)] * 20.0);
+        accel[2] += 1.0 * MG_MPS2;
+        accel[4] += 2.0 * MG_MPS2;
+        cal.push_comp(&CompFrame { seq, coeff_version: 1, valid: icd::frames::ALL_ACCELS, accel_mps2: accel, ..Default::default() });
+        let e = EstFrame { seq, f_body_mps2: [20.0, 0.0, 0.0], suspects: 1 << 2 | 1 << 4, ..Default::default() };
+        cal.push_est(&e);
+    }
+    cal.drain(&mut Vec::new(), &mut Vec::new());
+    assert_eq!(cal.hypothesis, None, "the evidence has named no one yet");
+    let followed: Vec<usize> = (0..ACCELS).filter(|&i| !cal.tracks[i].fit.is_empty()).collect();
+    assert_eq!(followed, [2, 4]);
+    assert!(followed.iter().all(|&i| cal.tracks[i].fit.len() == frames), "followed from the first frame");
+}
+
 /// A sensor corrected before — by any one of its three terms — stays among those the
 /// calibrator follows when the weigher suspects nothing: its fit goes on.
 #[test]
