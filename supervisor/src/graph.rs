@@ -30,12 +30,17 @@ use std::time::{Duration, Instant};
 mod adoption;
 mod assembly;
 mod children;
+mod flight_log;
+mod foreign_ports;
+mod progress;
 mod recovery;
 mod run_files;
 mod telemetry;
 
 pub use children::OFF_PATH_NICE;
 use children::{Children, log_tail};
+use flight_log::{finish_tap, start_tap};
+use progress::Progress;
 pub(crate) use run_files::RunFiles;
 pub use run_files::{clean_stale_runs, default_bin_dir, leftover_shm_files, remove_run_files};
 
@@ -142,45 +147,8 @@ impl From<BusError> for FlightError {
     }
 }
 
-/// How often the flight loop looks over the run's ports for foreign ones.
-const FOREIGN_SCAN: Duration = Duration::from_millis(200);
-
 /// How often the flight loop looks for exited children.
 const EXIT_POLL: Duration = Duration::from_millis(2);
-
-struct Progress(Option<indicatif::ProgressBar>);
-
-impl Progress {
-    fn new(show: bool, plan: &FlightPlan) -> Progress {
-        use std::io::IsTerminal;
-        if !show || !std::io::stderr().is_terminal() {
-            return Progress(None);
-        }
-        let s = &plan.run.scenario;
-        let bar = indicatif::ProgressBar::new(s.frame_count());
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames, {elapsed} elapsed, eta {eta}")
-                .expect("progress template")
-                .progress_chars("=> "),
-        );
-        bar.set_message(format!("flying {} ({} pace)", s.name, plan.run.pace.name()));
-        Progress(Some(bar))
-    }
-
-    fn set(&self, n: u64) {
-        if let Some(b) = &self.0 {
-            b.set_position(n);
-        }
-    }
-}
-
-impl Drop for Progress {
-    fn drop(&mut self) {
-        if let Some(b) = &self.0 {
-            b.finish_and_clear();
-        }
-    }
-}
 
 /// Flies a plan through the process graph.
 pub fn fly(plan: &FlightPlan, opts: &GraphOptions) -> Result<Report, FlightError> {
@@ -257,24 +225,6 @@ pub fn fly_to_end(plan: &FlightPlan, opts: &GraphOptions) -> (Report, Option<Fli
     };
     drop(files);
     result
-}
-
-/// `--record`: the flight log's tap on the run's streams (none without `--record`).
-fn start_tap(run: &icd::run::RunConfig, path: Option<&Path>) -> Result<Option<crate::log_tap::LogTap>, FlightError> {
-    path.map(|p| crate::log_tap::LogTap::start(run, p)).transpose().map_err(FlightError::Recording)
-}
-
-/// Finishes the flight log with the report; a log that could not be written whole fails
-/// the flight (unless something else did first).
-fn finish_tap(tap: Option<crate::log_tap::LogTap>, report: &Report, error: &mut Option<FlightError>) {
-    let Some(tap) = tap else { return };
-    let path = tap.path().to_path_buf();
-    match tap.finish(crate::log_tap::attachments(report)) {
-        Ok(counts) => tracing::info!(path = %path.display(), written = counts.written, repeats = counts.repeats, "flight log written"),
-        Err(e) => {
-            error.get_or_insert(FlightError::Recording(e));
-        }
-    }
 }
 
 /// What went wrong with a stage, as the supervisor saw it.
@@ -490,37 +440,6 @@ impl Flight<'_> {
             }
             self.waker.wait(Duration::from_millis(5))?;
             self.drain()?;
-        }
-    }
-
-    /// Names, once each, the ports of the run held by processes outside the graph (a
-    /// look over every service every [`FOREIGN_SCAN`]). They cannot stall the flight nor
-    /// feed it (`bus::admission`); the event says they were there.
-    fn note_foreign_ports(&mut self) {
-        if self.last_foreign_scan.elapsed() < FOREIGN_SCAN {
-            return;
-        }
-        self.last_foreign_scan = Instant::now();
-        for p in self.services.foreign_ports() {
-            if !self.foreign_seen.insert(p.port_id) {
-                continue;
-            }
-            let command = bus::admission::command_of(p.pid);
-            let what = match p.kind {
-                "subscriber" => "it is given frames only while it keeps up; the flight never waits for it",
-                "publisher" => "what it sends is dropped on receipt, never used",
-                _ => "its wake-ups are not the graph's; no frame depends on them",
-            };
-            tracing::warn!(service = %p.service, kind = p.kind, pid = p.pid, %command, "a foreign port on the run's services");
-            let seq = self.recorder.navigated();
-            self.recorder.on_supervision(Event {
-                t_s: self.t_ns(seq) as f64 * 1e-9,
-                kind: "foreign_port".into(),
-                sensor: None,
-                process: Some(format!("{command} (pid {})", p.pid)),
-                detail: format!("a {} on {} held by a process outside the graph (pid {}, {command}): {what}", p.kind, p.service, p.pid),
-                seq,
-            });
         }
     }
 
