@@ -103,7 +103,7 @@ fn a_watermark_goes_out_for_every_quarter_of_the_loop_latency() {
 
 /// A frame whose sensor `bias_on` carries `bias` (in its compensated output, as the
 /// weigher's suspect).
-fn frames(seq: u64, bias_on: usize, bias: f64, version: u32) -> (CompFrame, EstFrame) {
+pub(crate) fn frames(seq: u64, bias_on: usize, bias: f64, version: u32) -> (CompFrame, EstFrame) {
     let h = hexad_h();
     let mut accel: [f64; 6] = std::array::from_fn(|i| h[(i, 0)] * 20.0);
     accel[bias_on] += bias;

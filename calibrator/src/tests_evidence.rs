@@ -77,8 +77,19 @@ fn explaining(r: [f64; ACCELS], frames: usize, hypothesis: Option<Hypothesis>) -
 }
 
 /// [`explaining`] on a calibrator set up beforehand (its baseline).
-fn explaining_beside(mut cal: Calibrator, r: [f64; ACCELS], frames: usize, hypothesis: Option<Hypothesis>) -> Calibrator {
-    cal.evidence_set = ALL_ACCELS;
+fn explaining_beside(cal: Calibrator, r: [f64; ACCELS], frames: usize, hypothesis: Option<Hypothesis>) -> Calibrator {
+    explaining_over(cal, ALL_ACCELS, r, frames, hypothesis)
+}
+
+/// [`explaining_beside`] over the sensor set `set` (shared with the crate's other tests).
+pub(crate) fn explaining_over(
+    mut cal: Calibrator,
+    set: SensorMask,
+    r: [f64; ACCELS],
+    frames: usize,
+    hypothesis: Option<Hypothesis>,
+) -> Calibrator {
+    cal.evidence_set = set;
     for _ in 0..frames {
         cal.evidence.push(&r);
     }

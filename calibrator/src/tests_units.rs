@@ -3,6 +3,7 @@
 //! wrong unit only as a worse flight, not as this).
 
 use super::*;
+use crate::tests_evidence::explaining_over;
 use icd::geometry::hexad_h;
 
 /// Every figure of the scenario reaches the calibrator in SI units and frames, each with a
@@ -99,6 +100,13 @@ fn proposed() -> CalibratorConfig {
     crate::tests::config(true)
 }
 
+/// A restarted calibrator whose last decision (version 1) corrected sensor 3 by 4 mg.
+fn sensor_3_corrected_by_4_mg() -> Calibrator {
+    let mut u = CoeffUpdate { version: 1, sensors: 1 << 2, effective_seq: 0, ..Default::default() };
+    u.dc0_mps2[2] = 4.0 * MG_MPS2;
+    Calibrator::new(proposed()).resumed(0, &[u], 0)
+}
+
 /// One `bad_frame` per episode: a second bad pair in a row raises none, a good pair ends
 /// the episode, and the next bad one — an estimate out of range this time — raises one
 /// again, naming the specific force, and that pair may not feed the fits.
@@ -164,9 +172,7 @@ fn pairs_with_unusable_estimates_decide_nothing() {
 /// plus the correction in force for the frame's set (4 mg): 5 mg, at the input.
 #[test]
 fn with_no_parity_the_fits_take_the_weighers_estimate_back_to_the_ground_calibration() {
-    let mut u = CoeffUpdate { version: 1, sensors: 1 << 2, effective_seq: 0, ..Default::default() };
-    u.dc0_mps2[2] = 4.0 * MG_MPS2;
-    let mut cal = Calibrator::new(proposed()).resumed(0, &[u], 0);
+    let mut cal = sensor_3_corrected_by_4_mg();
     let f = [20.0, 3.0, -1.0];
     for seq in 0..200 {
         cal.push_comp(&CompFrame { seq, coeff_version: 1, valid: 0b000111, ..Default::default() });
@@ -192,15 +198,11 @@ fn with_no_parity_the_fits_take_the_weighers_estimate_back_to_the_ground_calibra
 #[test]
 fn without_a_joint_estimate_only_a_sensor_the_evidence_names_is_corrected() {
     let four: SensorMask = 0b001111;
-    let mut cal = Calibrator::new(proposed());
     let ip = icd::geometry::residual_projector(four).unwrap();
     // The evidence over these four sensors is full and named sensor 1: it is not judged
     // again (see `attribute`), so the judgement holds through the flight.
-    cal.evidence_set = four;
-    for _ in 0..cal.cfg.attribution_frames {
-        cal.evidence.push(&[0.0; ACCELS]);
-    }
-    cal.hypothesis = Some(attribution::Hypothesis::of(&ip, 1 << 0).unwrap());
+    let named = Some(attribution::Hypothesis::of(&ip, 1 << 0).unwrap());
+    let mut cal = explaining_over(Calibrator::new(proposed()), four, [0.0; ACCELS], proposed().attribution_frames, named);
     let frames = 3 * cal.cfg.min_fit_frames as u64;
     let mut out = Vec::new();
     for seq in 0..frames {
@@ -221,28 +223,17 @@ fn without_a_joint_estimate_only_a_sensor_the_evidence_names_is_corrected() {
 /// in force when the frames start, `weigher_suspects` whether the weigher suspects sensor 3
 /// of the remaining 1 mg. Returns the first decision, and the calibrator.
 fn a_corrected_sensor_still_off(hypothesis: Option<attribution::Hypothesis>, weigher_suspects: bool) -> (Option<CoeffUpdate>, Calibrator) {
-    let h = hexad_h();
-    let mut u = CoeffUpdate { version: 1, sensors: 1 << 2, effective_seq: 0, ..Default::default() };
-    u.dc0_mps2[2] = 4.0 * MG_MPS2;
-    let mut cal = Calibrator::new(proposed()).resumed(0, &[u], 0);
-    if hypothesis.is_some() {
-        // The evidence that named it is full: it is not judged again (see `attribute`).
-        cal.evidence_set = icd::frames::ALL_ACCELS;
-        for _ in 0..cal.cfg.attribution_frames {
-            cal.evidence.push(&[0.0; ACCELS]);
-        }
-    }
-    cal.hypothesis = hypothesis;
+    // The evidence that named it is full: it is not judged again (see `attribute`).
+    let held = if hypothesis.is_some() { proposed().attribution_frames } else { 0 };
+    let mut cal = explaining_over(sensor_3_corrected_by_4_mg(), icd::frames::ALL_ACCELS, [0.0; ACCELS], held, hypothesis);
     let mut out = Vec::new();
     for seq in 0..600 {
-        let mut accel: [f64; ACCELS] = std::array::from_fn(|i| h[(i, 0)] * 20.0);
-        accel[2] += 1.0 * MG_MPS2;
-        cal.push_comp(&CompFrame { seq, coeff_version: 1, valid: icd::frames::ALL_ACCELS, accel_mps2: accel, ..Default::default() });
-        let mut e = EstFrame { seq, f_body_mps2: [20.0, 0.0, 0.0], ..Default::default() };
-        if weigher_suspects {
-            e.suspects = 1 << 2;
-            e.fault_estimate_mps2[2] = 1.0 * MG_MPS2;
+        let (c, mut e) = crate::tests::frames(seq, 2, 1.0 * MG_MPS2, 1);
+        if !weigher_suspects {
+            e.suspects = 0;
+            e.fault_estimate_mps2 = [0.0; ACCELS];
         }
+        cal.push_comp(&c);
         cal.push_est(&e);
         cal.drain(&mut out, &mut Vec::new());
     }
@@ -285,9 +276,7 @@ fn a_corrected_sensor_still_off_is_corrected_again() {
 #[test]
 fn before_the_evidence_names_anyone_a_corrected_suspect_is_followed_with_the_others() {
     let h = hexad_h();
-    let mut u = CoeffUpdate { version: 1, sensors: 1 << 2, effective_seq: 0, ..Default::default() };
-    u.dc0_mps2[2] = 4.0 * MG_MPS2;
-    let mut cal = Calibrator::new(proposed()).resumed(0, &[u], 0);
+    let mut cal = sensor_3_corrected_by_4_mg();
     let frames = 300;
     assert!(frames < cal.cfg.min_fit_frames, "before the evidence may name anyone");
     for seq in 0..frames as u64 {
