@@ -12,8 +12,13 @@
 //! (`latency` frames ahead), and every message carries the watermark that lets the
 //! compensator wait for it deterministically.
 //!
+//! A single sensor the evidence names, with all six sensors in, is followed instead by the
+//! drift model (`drift`): a Kalman filter that tells its fault from the six sensors' bias
+//! drift, which a fit of the residual of the moment takes in (CA-16).
+//!
 //! The requirements this stage meets and the tests that prove them: `DESIGN.md` of this crate.
 
+pub mod drift;
 mod evidence;
 pub mod fit;
 pub mod lms;
@@ -55,6 +60,7 @@ pub struct CalibratorConfig {
     pub bias_correlation_frames: f64,
     /// False-alarm probability of "is there a fault at all" (the weigher's, `[fdi]`).
     pub false_alarm_probability: f64,
+    pub rate_hz: f64,
 }
 
 impl CalibratorConfig {
@@ -81,6 +87,7 @@ impl CalibratorConfig {
             sigma_bias_mps2: s.sensors.accel_bias_instability_ug * UG_MPS2,
             bias_correlation_frames: s.sensors.accel_bias_correlation_s * rate,
             false_alarm_probability: s.fdi.false_alarm_probability,
+            rate_hz: rate,
         }
     }
 }
@@ -161,6 +168,8 @@ pub struct Calibrator {
     hypothesis: Option<Hypothesis>,
     detection: [f64; 3],
     selection: [f64; 3],
+    /// What tells a single sensor's fault from the sensors' drift (see `drift`).
+    drift: drift::DriftModel,
 }
 
 impl Calibrator {
@@ -211,6 +220,14 @@ impl Calibrator {
             hypothesis: None,
             detection: chi2_quantiles(cfg.false_alarm_probability),
             selection: chi2_quantiles(attribution::SELECTION_PROBABILITY),
+            drift: drift::DriftModel::new(
+                cfg.sigma_white_mps2,
+                cfg.sigma_bias_mps2,
+                cfg.bias_correlation_frames,
+                cfg.rate_hz,
+                cfg.isolation_c0_mps2,
+                drift::PRIOR_C1,
+            ),
         }
     }
 
@@ -375,6 +392,11 @@ impl Calibrator {
         let (tracked, errors) = match ip {
             Some(ip) => {
                 let r = Self::ground_residual(c, &ip, valid, &inputs, &in_force);
+                if valid == icd::frames::ALL_ACCELS {
+                    self.drift.push(c.seq, &r, &inputs);
+                } else {
+                    self.drift.reset();
+                }
                 // While the evidence names sensors at fault, it goes on even when the weigher
                 // is quiet for a moment (a correction was just undone, say): restarting
                 // would take post-onset data into the baseline.
@@ -385,6 +407,12 @@ impl Calibrator {
                 self.attribute(c.seq, c.t_ns, valid, &ip, &r, alarm || e.suspects | calibrated | attributed != 0);
                 // The calibrator's own attribution once it has one; until then the
                 // weigher's suspects and the sensors already corrected.
+                match self.hypothesis.as_ref().map(|h| h.suspects) {
+                    Some(s) if s.count_ones() == 1 && valid == icd::frames::ALL_ACCELS => {
+                        self.drift.follow(s.trailing_zeros() as usize);
+                    }
+                    _ => self.drift.unfollow(),
+                }
                 let wanted = match &self.hypothesis {
                     Some(h) if h.suspects != 0 => h.suspects,
                     _ => e.suspects | calibrated,
@@ -445,7 +473,14 @@ impl Calibrator {
                 continue;
             }
             let scale = track.memory.scale_terms(self.cfg.sigma_error_mps2);
-            let Some(theta) = track.fit.solve_about(self.cfg.sigma_error_mps2, scale) else { continue };
+            let followed = self.drift.fault().is_some_and(|(s, ..)| s == i);
+            let theta = match self.drift.correction_at(track.last_input) {
+                Some((s, c0, c1)) if s == i => nalgebra::Vector3::new(c0, c1, 0.0),
+                _ => {
+                    let Some(theta) = track.fit.solve_about(self.cfg.sigma_error_mps2, scale) else { continue };
+                    theta
+                }
+            };
             let m = track.last_input;
             let d = [theta[0] - self.totals.dc0_mps2[i], theta[1] - self.totals.dc1[i], theta[2] - self.totals.dc2_per_mps2[i]];
             let at_input = d[0] + d[1] * m + d[2] * m * m;
@@ -461,7 +496,10 @@ impl Calibrator {
             );
             // Judged at the sensor's current input: a new split between c0 and c1·m that
             // changes nothing there is not worth an update.
-            if at_input.abs() < self.cfg.dead_band_mps2 {
+            // A sensor the drift model follows is refined on a finer band once corrected (see
+            // `drift::REFINE_BAND_MPS2`); a first correction keeps the paper's dead band.
+            let band = if followed && calibrated & (1 << i) != 0 { drift::REFINE_BAND_MPS2 } else { self.cfg.dead_band_mps2 };
+            if at_input.abs() < band {
                 continue;
             }
             if theta[0].abs() > self.cfg.isolation_c0_mps2 || theta[1].abs() > self.cfg.isolation_c1 {
@@ -500,6 +538,8 @@ impl Calibrator {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_drift;
 #[cfg(test)]
 mod tests_evidence;
 #[cfg(test)]

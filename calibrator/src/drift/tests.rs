@@ -1,0 +1,309 @@
+//! The drift model alone, on synthetic errors of the emulator's kind: six first-order
+//! Gauss–Markov drifts and white noise, a fault on one sensor (`sensor-emulator/src/imu.rs`).
+
+use super::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+const UG: f64 = icd::UG_MPS2;
+/// The GTO scenario's sensors: 20 µg/√Hz, 10 µg over 300 s.
+const RATE_HZ: f64 = 100.0;
+const SIGMA_BIAS: f64 = 10.0 * UG;
+const TAU_S: f64 = 300.0;
+
+fn sigma_white() -> f64 {
+    20.0 * UG * RATE_HZ.sqrt()
+}
+
+fn model() -> DriftModel {
+    DriftModel::new(sigma_white(), SIGMA_BIAS, TAU_S * RATE_HZ, RATE_HZ, 50.0 * icd::MG_MPS2, PRIOR_C1)
+}
+
+/// Errors of the six sensors, frame by frame: drifts from their stationary law and white
+/// noise (a fault is added by the test). Shared with the calibrator's own drift tests.
+pub(crate) struct Errors {
+    rng: ChaCha8Rng,
+    drift: [f64; ACCELS],
+    phi: f64,
+    sigma_white_mps2: f64,
+    sigma_bias_mps2: f64,
+    /// The six sensors' residual projector (built once: in the dev profile it costs more
+    /// than the model's whole frame).
+    projector: SMatrix<f64, ACCELS, ACCELS>,
+}
+
+impl Errors {
+    /// This module's sensors (the GTO scenario's, at 100 Hz).
+    fn new(seed: u64) -> Errors {
+        Errors::of(seed, sigma_white(), SIGMA_BIAS, TAU_S * RATE_HZ)
+    }
+
+    /// Sensors of white noise `sigma_white_mps2` per sample and bias instability
+    /// `sigma_bias_mps2` over `correlation_frames`.
+    pub(crate) fn of(seed: u64, sigma_white_mps2: f64, sigma_bias_mps2: f64, correlation_frames: f64) -> Errors {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let drift = std::array::from_fn(|_| sigma_bias_mps2 * normal(&mut rng));
+        let projector = icd::geometry::residual_projector(icd::frames::ALL_ACCELS).unwrap();
+        Errors { rng, drift, phi: (-1.0 / correlation_frames).exp(), sigma_white_mps2, sigma_bias_mps2, projector }
+    }
+
+    /// The ground-referenced residual of errors `e`, as the calibrator hands it over.
+    pub(crate) fn residual(&self, e: &[f64; ACCELS]) -> [f64; ACCELS] {
+        let r = self.projector * SVector::<f64, ACCELS>::from_row_slice(e);
+        std::array::from_fn(|i| r[i])
+    }
+
+    /// The next frame's errors; the drifts alone in `.1`.
+    pub(crate) fn next(&mut self) -> ([f64; ACCELS], [f64; ACCELS]) {
+        let drift = self.drift;
+        let out = std::array::from_fn(|i| drift[i] + self.sigma_white_mps2 * normal(&mut self.rng));
+        let drive = self.sigma_bias_mps2 * (1.0 - self.phi * self.phi).sqrt();
+        for d in &mut self.drift {
+            *d = self.phi * *d + drive * normal(&mut self.rng);
+        }
+        (out, drift)
+    }
+}
+
+fn normal(rng: &mut ChaCha8Rng) -> f64 {
+    StandardNormal.sample(rng)
+}
+
+/// The drift's gain is that of its steady state: the prior variance M solves
+/// M = φ²·M·R/(M + R) + Q, i.e. M² + M·(R(1 − φ²) − Q) − Q·R = 0, whose positive root is
+/// taken here in closed form — independently of the iteration the model runs.
+#[test]
+fn the_drift_filter_runs_at_the_steady_state_of_its_riccati_equation() {
+    let m = model();
+    let (q, r, phi) = (m.q, m.r, m.phi);
+    let b = r * (1.0 - phi * phi) - q;
+    let closed = (-b + (b * b + 4.0 * q * r).sqrt()) / 2.0;
+    assert!((m.prior_var - closed).abs() <= 1e-9 * closed, "{} vs {closed}", m.prior_var);
+    assert!((m.gain - closed / (closed + r)).abs() <= 1e-9 * m.gain);
+    assert!((q - SIGMA_BIAS.powi(2) * (1.0 - phi * phi)).abs() <= 1e-12 * q, "the stationary variance is σ²");
+    assert!((m.v.transpose() * m.v - SMatrix::<f64, 3, 3>::identity()).norm() < 1e-12, "an orthonormal parity basis");
+    let p = icd::geometry::residual_projector(icd::frames::ALL_ACCELS).unwrap();
+    assert!((m.v * m.v.transpose() - p).norm() < 1e-12, "spanning the parity space");
+}
+
+/// The onset is back-dated to the step: 1 mg on sensor 3 from frame 1500 of 2000 kept.
+/// Along the sensor's parity direction the noise of one frame is σ_w/|h|, |h|² = P_ii = ½:
+/// 200 µg·√2 = 283 µg at 100 Hz against a 1-mg step, so each frame the split moves off the
+/// step costs about b²/(2σ²) ≈ 6 of log-likelihood; 5 frames off is e⁻³⁰ unlikely. A step
+/// older than the ring has no onset in it.
+#[test]
+fn the_onset_is_back_dated_to_the_step_and_not_found_past_the_ring() {
+    let mut m = model();
+    let mut e = Errors::new(3);
+    let onset = 2500;
+    for seq in 0..3000u64 {
+        let (mut x, _) = e.next();
+        if seq >= onset {
+            x[2] += icd::MG_MPS2;
+        }
+        m.push(seq, &e.residual(&x), &[20.0; ACCELS]);
+    }
+    assert_eq!(m.ring.len(), m.ring_frames, "20 s at 100 Hz kept");
+    assert!(m.follow(2));
+    let (sensor, _, _, found) = m.fault().unwrap();
+    assert_eq!(sensor, 2);
+    assert!(found.abs_diff(onset) <= 5, "found {found}, onset {onset}");
+    // The same step, but begun before the ring's first frame.
+    let mut m = model();
+    for seq in 0..3000u64 {
+        let (mut x, _) = e.next();
+        x[2] += icd::MG_MPS2;
+        m.push(seq, &e.residual(&x), &[20.0; ACCELS]);
+    }
+    assert!(!m.follow(2), "no onset in the ring");
+    assert!(m.fault().is_none());
+}
+
+/// What the model is for: a fault told from the drift. Twelve flights of a 1-mg bias
+/// (a sensor each in turn), followed from 2 s after the onset as the calibrator's evidence
+/// would name it, 100 s on. The estimate at the input ends within 4 σ of its own
+/// posterior in every flight, and its error over the twelve is less than two thirds of
+/// that of an estimate from the residual of the moment (the mean of 2·(P e)_k over the
+/// last 10 s: the fault plus the drift's parity component, what a correction from the
+/// residual alone takes in, σ ≈ 2·σ_b·√P_kk = 14 µg). A filter started where the sensor is
+/// named instead of at the onset keeps the first 2 s of fault in its drift and fails both.
+#[test]
+fn a_followed_bias_is_told_from_the_drift() {
+    let (onset, named, end) = (3000u64, 3200u64, 13_200u64);
+    let input = 20.0;
+    let (mut kalman, mut instantaneous) = (0.0, 0.0);
+    for seed in 0..12u64 {
+        let k = (seed % 6) as usize;
+        let mut m = model();
+        let mut e = Errors::new(100 + seed);
+        let mut recent = std::collections::VecDeque::new();
+        for seq in 0..end {
+            let (mut x, _) = e.next();
+            if seq >= onset {
+                x[k] += icd::MG_MPS2;
+            }
+            let r = e.residual(&x);
+            m.push(seq, &r, &[input; ACCELS]);
+            if seq == named {
+                assert!(m.follow(k), "seed {seed}");
+            }
+            recent.push_back(2.0 * r[k]);
+            if recent.len() > 1000 {
+                recent.pop_front();
+            }
+        }
+        let f = m.fault.as_ref().unwrap();
+        let at_input = f.x[3] + f.x[4] * input;
+        let sigma = m.sigma_at(input).unwrap();
+        let err = at_input - icd::MG_MPS2;
+        assert!(err.abs() <= 4.0 * sigma, "seed {seed}: {:.1} µg off, σ {:.1} µg", err / UG, sigma / UG);
+        kalman += err * err;
+        let window = recent.iter().sum::<f64>() / recent.len() as f64 - icd::MG_MPS2;
+        instantaneous += window * window;
+    }
+    let (kalman, instantaneous) = ((kalman / 12.0).sqrt(), (instantaneous / 12.0).sqrt());
+    assert!(kalman < instantaneous * 2.0 / 3.0, "rms {:.1} µg against {:.1} µg", kalman / UG, instantaneous / UG);
+}
+
+/// The ring is of consecutive frames: a gap empties it, and so does a reset (with the
+/// fault followed).
+#[test]
+fn a_gap_or_a_reset_starts_the_ring_again() {
+    let mut m = model();
+    for seq in 0..100 {
+        m.push(seq, &[0.0; ACCELS], &[0.0; ACCELS]);
+    }
+    m.push(200, &[0.0; ACCELS], &[0.0; ACCELS]);
+    assert_eq!(m.ring.len(), 1);
+    m.reset();
+    assert!(m.ring.is_empty() && m.fault().is_none());
+}
+
+/// Feeds the model `n` noiseless frames from `seq0`: `b` on `sensor` from the `step`-th on,
+/// at input `input`.
+fn clean(m: &mut DriftModel, seq0: u64, n: usize, sensor: usize, b: f64, step: usize) {
+    let e = Errors::new(0);
+    for k in 0..n {
+        let mut x = [0.0; ACCELS];
+        if k >= step {
+            x[sensor] = b;
+        }
+        m.push(seq0 + k as u64, &e.residual(&x), &[20.0; ACCELS]);
+    }
+}
+
+/// Along the sensor's parity direction a clean step of b is 0 then exactly b (h·Vᵀ·P·e =
+/// |h|²·b for e = b on that sensor), and the maximum-likelihood split of a clean step is
+/// the step itself: the onset is its very frame, wherever it lies in the ring from a tenth
+/// of it (200 frames at 100 Hz) to the ring's last frame. A residual with no change in it
+/// has no onset, and neither has a ring of under two tenths (4 s): too short to tell the
+/// level before from the one after.
+#[test]
+fn a_clean_step_is_dated_to_its_frame() {
+    let min = model().ring_frames / 10;
+    for step in [min, 777, 1999] {
+        let mut m = model();
+        clean(&mut m, 5000, 2000, 2, 100.0 * UG, step);
+        assert!(m.follow(2), "step at {step}");
+        assert_eq!(m.fault().unwrap().3, 5000 + step as u64, "step at {step}");
+    }
+    let mut m = model();
+    clean(&mut m, 5000, 2000, 2, 100.0 * UG, min - 1);
+    assert!(!m.follow(2), "a change in the ring's first tenth is taken for one older than it");
+    let mut m = model();
+    clean(&mut m, 5000, 2000, 2, 0.0, 0);
+    assert!(!m.follow(2), "no change, no onset");
+    let mut m = model();
+    clean(&mut m, 5000, 2 * min - 1, 2, 100.0 * UG, min + 50);
+    assert!(!m.follow(2), "a ring of under 4 s");
+}
+
+/// The drift filter's update is d ← φ·d + g·(z − φ·d), each frame's prediction φ·d kept in
+/// the ring: on a constant z it settles on d* = g·z / (1 − φ·(1 − g)). A correlation of
+/// ten frames (φ = 0.905) tells φ from 1/φ and from 1.
+#[test]
+fn the_drift_filter_predicts_by_its_decay_and_settles_on_its_fixed_point() {
+    let mut m = DriftModel::new(sigma_white(), SIGMA_BIAS, 10.0, RATE_HZ, 50.0 * icd::MG_MPS2, PRIOR_C1);
+    let e = [300.0 * UG, -100.0 * UG, 0.0, 50.0 * UG, 0.0, 0.0];
+    let r = Errors::new(0).residual(&e);
+    for seq in 0..500 {
+        m.push(seq, &r, &[0.0; ACCELS]);
+    }
+    let z = m.v.transpose() * SVector::<f64, ACCELS>::from_row_slice(&r);
+    let (phi, g) = ((-0.1f64).exp(), m.gain);
+    let fixed = z * (g / (1.0 - phi * (1.0 - g)));
+    assert!((m.drift - fixed).norm() <= 1e-9 * fixed.norm(), "{:?} vs {:?}", m.drift, fixed);
+    let last = m.ring.back().unwrap();
+    assert!((last.drift_prior - fixed * phi).norm() <= 1e-9 * fixed.norm(), "the prediction before the last frame");
+}
+
+/// Following is kept on its sensor — named again 25 s on, its onset long out of the ring,
+/// the filter goes on from where it began — and is left when the evidence names another
+/// sensor or none.
+#[test]
+fn a_followed_sensor_is_kept_until_the_evidence_names_another_or_none() {
+    let mut m = model();
+    clean(&mut m, 0, 2000, 2, 100.0 * UG, 1000);
+    assert!(m.follow(2));
+    clean(&mut m, 2000, 2500, 2, 100.0 * UG, 0);
+    assert!(m.follow(2), "still followed");
+    assert_eq!(m.fault().unwrap().3, 1000, "from its onset");
+    // Sensor 5's residual is level over the ring (whether an onset is found in its rounding
+    // is not the point): sensor 3 is no longer followed.
+    m.follow(4);
+    assert!(m.fault().is_none_or(|f| f.0 == 4), "{:?}", m.fault());
+    let mut m = model();
+    clean(&mut m, 0, 2000, 2, 100.0 * UG, 1000);
+    assert!(m.follow(2));
+    m.unfollow();
+    assert!(m.fault().is_none());
+}
+
+/// The correction the calibrator takes. A bias at a constant input splits between c0 and
+/// c1·m as the prior has it, not as the data do: c1 stays within
+/// [`crate::fit::SIGNIFICANCE_SIGMAS`] σ of zero and all of the fault at the input goes in
+/// c0. A scale error of 1 000 ppm with the input swept from 5 to 30 m/s² over 60 s is
+/// significant by far (σ_c1 ≈ σ_y / (√N·σ_m) = 283 µg / (√6000·7.2 m/s²) ≈ 5 ppm, against
+/// 1 000) and is taken as c0 and c1, each within 4 σ of its posterior of the truth.
+#[test]
+fn a_scale_error_is_taken_once_significant_and_a_bias_all_in_c0() {
+    let mut m = model();
+    let mut e = Errors::new(21);
+    for seq in 0..4000u64 {
+        let (mut x, _) = e.next();
+        if seq >= 2500 {
+            x[4] += icd::MG_MPS2;
+        }
+        m.push(seq, &e.residual(&x), &[20.0; ACCELS]);
+        if seq == 2700 {
+            assert!(m.follow(4));
+        }
+    }
+    let f = m.fault.as_ref().unwrap();
+    assert!(f.x[4].abs() <= crate::fit::SIGNIFICANCE_SIGMAS * f.p[(4, 4)].sqrt(), "precondition: c1 not significant");
+    let (sensor, c0, c1) = m.correction_at(20.0).unwrap();
+    assert_eq!((sensor, c1), (4, 0.0));
+    assert!((c0 - (f.x[3] + f.x[4] * 20.0)).abs() <= 1e-12 * c0.abs(), "the fault at the input: {c0}");
+
+    let mut m = model();
+    let mut e = Errors::new(22);
+    let (onset, end) = (2500u64, 8500u64);
+    let input = |seq: u64| 5.0 + 25.0 * seq.saturating_sub(onset) as f64 / (end - onset) as f64;
+    for seq in 0..end {
+        let (mut x, _) = e.next();
+        if seq >= onset {
+            x[1] += 1e-3 * input(seq);
+        }
+        m.push(seq, &e.residual(&x), &[input(seq); ACCELS]);
+        if seq == onset + 200 {
+            assert!(m.follow(1));
+        }
+    }
+    let f = m.fault.as_ref().unwrap();
+    let (sensor, c0, c1) = m.correction_at(input(end)).unwrap();
+    assert_eq!(sensor, 1);
+    assert_eq!((c0, c1), (f.x[3], f.x[4]), "both terms taken");
+    assert!((c1 - 1e-3).abs() <= 4.0 * f.p[(4, 4)].sqrt(), "c1 {c1}, σ {}", f.p[(4, 4)].sqrt());
+    assert!(c0.abs() <= 4.0 * f.p[(3, 3)].sqrt(), "c0 {c0}, σ {}", f.p[(3, 3)].sqrt());
+}
