@@ -7,18 +7,25 @@ use crate::drift::tests::Errors;
 
 /// A flight of `frames` at the GTO scenario's rate, constant thrust along x: `faults` (sensor,
 /// bias) from frame `onset` on, the weigher naming them from `named` on while what is left of
-/// them at the input is over 100 µg (it would not see less). Each decision goes in effect at
+/// them at the input is over a tenth of the largest (it would not see much less). Each decision goes in effect at
 /// its frame; `watch` sees the calibrator after every frame, with the decisions it just sent.
-fn fly(seed: u64, faults: &[(usize, f64)], onset: u64, named: u64, frames: u64, mut watch: impl FnMut(u64, &Calibrator, &[CoeffUpdate])) {
-    let cfg = crate::tests::config(true);
-    let mut cal = Calibrator::new(cfg);
-    let mut errors = Errors::of(seed, cfg.sigma_white_mps2, cfg.sigma_bias_mps2, cfg.bias_correlation_frames);
+/// The sensors' own errors: `errors`.
+fn fly(
+    mut errors: Errors,
+    faults: &[(usize, f64)],
+    onset: u64,
+    named: u64,
+    frames: u64,
+    mut watch: impl FnMut(u64, &Calibrator, &[CoeffUpdate]),
+) {
+    let mut cal = Calibrator::new(crate::tests::config(true));
     let h = hexad_h();
     let f = [20.0, 0.0, 0.0];
     let inputs: [f64; ACCELS] = std::array::from_fn(|i| h[(i, 0)] * 20.0);
     // The sets decided, in the order they go in effect.
     let mut sets: Vec<CoeffUpdate> = Vec::new();
     let mut out = Vec::new();
+    let seen_mps2 = 0.1 * faults.iter().map(|f| f.1.abs()).fold(0.0, f64::max);
     for seq in 0..frames {
         let in_force = sets.iter().rev().find(|u| u.effective_seq <= seq).copied().unwrap_or_default();
         let (e, _) = errors.next();
@@ -27,7 +34,7 @@ fn fly(seed: u64, faults: &[(usize, f64)], onset: u64, named: u64, frames: u64, 
         for &(k, b) in faults {
             let left = if seq >= onset { b } else { 0.0 } - (in_force.dc0_mps2[k] + in_force.dc1[k] * inputs[k]);
             accel[k] += left;
-            if seq >= named && left.abs() > 100.0 * UG_MPS2 {
+            if seq >= named && left.abs() > seen_mps2 {
                 est.suspects |= 1 << k;
                 est.fault_estimate_mps2[k] = left;
             }
@@ -51,6 +58,12 @@ fn fly(seed: u64, faults: &[(usize, f64)], onset: u64, named: u64, frames: u64, 
     }
 }
 
+/// The scenario's sensors' errors (white noise and bias instability).
+fn scenario_errors(seed: u64) -> Errors {
+    let cfg = crate::tests::config(true);
+    Errors::of(seed, cfg.sigma_white_mps2, cfg.sigma_bias_mps2, cfg.bias_correlation_frames)
+}
+
 /// A 1-mg bias on sensor 3, 30 s into the flight, named 1 s after: the drift model follows
 /// it from its onset (at 400 Hz along the sensor's parity direction a frame's noise is
 /// σ_w·√2 = 566 µg; each frame the split moves off a 1-mg step costs b²/(2σ²) ≈ 1.6 of
@@ -67,7 +80,7 @@ fn a_single_fault_is_corrected_from_the_drift_model_and_refined_on_a_finer_band(
     let m = hexad_h()[(2, 0)] * 20.0;
     let mut decisions = Vec::new();
     let mut last_sigma = 0.0;
-    fly(5, &[(2, b)], onset, named, end, |seq, cal, sent| {
+    fly(scenario_errors(5), &[(2, b)], onset, named, end, |seq, cal, sent| {
         for u in sent {
             let (sensor, c0, c1) = cal.drift.correction_at(m).expect("followed when it decides");
             assert_eq!((u.sensors, sensor), (1 << 2, 2), "seq {seq}: {u:?}");
@@ -101,7 +114,7 @@ fn a_single_fault_is_corrected_from_the_drift_model_and_refined_on_a_finer_band(
 #[test]
 fn a_pair_is_left_to_the_windowed_fits() {
     let mut pair_seen = false;
-    fly(6, &[(0, MG_MPS2), (3, 3.0 * MG_MPS2)], 12_000, 12_400, 16_000, |seq, cal, _| {
+    fly(scenario_errors(6), &[(0, MG_MPS2), (3, 3.0 * MG_MPS2)], 12_000, 12_400, 16_000, |seq, cal, _| {
         if cal.hypothesis.as_ref().is_some_and(|h| h.suspects.count_ones() == 2) {
             pair_seen = true;
             assert!(cal.drift.fault().is_none(), "seq {seq}: followed {:?}", cal.drift.fault());

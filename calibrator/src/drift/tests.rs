@@ -123,7 +123,7 @@ fn the_onset_is_back_dated_to_the_step_and_not_found_past_the_ring() {
 /// What the model is for: a fault told from the drift. Twelve flights of a 1-mg bias
 /// (a sensor each in turn), followed from 2 s after the onset as the calibrator's evidence
 /// would name it, 100 s on. The estimate at the input ends within 4 σ of its own
-/// posterior in every flight, and its error over the twelve is less than two thirds of
+/// posterior in every flight, that σ under the residual of the moment's, and its error over the twelve is less than two thirds of
 /// that of an estimate from the residual of the moment (the mean of 2·(P e)_k over the
 /// last 10 s: the fault plus the drift's parity component, what a correction from the
 /// residual alone takes in, σ ≈ 2·σ_b·√P_kk = 14 µg). A filter started where the sensor is
@@ -156,6 +156,8 @@ fn a_followed_bias_is_told_from_the_drift() {
         let f = m.fault.as_ref().unwrap();
         let at_input = f.x[3] + f.x[4] * input;
         let sigma = m.sigma_at(input).unwrap();
+        // The posterior knows it is better than the residual of the moment (below).
+        assert!(sigma < 2.0 * SIGMA_BIAS * 0.5f64.sqrt(), "seed {seed}: σ {:.1} µg", sigma / UG);
         let err = at_input - icd::MG_MPS2;
         assert!(err.abs() <= 4.0 * sigma, "seed {seed}: {:.1} µg off, σ {:.1} µg", err / UG, sigma / UG);
         kalman += err * err;
@@ -197,8 +199,8 @@ fn clean(m: &mut DriftModel, seq0: u64, n: usize, sensor: usize, b: f64, step: u
 /// |h|²·b for e = b on that sensor), and the maximum-likelihood split of a clean step is
 /// the step itself: the onset is its very frame, wherever it lies in the ring from a tenth
 /// of it (200 frames at 100 Hz) to the ring's last frame. A residual with no change in it
-/// has no onset, and neither has a ring of under two tenths (4 s): too short to tell the
-/// level before from the one after.
+/// has no onset, and neither has a ring of under two tenths (4 s, the shortest that has a
+/// tenth either side of a split in its middle).
 #[test]
 fn a_clean_step_is_dated_to_its_frame() {
     let min = model().ring_frames / 10;
@@ -214,9 +216,11 @@ fn a_clean_step_is_dated_to_its_frame() {
     let mut m = model();
     clean(&mut m, 5000, 2000, 2, 0.0, 0);
     assert!(!m.follow(2), "no change, no onset");
-    let mut m = model();
-    clean(&mut m, 5000, 2 * min - 1, 2, 100.0 * UG, min + 50);
-    assert!(!m.follow(2), "a ring of under 4 s");
+    for (n, found) in [(2 * min - 1, false), (2 * min, true)] {
+        let mut m = model();
+        clean(&mut m, 5000, n, 2, 100.0 * UG, min + 50);
+        assert_eq!(m.follow(2), found, "a ring of {n} frames, 4 s = {}", 2 * min);
+    }
 }
 
 /// The drift filter's update is d ← φ·d + g·(z − φ·d), each frame's prediction φ·d kept in
