@@ -43,6 +43,13 @@ pub const PRIOR_C1: f64 = 1e-2;
 /// first one. 4 µg: about the converged estimate's own error.
 pub const REFINE_BAND_MPS2: f64 = 4.0 * icd::UG_MPS2;
 
+/// The input a correction whose c1 is not yet significant is made for: the followed
+/// sensor's mean input over the last second. At the input of the moment the test stand's
+/// 3-Hz sine swung the correction by c1's noise times the swing (15 µg, an update every
+/// half second, `supervisor paper`'s F4); a second is long against that sine and short
+/// against the ascent's thrust, which changes over tens of seconds.
+pub const INPUT_MEAN_S: f64 = 1.0;
+
 type State = SVector<f64, 5>;
 type Cov = SMatrix<f64, 5, 5>;
 
@@ -79,6 +86,8 @@ pub struct DriftModel {
     drift: Vector3<f64>,
     ring: VecDeque<Sample>,
     ring_frames: usize,
+    /// Frames of the input a correction is judged for (see [`INPUT_MEAN_S`]).
+    input_frames: usize,
     /// Prior σ of the fault's c0 and c1 (broad: the isolation limits).
     prior_c0_mps2: f64,
     prior_c1: f64,
@@ -131,6 +140,7 @@ impl DriftModel {
             drift: Vector3::zeros(),
             ring: VecDeque::with_capacity(ring_frames),
             ring_frames,
+            input_frames: (INPUT_MEAN_S * rate_hz).round().max(1.0) as usize,
             prior_c0_mps2,
             prior_c1,
             fault: None,
@@ -241,17 +251,27 @@ impl DriftModel {
         Some((hm.transpose() * f.p * hm)[(0, 0)].max(0.0).sqrt())
     }
 
-    /// The followed sensor's correction at input `m`: c0 and c1 as the filter has them once
-    /// c1 stands [`crate::fit::SIGNIFICANCE_SIGMAS`] of its posterior σ clear of zero (as
-    /// the windowed fits judge their scale terms); until then all of the fault at `m` in c0.
-    /// Near a constant input the split between c0 and c1·m is the prior's, not the data's:
-    /// one second of a 10-mg bias put 5.8 % of it in c1 (measured), and the paper's table 1
-    /// asks c0 within 1 %.
-    pub fn correction_at(&self, m: f64) -> Option<(usize, f64, f64)> {
+    /// The followed sensor's correction: c0 and c1 as the filter has them once c1 stands
+    /// [`crate::fit::SIGNIFICANCE_SIGMAS`] of its posterior σ clear of zero (as the windowed
+    /// fits judge their scale terms); until then all of the fault at the recent input
+    /// ([`INPUT_MEAN_S`]) in c0. Near a constant input the split between c0 and c1·m is the
+    /// prior's, not the data's: one second of a 10-mg bias put 5.8 % of it in c1 (measured),
+    /// and the paper's table 1 asks c0 within 1 %.
+    pub fn correction(&self) -> Option<(usize, f64, f64)> {
         let f = self.fault.as_ref()?;
         let (c0, c1) = (f.x[3], f.x[4]);
         let sd = f.p[(4, 4)].max(0.0).sqrt();
-        if c1.abs() > crate::fit::SIGNIFICANCE_SIGMAS * sd { Some((f.sensor, c0, c1)) } else { Some((f.sensor, c0 + c1 * m, 0.0)) }
+        if c1.abs() > crate::fit::SIGNIFICANCE_SIGMAS * sd {
+            return Some((f.sensor, c0, c1));
+        }
+        Some((f.sensor, c0 + c1 * self.recent_input(f.sensor)?, 0.0))
+    }
+
+    /// `sensor`'s mean input over the last [`INPUT_MEAN_S`] of the ring.
+    pub fn recent_input(&self, sensor: usize) -> Option<f64> {
+        let n = self.ring.len().min(self.input_frames);
+        let sum: f64 = self.ring.iter().rev().take(n).map(|s| s.inputs_mps2[sensor]).sum();
+        (n > 0).then(|| sum / n as f64)
     }
 
     fn fault_step(&self, f: &mut FaultFilter, s: &Sample) {

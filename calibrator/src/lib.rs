@@ -474,7 +474,7 @@ impl Calibrator {
             }
             let scale = track.memory.scale_terms(self.cfg.sigma_error_mps2);
             let followed = self.drift.fault().is_some_and(|(s, ..)| s == i);
-            let theta = match self.drift.correction_at(track.last_input) {
+            let theta = match self.drift.correction() {
                 Some((s, c0, c1)) if s == i => nalgebra::Vector3::new(c0, c1, 0.0),
                 _ => {
                     let Some(theta) = track.fit.solve_about(self.cfg.sigma_error_mps2, scale) else { continue };

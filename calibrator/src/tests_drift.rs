@@ -82,7 +82,7 @@ fn a_single_fault_is_corrected_from_the_drift_model_and_refined_on_a_finer_band(
     let mut last_sigma = 0.0;
     fly(scenario_errors(5), &[(2, b)], onset, named, end, |seq, cal, sent| {
         for u in sent {
-            let (sensor, c0, c1) = cal.drift.correction_at(m).expect("followed when it decides");
+            let (sensor, c0, c1) = cal.drift.correction().expect("followed when it decides");
             assert_eq!((u.sensors, sensor), (1 << 2, 2), "seq {seq}: {u:?}");
             assert_eq!((u.dc0_mps2[2], u.dc1[2]), (c0, c1), "seq {seq}: the drift model's correction");
             decisions.push(u.dc0_mps2[2] + u.dc1[2] * m);

@@ -134,10 +134,10 @@ fn compare_flies_both_schemes_and_keeps_the_contract() {
         (Some(false), Some(true))
     );
     assert_eq!((json["without"]["weighted_lse"].as_bool(), json["with"]["weighted_lse"].as_bool()), (Some(false), Some(true)));
-    // The paper's figure 4: the 3 mg bias estimated within 2 % within 10 s.
-    let first = &json["with"]["coefficient_updates"][0];
-    let c0 = first["c0_mps2"][0].as_f64().unwrap() / icd::MG_MPS2;
-    assert!((c0 - 3.0).abs() < 0.06 && first["decided_t_s"].as_f64().unwrap() < 110.0, "{first}");
+    // The paper's figure 4: the 3 mg bias estimated within 2 % within 10 s (the correction
+    // in force at 110 s: the first, after 1.25 s of data, is 1.3 of its σ from that bar).
+    let c0 = c0_in_force_10_s_after_the_onset_mg(&json);
+    assert!((c0 - 3.0).abs() < 0.06, "{c0} mg");
     // … and plotted against the truth: one PNG for the one faulty sensor.
     let png = std::fs::read(out_dir.join("coeff-short-sensor1.png")).unwrap_or_else(|e| panic!("no plot ({e}): {stdout}"));
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");

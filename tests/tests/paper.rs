@@ -15,7 +15,8 @@ use tests::Contract;
 /// - T5, the ambiguous adjacent pair: held, so never worse than the classical scheme by
 ///   more than the 1 km of issue 12's do-no-harm rule;
 /// - F4 (a test stand, no orbit): the 3 mg bias estimated within 2 % within 10 s of its
-///   onset at 100 s, the paper's figure 4.
+///   onset at 100 s, the paper's figure 4 — the correction in force at 110 s (the first,
+///   after 1.25 s of data, has a σ of ~45 µg: 2 % of 3 mg is 1.3 σ of it).
 #[test]
 fn paper_flies_every_case_beside_the_papers_numbers() {
     let tmp = TempDir::new("paper");
@@ -30,10 +31,8 @@ fn paper_flies_every_case_beside_the_papers_numbers() {
         let apogee = |scheme: &str| json[scheme]["injection"]["error"]["apogee_km"].as_f64();
         match (case.id, case.paper) {
             ("F4", _) => {
-                let first = &json["with"]["coefficient_updates"][0];
-                let c0_mg = first["c0_mps2"][0].as_f64().unwrap() / icd::MG_MPS2;
+                let c0_mg = c0_in_force_10_s_after_the_onset_mg(&json);
                 assert!((c0_mg - 3.0).abs() < 0.06, "F4: {c0_mg} mg");
-                assert!(first["decided_t_s"].as_f64().unwrap() < 110.0, "F4: {first}");
             }
             ("T5", Some(_)) => {
                 let (without, with) = (apogee("without").unwrap(), apogee("with").unwrap());

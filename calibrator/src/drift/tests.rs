@@ -264,12 +264,13 @@ fn a_followed_sensor_is_kept_until_the_evidence_names_another_or_none() {
     assert!(m.fault().is_none());
 }
 
-/// The correction the calibrator takes. A bias at a constant input splits between c0 and
-/// c1·m as the prior has it, not as the data do: c1 stays within
-/// [`crate::fit::SIGNIFICANCE_SIGMAS`] σ of zero and all of the fault at the input goes in
-/// c0. A scale error of 1 000 ppm with the input swept from 5 to 30 m/s² over 60 s is
-/// significant by far (σ_c1 ≈ σ_y / (√N·σ_m) = 283 µg / (√6000·7.2 m/s²) ≈ 5 ppm, against
-/// 1 000) and is taken as c0 and c1, each within 4 σ of its posterior of the truth.
+/// The correction the calibrator takes. A 1-mg bias under an input swinging ± 2 m/s² (a
+/// 0.5-s period) about 18 m/s², then for the last second about 20, splits between c0 and c1·m nearly as the prior has it: c1 stays within
+/// [`crate::fit::SIGNIFICANCE_SIGMAS`] σ of zero and all of the fault goes in c0, at the
+/// input of the last second (20 m/s², two whole periods), not of the moment (22 m/s²,
+/// the swing's top) nor of the ring. A scale error of 1 000 ppm with the input swept from 5 to 30 m/s² over
+/// 60 s is significant by far (σ_c1 ≈ σ_y / (√N·σ_m) = 283 µg / (√6000·7.2 m/s²) ≈ 5 ppm,
+/// against 1 000) and is taken as c0 and c1, each within 4 σ of its posterior of the truth.
 #[test]
 fn a_scale_error_is_taken_once_significant_and_a_bias_all_in_c0() {
     let mut m = model();
@@ -279,16 +280,21 @@ fn a_scale_error_is_taken_once_significant_and_a_bias_all_in_c0() {
         if seq >= 2500 {
             x[4] += icd::MG_MPS2;
         }
-        m.push(seq, &e.residual(&x), &[20.0; ACCELS]);
+        let level = if seq < 3900 { 18.0 } else { 20.0 };
+        let input = level + 2.0 * (2.0 * std::f64::consts::PI * (seq + 1) as f64 / 50.0).cos();
+        m.push(seq, &e.residual(&x), &[input; ACCELS]);
         if seq == 2700 {
             assert!(m.follow(4));
         }
     }
+    assert!((m.ring.back().unwrap().inputs_mps2[4] - 22.0).abs() < 1e-9, "precondition: the last frame at the swing's top");
+    let recent = m.recent_input(4).unwrap();
+    assert!((recent - 20.0).abs() < 1e-9, "the last second's input: {recent}");
     let f = m.fault.as_ref().unwrap();
     assert!(f.x[4].abs() <= crate::fit::SIGNIFICANCE_SIGMAS * f.p[(4, 4)].sqrt(), "precondition: c1 not significant");
-    let (sensor, c0, c1) = m.correction_at(20.0).unwrap();
+    let (sensor, c0, c1) = m.correction().unwrap();
     assert_eq!((sensor, c1), (4, 0.0));
-    assert!((c0 - (f.x[3] + f.x[4] * 20.0)).abs() <= 1e-12 * c0.abs(), "the fault at the input: {c0}");
+    assert!((c0 - (f.x[3] + f.x[4] * recent)).abs() <= 1e-12 * c0.abs(), "the fault at the last second's input: {c0}");
 
     let mut m = model();
     let mut e = Errors::new(22);
@@ -305,7 +311,7 @@ fn a_scale_error_is_taken_once_significant_and_a_bias_all_in_c0() {
         }
     }
     let f = m.fault.as_ref().unwrap();
-    let (sensor, c0, c1) = m.correction_at(input(end)).unwrap();
+    let (sensor, c0, c1) = m.correction().unwrap();
     assert_eq!(sensor, 1);
     assert_eq!((c0, c1), (f.x[3], f.x[4]), "both terms taken");
     assert!((c1 - 1e-3).abs() <= 4.0 * f.p[(4, 4)].sqrt(), "c1 {c1}, σ {}", f.p[(4, 4)].sqrt());

@@ -165,3 +165,12 @@ pub fn fly_the_run_after_a_crash(tmp: &Path, duration_s: f64, out: &str) {
         supervisor_cmd(tmp).args(["run", next.to_str().unwrap(), "--quiet", "--out", tmp.join(out).to_str().unwrap()]).output().unwrap();
     assert_eq!(run.status.code(), Some(0), "{}", String::from_utf8_lossy(&run.stderr));
 }
+
+/// The sensor-1 c0 of the last update that came in force by 110 s, 10 s after the onset of
+/// the 3-mg bias of the paper's figure 4 (mg); panics if none did.
+pub fn c0_in_force_10_s_after_the_onset_mg(compare: &serde_json::Value) -> f64 {
+    let updates = compare["with"]["coefficient_updates"].as_array().expect("coefficient_updates");
+    let in_force = updates.iter().filter(|u| u["effective_t_s"].as_f64().unwrap() <= 110.0).last();
+    let u = in_force.unwrap_or_else(|| panic!("F4: no update in force by 110 s: {updates:?}"));
+    u["c0_mps2"][0].as_f64().unwrap() / icd::MG_MPS2
+}
