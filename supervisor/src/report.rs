@@ -85,6 +85,16 @@ pub struct Event {
     pub seq: u64,
 }
 
+impl Event {
+    /// The report's order: by frame, then kind, then the process that raised it, then
+    /// what it says. Total on purpose: stages raise events on their own threads or
+    /// processes, so two of one frame and kind (the weigher's and the calibrator's
+    /// `ambiguous`) reach the recorder in either order, and a report must not depend on it.
+    pub fn report_order(a: &Event, b: &Event) -> std::cmp::Ordering {
+        (a.seq, &a.kind, &a.process, a.sensor, &a.detail).cmp(&(b.seq, &b.kind, &b.process, b.sensor, &b.detail))
+    }
+}
+
 /// A correction the calibrator decided (hexad addition): totals against the ground
 /// calibration, for all six sensors.
 #[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
@@ -477,6 +487,29 @@ mod tests {
         assert_eq!(parsed, serde_json::to_value(&report).unwrap());
         assert_eq!(parsed["scenario"], "s");
         assert_eq!(parsed["notes"][0], "a note");
+    }
+    /// Two stages' events of one frame and kind (the weigher's and the calibrator's
+    /// `ambiguous`) reach the recorder in either order from their threads or processes: the
+    /// report and the latest events are the same both ways (graph.rs's bit-identity test
+    /// failed one run in three on this before the order was made total).
+    #[test]
+    fn events_of_one_frame_and_kind_are_reported_in_one_order_however_they_arrive() {
+        use icd::frames::{EventFrame, EventKind};
+        use icd::stage::Stage;
+        let s = icd::scenario::Scenario::parse("name = \"s\"\nprofile = \"static\"\nduration_s = 1.0\n", "test").unwrap();
+        let plan = crate::plan::FlightPlan::new(s, None, icd::run::Pace::Fast).unwrap();
+        let weigher = EventFrame::new(EventKind::Ambiguous, Stage::FdiWeigher, 200, 500_000_000).with_values(5.0, 16.0);
+        let calibrator = EventFrame::new(EventKind::Ambiguous, Stage::Calibrator, 200, 500_000_000).with_values(5.0, 34.0);
+        let fly = |arrivals: [&EventFrame; 2]| {
+            let mut rec = crate::record::FlightRecorder::new(&plan.run, None);
+            arrivals.iter().for_each(|e| rec.on_event(e));
+            (rec.latest_events(2), rec.report(&[], "t", Vec::new()).events)
+        };
+        let (latest, reported) = fly([&weigher, &calibrator]);
+        assert_eq!(fly([&calibrator, &weigher]), (latest.clone(), reported.clone()));
+        assert_eq!(latest, reported);
+        let processes: Vec<_> = reported.iter().map(|e| e.process.as_deref()).collect();
+        assert_eq!(processes, [Some("calibrator"), Some("fdi-weigher")], "{reported:?}");
     }
     /// A flight without truth (a CSV log): no truth figure is made up, the text says why,
     /// and the navigation's own last state is still given.

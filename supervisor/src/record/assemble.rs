@@ -174,7 +174,7 @@ impl FlightRecorder {
             })
             .collect();
         let mut events: Vec<Event> = self.events.iter().map(Self::event).chain(self.supervision.iter().cloned()).collect();
-        events.sort_by(|a, b| a.seq.cmp(&b.seq).then(a.kind.cmp(&b.kind)));
+        events.sort_by(Event::report_order);
         Report {
             schema: SCHEMA.to_string(),
             scenario: s.name.clone(),

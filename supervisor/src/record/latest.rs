@@ -7,13 +7,13 @@ use icd::frames::CoeffUpdate;
 
 impl FlightRecorder {
     /// The `n` latest events of the stages and of the supervisor, oldest first, in the
-    /// report's order (by frame, then kind). Each list only grows, in the order things
+    /// report's order ([`Event::report_order`]). Each list only grows, in the order things
     /// were seen, so the latest of the union are among the last `n` of each.
     pub fn latest_events(&self, n: usize) -> Vec<Event> {
         let stages = &self.events[self.events.len().saturating_sub(n)..];
         let own = &self.supervision[self.supervision.len().saturating_sub(n)..];
         let mut events: Vec<Event> = stages.iter().map(Self::event).chain(own.iter().cloned()).collect();
-        events.sort_by(|a, b| a.seq.cmp(&b.seq).then(a.kind.cmp(&b.kind)));
+        events.sort_by(Event::report_order);
         events.split_off(events.len().saturating_sub(n))
     }
 
