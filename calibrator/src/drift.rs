@@ -77,9 +77,12 @@ pub struct DriftModel {
     /// Orthonormal basis of the six sensors' parity space (the residual projector = V Vᵀ).
     v: SMatrix<f64, ACCELS, 3>,
     phi: f64,
-    /// The drift's driving variance per frame, and the white noise's variance in one sample.
-    q: f64,
+    /// The white noise's variance in one sample.
     r: f64,
+    /// A followed fault's state transition and driving covariance per frame (its drift
+    /// decays by φ and is driven by q = σ_b²(1 − φ²); c0 and c1 hold): constant, so built once.
+    transition: Cov,
+    drive: Cov,
     /// The drift filter's steady-state prior variance and gain (each component alike).
     prior_var: f64,
     gain: f64,
@@ -108,13 +111,8 @@ impl DriftModel {
         prior_c0_mps2: f64,
         prior_c1: f64,
     ) -> DriftModel {
-        let p = icd::geometry::residual_projector(icd::frames::ALL_ACCELS).expect("six sensors");
-        let svd = p.svd(true, false);
-        let u = svd.u.expect("U asked for");
-        // The three columns of eigenvalue 1 (the others are 0).
-        let mut cols: Vec<usize> = (0..ACCELS).collect();
-        cols.sort_by(|&a, &b| svd.singular_values[b].total_cmp(&svd.singular_values[a]));
-        let v = SMatrix::<f64, ACCELS, 3>::from_fn(|i, j| u[(i, cols[j])]);
+        // The parity basis of the full hexad (V·Vᵀ = I, V·H = 0), one column per direction.
+        let v = icd::geometry::parity_matrix().transpose();
         let phi = (-1.0 / correlation_frames.max(1.0)).exp();
         let q = sigma_bias_mps2.powi(2) * (1.0 - phi * phi);
         let r = sigma_white_mps2.powi(2).max(f64::MIN_POSITIVE);
@@ -133,8 +131,9 @@ impl DriftModel {
         DriftModel {
             v,
             phi,
-            q,
             r,
+            transition: Cov::from_diagonal(&SVector::<f64, 5>::new(phi, phi, phi, 1.0, 1.0)),
+            drive: Cov::from_diagonal(&SVector::<f64, 5>::new(q, q, q, 0.0, 0.0)),
             prior_var: m,
             gain: m / (m + r),
             drift: Vector3::zeros(),
@@ -275,16 +274,9 @@ impl DriftModel {
     }
 
     fn fault_step(&self, f: &mut FaultFilter, s: &Sample) {
-        let mut fm = Cov::identity();
-        for i in 0..3 {
-            fm[(i, i)] = self.phi;
-        }
-        let mut q = Cov::zeros();
-        for i in 0..3 {
-            q[(i, i)] = self.q;
-        }
+        let fm = &self.transition;
         let x = fm * f.x;
-        let p = fm * f.p * fm.transpose() + q;
+        let p = fm * f.p * fm.transpose() + self.drive;
         let h = self.v.row(f.sensor).transpose();
         let m = s.inputs_mps2[f.sensor];
         let mut hm = SMatrix::<f64, 3, 5>::zeros();

@@ -473,10 +473,12 @@ impl Calibrator {
                 continue;
             }
             let scale = track.memory.scale_terms(self.cfg.sigma_error_mps2);
-            let followed = self.drift.fault().is_some_and(|(s, ..)| s == i);
-            let theta = match self.drift.correction() {
-                Some((s, c0, c1)) if s == i => nalgebra::Vector3::new(c0, c1, 0.0),
-                _ => {
+            // The drift model's correction where it follows this sensor, the windowed fit's
+            // otherwise (`correction` is `Some` whenever a fault is followed).
+            let followed = self.drift.correction().filter(|&(s, ..)| s == i);
+            let theta = match followed {
+                Some((_, c0, c1)) => nalgebra::Vector3::new(c0, c1, 0.0),
+                None => {
                     let Some(theta) = track.fit.solve_about(self.cfg.sigma_error_mps2, scale) else { continue };
                     theta
                 }
@@ -498,7 +500,7 @@ impl Calibrator {
             // changes nothing there is not worth an update.
             // A sensor the drift model follows is refined on a finer band once corrected (see
             // `drift::REFINE_BAND_MPS2`); a first correction keeps the paper's dead band.
-            let band = if followed && calibrated & (1 << i) != 0 { drift::REFINE_BAND_MPS2 } else { self.cfg.dead_band_mps2 };
+            let band = if followed.is_some() && calibrated & (1 << i) != 0 { drift::REFINE_BAND_MPS2 } else { self.cfg.dead_band_mps2 };
             if at_input.abs() < band {
                 continue;
             }

@@ -76,7 +76,7 @@ fn normal(rng: &mut ChaCha8Rng) -> f64 {
 #[test]
 fn the_drift_filter_runs_at_the_steady_state_of_its_riccati_equation() {
     let m = model();
-    let (q, r, phi) = (m.q, m.r, m.phi);
+    let (q, r, phi) = (m.drive[(0, 0)], m.r, m.phi);
     let b = r * (1.0 - phi * phi) - q;
     let closed = (-b + (b * b + 4.0 * q * r).sqrt()) / 2.0;
     assert!((m.prior_var - closed).abs() <= 1e-9 * closed, "{} vs {closed}", m.prior_var);
