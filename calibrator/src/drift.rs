@@ -19,7 +19,13 @@
 //!   point of the residual along the sensor's parity direction over the ring — from the
 //!   drift's prediction there (before it took in any of the fault), run over the ring's
 //!   frames since, then on every frame. Started late, the drift would keep what it took in
-//!   of the fault (the model: 0.5 s late leaves 20 % at floor).
+//!   of the fault (the model: 0.5 s late leaves 20 % at floor); a split whose frames before
+//!   it are not free of the fault is no onset (`CLEAN_SIGMAS`).
+//!
+//! The correction is the fault's most probable kind — a bias, a scale error, or both —
+//! each the filter's posterior conditioned on its kind, weighed by its evidence (the
+//! Savage–Dickey ratio, from the one filter): a bias unless the data make another kind
+//! [`KIND_PRIORS`]' 98 times likelier.
 
 use icd::ACCELS;
 use nalgebra::{SMatrix, SVector, Vector3};
@@ -34,21 +40,21 @@ pub const RING_S: f64 = 20.0;
 /// enough for a scale fault's c1 to be learnt as the thrust rises; as broad as the
 /// isolation limit (2 %), one second of data at a nearly constant input split a bias
 /// between c0 and c1 past it, and the sensor was condemned (measured on the campaign's
-/// singles: 90.1 % at floor against 92.4 %; 0.1 % left scale faults to the drift, 91.6 %).
+/// singles before the kinds were weighed: 90.1 % at floor against 92.4 %; 0.1 % left
+/// scale faults to the drift, 91.6 %).
 pub const PRIOR_C1: f64 = 1e-2;
+
+/// How far (in σ of their mean) the frames before an onset may lie from the drift filter
+/// along the sensor's direction and still be taken as free of its fault: 4 σ, a false
+/// refusal once in 16 000 clean onsets (two-sided normal tail), which only leaves that
+/// fault to the windowed fits.
+pub const CLEAN_SIGMAS: f64 = 4.0;
 
 /// The band a followed sensor is refined on once corrected. The filter's estimate goes on
 /// improving long after the first correction (from ~10 µg ten seconds after the onset to
 /// ~5 µg, `docs/campaign/drift-bound.py`); the paper's 20-µg dead band would freeze the
 /// first one. 4 µg: about the converged estimate's own error.
 pub const REFINE_BAND_MPS2: f64 = 4.0 * icd::UG_MPS2;
-
-/// The input a correction whose c1 is not yet significant is made for: the followed
-/// sensor's mean input over the last second. At the input of the moment the test stand's
-/// 3-Hz sine swung the correction by c1's noise times the swing (15 µg, an update every
-/// half second, `supervisor paper`'s F4); a second is long against that sine and short
-/// against the ascent's thrust, which changes over tens of seconds.
-pub const INPUT_MEAN_S: f64 = 1.0;
 
 type State = SVector<f64, 5>;
 type Cov = SMatrix<f64, 5, 5>;
@@ -89,8 +95,6 @@ pub struct DriftModel {
     drift: Vector3<f64>,
     ring: VecDeque<Sample>,
     ring_frames: usize,
-    /// Frames of the input a correction is judged for (see [`INPUT_MEAN_S`]).
-    input_frames: usize,
     /// Prior σ of the fault's c0 and c1 (broad: the isolation limits).
     prior_c0_mps2: f64,
     prior_c1: f64,
@@ -139,7 +143,6 @@ impl DriftModel {
             drift: Vector3::zeros(),
             ring: VecDeque::with_capacity(ring_frames),
             ring_frames,
-            input_frames: (INPUT_MEAN_S * rate_hz).round().max(1.0) as usize,
             prior_c0_mps2,
             prior_c1,
             fault: None,
@@ -211,6 +214,9 @@ impl DriftModel {
         if at < min {
             return false;
         }
+        if !self.clean_before(&h, hh, at) {
+            return false;
+        }
         let onset = self.ring[at];
         let mut p = Cov::zeros();
         for i in 0..3 {
@@ -232,6 +238,22 @@ impl DriftModel {
         true
     }
 
+    /// Whether the frames before a split `at` are free of the sensor's fault: their mean
+    /// innovation against the drift filter along the sensor's parity direction within
+    /// [`CLEAN_SIGMAS`] of zero. A fault older than the ring leaves its part not yet drawn
+    /// into the drift there (the filter takes ~25 s to follow a step), and the split it
+    /// finds is no onset: started from a drift that holds part of the fault, the filter
+    /// put a 424-ppm scale error into c1 = 1 054 ppm and c0 = −215 µg (`physics.rs`'s late
+    /// small scale fault, dated 25 s late).
+    fn clean_before(&self, h: &Vector3<f64>, hh: f64, at: usize) -> bool {
+        let sum: f64 = self.ring.iter().take(at).map(|s| h.dot(&(s.z - s.drift_prior)) / hh).sum();
+        let mean = sum / at as f64;
+        // Each innovation is the white noise (variance r per parity component) plus the
+        // prior's error (variance M ≪ r); along h/|h|² its variance is (r + M)/|h|².
+        let sigma = ((self.r + self.prior_var) / hh / at as f64).sqrt();
+        mean.abs() <= CLEAN_SIGMAS * sigma
+    }
+
     /// Stops following (the evidence names another set, or none).
     pub fn unfollow(&mut self) {
         self.fault = None;
@@ -250,27 +272,16 @@ impl DriftModel {
         Some((hm.transpose() * f.p * hm)[(0, 0)].max(0.0).sqrt())
     }
 
-    /// The followed sensor's correction: c0 and c1 as the filter has them once c1 stands
-    /// [`crate::fit::SIGNIFICANCE_SIGMAS`] of its posterior σ clear of zero (as the windowed
-    /// fits judge their scale terms); until then all of the fault at the recent input
-    /// ([`INPUT_MEAN_S`]) in c0. Near a constant input the split between c0 and c1·m is the
-    /// prior's, not the data's: one second of a 10-mg bias put 5.8 % of it in c1 (measured),
-    /// and the paper's table 1 asks c0 within 1 %.
+    /// The followed sensor's correction (c0, c1): of the three explanations of the fault —
+    /// a bias (c1 = 0), a scale error (c0 = 0), both — the most probable ([`FaultKinds`]).
+    /// Taken as both at once, the estimate is an extrapolation along c0 + c1·m, noisier than
+    /// the right kind alone once the input moves: on a GTO-like ramp (0.026 m/s² per s, 400
+    /// Hz) 13 µg rms 100 s after the onset, against 7.5 µg for a bias and 8.6 µg for a scale
+    /// error taken as its kind (`a_fault_is_corrected_as_its_kind_not_as_both_at_once`).
     pub fn correction(&self) -> Option<(usize, f64, f64)> {
         let f = self.fault.as_ref()?;
-        let (c0, c1) = (f.x[3], f.x[4]);
-        let sd = f.p[(4, 4)].max(0.0).sqrt();
-        if c1.abs() > crate::fit::SIGNIFICANCE_SIGMAS * sd {
-            return Some((f.sensor, c0, c1));
-        }
-        Some((f.sensor, c0 + c1 * self.recent_input(f.sensor)?, 0.0))
-    }
-
-    /// `sensor`'s mean input over the last [`INPUT_MEAN_S`] of the ring.
-    pub fn recent_input(&self, sensor: usize) -> Option<f64> {
-        let n = self.ring.len().min(self.input_frames);
-        let sum: f64 = self.ring.iter().rev().take(n).map(|s| s.inputs_mps2[sensor]).sum();
-        (n > 0).then(|| sum / n as f64)
+        let (c0, c1) = fault_kinds(f, self.prior_c0_mps2, self.prior_c1).correction();
+        Some((f.sensor, c0, c1))
     }
 
     fn fault_step(&self, f: &mut FaultFilter, s: &Sample) {
@@ -293,6 +304,51 @@ impl DriftModel {
         let ikh = Cov::identity() - k * hm;
         f.p = ikh * p * ikh.transpose() + k * k.transpose() * self.r;
     }
+}
+
+/// Prior probabilities of a fault's kinds: a bias alone, a scale error alone, both. A bias
+/// until the data say otherwise: at a nearly constant input the kinds fit alike, and the
+/// paper's table 1 asks a 10-mg bias's c0 within 1 % from the first correction (equal
+/// priors put 4.4 mg of it in c1 there; the scale kind's prior is narrower in units of the
+/// measurement at that input, σ_c1·m ≈ 0.1 m/s² against σ_c0 = 0.49). On the campaign's
+/// singles (`scenarios/mc-single.toml`) the most probable kind took 325 of 344 flights to
+/// floor, against 317 taken as both at once; the kinds mixed by their weights (priors 0.45,
+/// 0.45, 0.1: no 1 % for table 1) 327.
+pub const KIND_PRIORS: [f64; 3] = [0.98, 0.01, 0.01];
+
+/// A followed fault seen as each of its kinds: the estimate each gives and its weight.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultKinds {
+    /// (c0, c1) of a bias alone, a scale error alone, both.
+    pub estimates: [(f64, f64); 3],
+    /// Posterior probabilities, in the same order (sum 1).
+    pub weights: [f64; 3],
+}
+
+impl FaultKinds {
+    /// The correction: the most probable kind's estimate.
+    pub fn correction(&self) -> (f64, f64) {
+        let best = (0..3).fold(0, |b, k| if self.weights[k] > self.weights[b] { k } else { b });
+        self.estimates[best]
+    }
+}
+
+/// The kinds of a followed fault from its one filter of both: a kind that fixes one
+/// coefficient at 0 is the joint posterior conditioned on it (exact for a linear Gaussian
+/// model whose priors on c0 and c1 are independent), and its evidence against both at once
+/// is the Savage–Dickey ratio, the posterior density at 0 over the prior density there.
+fn fault_kinds(f: &FaultFilter, prior_c0: f64, prior_c1: f64) -> FaultKinds {
+    let (c0, c1) = (f.x[3], f.x[4]);
+    let (p00, p11, p01) = (f.p[(3, 3)].max(f64::MIN_POSITIVE), f.p[(4, 4)].max(f64::MIN_POSITIVE), f.p[(3, 4)]);
+    // ln N(0; mean, var) − ln N(0; 0, prior²)
+    let log_ratio = |mean: f64, var: f64, prior: f64| -mean * mean / (2.0 * var) - 0.5 * var.ln() + prior.ln();
+    let log_w =
+        [KIND_PRIORS[0].ln() + log_ratio(c1, p11, prior_c1), KIND_PRIORS[1].ln() + log_ratio(c0, p00, prior_c0), KIND_PRIORS[2].ln()];
+
+    let top = log_w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let w = log_w.map(|l| (l - top).exp());
+    let sum: f64 = w.iter().sum();
+    FaultKinds { estimates: [(c0 - p01 / p11 * c1, 0.0), (0.0, c1 - p01 / p00 * c0), (c0, c1)], weights: w.map(|x| x / sum) }
 }
 
 #[cfg(test)]

@@ -264,15 +264,14 @@ fn a_followed_sensor_is_kept_until_the_evidence_names_another_or_none() {
     assert!(m.fault().is_none());
 }
 
-/// The correction the calibrator takes. A 1-mg bias under an input swinging ± 2 m/s² (a
-/// 0.5-s period) about 18 m/s², then for the last second about 20, splits between c0 and c1·m nearly as the prior has it: c1 stays within
-/// [`crate::fit::SIGNIFICANCE_SIGMAS`] σ of zero and all of the fault goes in c0, at the
-/// input of the last second (20 m/s², two whole periods), not of the moment (22 m/s²,
-/// the swing's top) nor of the ring. A scale error of 1 000 ppm with the input swept from 5 to 30 m/s² over
-/// 60 s is significant by far (σ_c1 ≈ σ_y / (√N·σ_m) = 283 µg / (√6000·7.2 m/s²) ≈ 5 ppm,
-/// against 1 000) and is taken as c0 and c1, each within 4 σ of its posterior of the truth.
+/// The correction the calibrator takes, of the fault's most probable kind. A 1-mg bias
+/// under an input swinging ± 2 m/s² (a 0.5-s period) about 18 m/s², then about 20, is a
+/// bias: c1 exactly 0 and c0 the posterior's given c1 = 0, within 4 σ of its truth. A scale
+/// error of 1 000 ppm with the input swept from 5 to 30 m/s² over 60 s is a scale error:
+/// c0 exactly 0 and c1 the posterior's given c0 = 0, within 4 σ of the truth (σ_c1 ≈
+/// σ_y / (√N·σ_m) = 283 µg / (√6000·7.2 m/s²) ≈ 5 ppm, against 1 000).
 #[test]
-fn a_scale_error_is_taken_once_significant_and_a_bias_all_in_c0() {
+fn a_bias_is_corrected_as_a_bias_and_a_swept_scale_error_as_a_scale_error() {
     let mut m = model();
     let mut e = Errors::new(21);
     for seq in 0..4000u64 {
@@ -287,14 +286,16 @@ fn a_scale_error_is_taken_once_significant_and_a_bias_all_in_c0() {
             assert!(m.follow(4));
         }
     }
-    assert!((m.ring.back().unwrap().inputs_mps2[4] - 22.0).abs() < 1e-9, "precondition: the last frame at the swing's top");
-    let recent = m.recent_input(4).unwrap();
-    assert!((recent - 20.0).abs() < 1e-9, "the last second's input: {recent}");
     let f = m.fault.as_ref().unwrap();
-    assert!(f.x[4].abs() <= crate::fit::SIGNIFICANCE_SIGMAS * f.p[(4, 4)].sqrt(), "precondition: c1 not significant");
+    let kinds = fault_kinds(f, m.prior_c0_mps2, m.prior_c1);
+    assert!((kinds.weights.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{kinds:?}");
+    assert!(kinds.weights[0] > 0.99, "a bias: {kinds:?}");
+    let (p00, p11, p01) = (f.p[(3, 3)], f.p[(4, 4)], f.p[(3, 4)]);
     let (sensor, c0, c1) = m.correction().unwrap();
     assert_eq!((sensor, c1), (4, 0.0));
-    assert!((c0 - (f.x[3] + f.x[4] * recent)).abs() <= 1e-12 * c0.abs(), "the fault at the last second's input: {c0}");
+    assert!((c0 - (f.x[3] - p01 / p11 * f.x[4])).abs() <= 1e-12 * c0.abs(), "c0 given c1 = 0: {c0}");
+    let sd = (p00 - p01 * p01 / p11).sqrt();
+    assert!((c0 - icd::MG_MPS2).abs() <= 4.0 * sd, "c0 {} µg off, σ {} µg", (c0 - icd::MG_MPS2) / UG, sd / UG);
 
     let mut m = model();
     let mut e = Errors::new(22);
@@ -311,9 +312,78 @@ fn a_scale_error_is_taken_once_significant_and_a_bias_all_in_c0() {
         }
     }
     let f = m.fault.as_ref().unwrap();
+    let kinds = fault_kinds(f, m.prior_c0_mps2, m.prior_c1);
+    assert!(kinds.weights[1] > 0.99, "a scale error: {kinds:?}");
+    let (p00, p11, p01) = (f.p[(3, 3)], f.p[(4, 4)], f.p[(3, 4)]);
     let (sensor, c0, c1) = m.correction().unwrap();
-    assert_eq!(sensor, 1);
-    assert_eq!((c0, c1), (f.x[3], f.x[4]), "both terms taken");
-    assert!((c1 - 1e-3).abs() <= 4.0 * f.p[(4, 4)].sqrt(), "c1 {c1}, σ {}", f.p[(4, 4)].sqrt());
-    assert!(c0.abs() <= 4.0 * f.p[(3, 3)].sqrt(), "c0 {c0}, σ {}", f.p[(3, 3)].sqrt());
+    assert_eq!((sensor, c0), (1, 0.0));
+    assert!((c1 - (f.x[4] - p01 / p00 * f.x[3])).abs() <= 1e-12 * c1.abs(), "c1 given c0 = 0: {c1}");
+    let sd = (p11 - p01 * p01 / p00).sqrt();
+    assert!((c1 - 1e-3).abs() <= 4.0 * sd, "c1 {c1}, σ {sd}");
+}
+
+/// Both at once, the correction extrapolates c0 + c1·m along the line the data leave; as
+/// its kind it is the posterior given the other coefficient 0. On a GTO-like ramp (10 m/s²
+/// rising 0.026 m/s² per s), 120 s after the onset, 40 flights of a 1-mg bias and 40 of a
+/// 1 000-ppm scale error, at the input of the moment: the corrections' rms error is under
+/// 0.85 of both-at-once's on the same flights (measured 0.67 for the bias, 0.77 for the
+/// scale error; 1 if the correction were both at once), and within 1.3 of the kind's own
+/// rms posterior σ (measured 1.04, 1.02; the rms of 40 normal draws is within 11 % of σ
+/// at 1 sd: 1.3 is 2.7 sd).
+#[test]
+fn a_fault_is_corrected_as_its_kind_not_as_both_at_once() {
+    let ramp = |seq: u64| 10.0 + 0.026 * seq as f64 / RATE_HZ;
+    let onset = (60.0 * RATE_HZ) as u64;
+    let end = onset + (120.0 * RATE_HZ) as u64;
+    for scale in [false, true] {
+        let (mut kind_err2, mut both_err2, mut kind_var) = (0.0, 0.0, 0.0);
+        let flights = 40;
+        for seed in 0..flights {
+            let mut m = model();
+            let mut e = Errors::new(1000 + seed);
+            for seq in 0..=end {
+                let (mut x, _) = e.next();
+                if seq >= onset {
+                    x[2] += if scale { 1e-3 * ramp(seq) } else { icd::MG_MPS2 };
+                }
+                m.push(seq, &e.residual(&x), &[ramp(seq); ACCELS]);
+                if seq == onset + RATE_HZ as u64 {
+                    assert!(m.follow(2), "seed {seed}");
+                }
+            }
+            let input = ramp(end);
+            let truth = if scale { 1e-3 * input } else { icd::MG_MPS2 };
+            let (_, c0, c1) = m.correction().unwrap();
+            kind_err2 += (c0 + c1 * input - truth).powi(2);
+            let f = m.fault.as_ref().unwrap();
+            both_err2 += (f.x[3] + f.x[4] * input - truth).powi(2);
+            let (p00, p11, p01) = (f.p[(3, 3)], f.p[(4, 4)], f.p[(3, 4)]);
+            kind_var += if scale { (p11 - p01 * p01 / p00) * input * input } else { p00 - p01 * p01 / p11 };
+        }
+        let rms = |x: f64| (x / flights as f64).sqrt() / UG;
+        let (kind, both, sd) = (rms(kind_err2), rms(both_err2), rms(kind_var));
+        let what = if scale { "scale" } else { "bias" };
+        assert!(kind <= 0.85 * both, "{what}: rms {kind} µg as its kind, {both} µg both at once");
+        assert!(kind <= 1.3 * sd, "{what}: rms {kind} µg against σ {sd} µg");
+    }
+}
+
+/// A fault older than the ring is not followed: the frames before any split hold it (the
+/// drift has drawn in only part of it), so the split is no onset. A 1-mg bias 25 s before
+/// the sensor is named, with a 20-s ring: not followed, and not looked for again on it.
+#[test]
+fn a_fault_older_than_the_ring_is_not_followed() {
+    let mut m = model();
+    let mut e = Errors::new(31);
+    let onset = 3000u64;
+    let named = onset + (25.0 * RATE_HZ) as u64;
+    for seq in 0..named {
+        let (mut x, _) = e.next();
+        if seq >= onset {
+            x[3] += icd::MG_MPS2;
+        }
+        m.push(seq, &e.residual(&x), &[15.0; ACCELS]);
+    }
+    assert!(!m.follow(3));
+    assert!(m.fault().is_none() && m.no_onset == Some(3));
 }
