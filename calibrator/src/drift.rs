@@ -246,12 +246,18 @@ impl DriftModel {
     /// put a 424-ppm scale error into c1 = 1 054 ppm and c0 = −215 µg (`physics.rs`'s late
     /// small scale fault, dated 25 s late).
     fn clean_before(&self, h: &Vector3<f64>, hh: f64, at: usize) -> bool {
+        self.onset_z(h, hh, at).abs() <= CLEAN_SIGMAS
+    }
+
+    /// The mean innovation of the frames before `at` along the sensor's direction h, in σ
+    /// of that mean: a unit normal where they hold no fault.
+    fn onset_z(&self, h: &Vector3<f64>, hh: f64, at: usize) -> f64 {
         let sum: f64 = self.ring.iter().take(at).map(|s| h.dot(&(s.z - s.drift_prior)) / hh).sum();
         let mean = sum / at as f64;
         // Each innovation is the white noise (variance r per parity component) plus the
         // prior's error (variance M ≪ r); along h/|h|² its variance is (r + M)/|h|².
         let sigma = ((self.r + self.prior_var) / hh / at as f64).sqrt();
-        mean.abs() <= CLEAN_SIGMAS * sigma
+        mean / sigma
     }
 
     /// Stops following (the evidence names another set, or none).

@@ -387,3 +387,60 @@ fn a_fault_older_than_the_ring_is_not_followed() {
     assert!(!m.follow(3));
     assert!(m.fault().is_none() && m.no_onset == Some(3));
 }
+
+/// The onset check's statistic — the mean innovation before the split along the sensor,
+/// over its σ — is a unit normal on frames free of any fault: over 200 rings of drift and
+/// white noise its second moment is within 0.7–1.3 of 1 (the sample variance of 200 normal
+/// draws has sd √(2/200) = 0.1: 3 sd), and a clean ring is taken (|z| ≤ 4). After 150 s:
+/// the drift filter starts from zero at its steady-state gain, ~25 s to close on the drift
+/// (gain M/(M + R) ≈ 4e-4 a frame at 100 Hz); 30 s in, the transient made E[z²] 1.7.
+#[test]
+fn the_onset_check_is_a_unit_normal_on_frames_free_of_the_fault() {
+    let h = model().v.row(0).transpose();
+    let hh = h.norm_squared();
+    let mut second_moment = 0.0;
+    let rings = 200;
+    for seed in 0..rings {
+        let mut m = model();
+        let mut e = Errors::new(5000 + seed);
+        for seq in 0..(150.0 * RATE_HZ) as u64 {
+            let (x, _) = e.next();
+            m.push(seq, &e.residual(&x), &[15.0; ACCELS]);
+        }
+        let at = m.ring.len() / 2;
+        let z = m.onset_z(&h, hh, at);
+        assert!(m.clean_before(&h, hh, at) == (z.abs() <= CLEAN_SIGMAS));
+        second_moment += z * z;
+    }
+    let second_moment = second_moment / rings as f64;
+    assert!((0.7..=1.3).contains(&second_moment), "E[z²] = {second_moment}");
+}
+
+/// Each kind's weight is its prior times its Savage–Dickey ratio — the posterior density of
+/// the coefficient it fixes, at 0, over the prior density there — normalized; the
+/// estimates are the posterior conditioned on the kind. A posterior set by hand (c0 = 3 σ
+/// of its own, c1 = 1 σ, correlated −0.5) against Gaussian densities written out here.
+#[test]
+fn the_kinds_are_weighed_by_their_savage_dickey_ratios() {
+    let density = |x: f64, mean: f64, var: f64| (-(x - mean).powi(2) / (2.0 * var)).exp() / (2.0 * std::f64::consts::PI * var).sqrt();
+    let (prior_c0, prior_c1) = (50.0 * icd::MG_MPS2, PRIOR_C1);
+    let (s0, s1) = (30.0 * UG, 40e-6);
+    let mut p = Cov::identity() * 1e-12;
+    p[(3, 3)] = s0 * s0;
+    p[(4, 4)] = s1 * s1;
+    p[(3, 4)] = -0.5 * s0 * s1;
+    p[(4, 3)] = p[(3, 4)];
+    let f = FaultFilter { sensor: 0, onset_seq: 0, x: State::new(0.0, 0.0, 0.0, 3.0 * s0, s1), p };
+    let kinds = fault_kinds(&f, prior_c0, prior_c1);
+    let bias = KIND_PRIORS[0] * density(0.0, s1, s1 * s1) / density(0.0, 0.0, prior_c1 * prior_c1);
+    let scale = KIND_PRIORS[1] * density(0.0, 3.0 * s0, s0 * s0) / density(0.0, 0.0, prior_c0 * prior_c0);
+    let total = bias + scale + KIND_PRIORS[2];
+    for (k, w) in [bias, scale, KIND_PRIORS[2]].iter().enumerate() {
+        assert!((kinds.weights[k] - w / total).abs() <= 1e-9, "kind {k}: {:?} against {}", kinds.weights, w / total);
+    }
+    let (c0, c1) = (3.0 * s0, s1);
+    assert_eq!(kinds.estimates[0], (c0 - p[(3, 4)] / p[(4, 4)] * c1, 0.0));
+    assert_eq!(kinds.estimates[1], (0.0, c1 - p[(3, 4)] / p[(3, 3)] * c0));
+    assert_eq!(kinds.estimates[2], (c0, c1));
+    assert_eq!(kinds.correction(), kinds.estimates[(0..3).max_by(|&a, &b| kinds.weights[a].total_cmp(&kinds.weights[b])).unwrap()]);
+}
