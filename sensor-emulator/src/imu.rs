@@ -52,23 +52,129 @@ pub struct Imu {
     h: SMatrix<f64, ACCELS, 3>,
     g: Matrix3<f64>,
     ground: GroundCalibration,
-    faults: Vec<SensorFault>,
-    spiked: Vec<bool>,
     white_sigma: f64,
     bias_phi: f64,
     bias_drive: f64,
     bias: [f64; ACCELS],
     quant_step: f64,
-    quant_carry: [f64; ACCELS],
-    last_out: [f64; ACCELS],
-    stuck_at: [Option<f64>; ACCELS],
     gyro_sigma: f64,
     gyro_bias_radps: [f64; GYROS],
     rng_white: Vec<ChaCha8Rng>,
     rng_bias: Vec<ChaCha8Rng>,
-    rng_fault: Vec<ChaCha8Rng>,
     rng_gyro: Vec<ChaCha8Rng>,
     rate_hz: f64,
+    /// The outputs of the scenario's sensors, faults and all.
+    flown: Outputs,
+    /// The same sensors without their faults, from the same noise ([`Imu::with_twin`]).
+    twin: Option<Outputs>,
+}
+
+/// What is an output's own, apart from the noise every output of an IMU shares: its fault
+/// schedule and the fault's noise, its quantizer's carry, and what a stuck sensor holds.
+struct Outputs {
+    faults: Vec<SensorFault>,
+    spiked: Vec<bool>,
+    rng_fault: Vec<ChaCha8Rng>,
+    quant_carry: [f64; ACCELS],
+    last_out: [f64; ACCELS],
+    stuck_at: [Option<f64>; ACCELS],
+}
+
+/// What one sensor's outputs share over a sample: its ground calibration, its axis input,
+/// its bias instability and white noise, and the quantum.
+struct Shared {
+    ground: icd::calibration::AccelCoefficients,
+    a_mps2: f64,
+    bias_mps2: f64,
+    white_mps2: f64,
+    quant_step_mps2: f64,
+}
+
+/// The faults in effect over one sample, per sensor.
+#[derive(Default)]
+struct InEffect {
+    err: [CoeffError; ACCELS],
+    extra_noise_sigma: [f64; ACCELS],
+    spike: [f64; ACCELS],
+    stuck: [bool; ACCELS],
+    dead: [bool; ACCELS],
+}
+
+impl Outputs {
+    fn new(faults: &[SensorFault], seed: u64) -> Outputs {
+        Outputs {
+            faults: faults.to_vec(),
+            spiked: vec![false; faults.len()],
+            rng_fault: (0..ACCELS as u64).map(|i| stream(seed, STREAM_FAULT + i)).collect(),
+            quant_carry: [0.0; ACCELS],
+            last_out: [0.0; ACCELS],
+            stuck_at: [None; ACCELS],
+        }
+    }
+
+    fn active(f: &SensorFault, t1: f64) -> bool {
+        t1 > f.start_s && f.end_s.is_none_or(|e| t1 <= e)
+    }
+
+    fn in_effect(&mut self, t1: f64, rate_hz: f64) -> InEffect {
+        let mut e = InEffect::default();
+        for (k, f) in self.faults.iter().enumerate() {
+            if !Outputs::active(f, t1) {
+                continue;
+            }
+            let i = f.index();
+            let m = f.magnitude_si();
+            match f.kind {
+                FaultKind::Bias => e.err[i].dc0_mps2 += m,
+                FaultKind::Drift => {
+                    let until = f.end_s.map_or(t1, |e| t1.min(e));
+                    e.err[i].dc0_mps2 += m * (until - f.start_s);
+                }
+                FaultKind::Scale => e.err[i].dc1 += m,
+                FaultKind::SecondOrder => e.err[i].dc2_per_mps2 += m,
+                FaultKind::Noise => e.extra_noise_sigma[i] = e.extra_noise_sigma[i].hypot(m * rate_hz.sqrt()),
+                FaultKind::Stuck => e.stuck[i] = true,
+                FaultKind::Dead => e.dead[i] = true,
+                FaultKind::Spike => {
+                    if !std::mem::replace(&mut self.spiked[k], true) {
+                        e.spike[i] += m;
+                    }
+                }
+            }
+        }
+        e
+    }
+
+    /// Sensor i's output: its ground coefficients plus the faults `e`, on what every
+    /// output of the sensor shares.
+    fn output(&mut self, i: usize, e: &InEffect, x: &Shared) -> f64 {
+        let (c0, c1, c2) = (x.ground.c0_mps2 + e.err[i].dc0_mps2, x.ground.c1 + e.err[i].dc1, x.ground.c2_per_mps2 + e.err[i].dc2_per_mps2);
+        let fault_noise =
+            if e.extra_noise_sigma[i] > 0.0 { e.extra_noise_sigma[i] * self.rng_fault[i].sample::<f64, _>(StandardNormal) } else { 0.0 };
+        let a = x.a_mps2;
+        // The order of the sums is the model's: a twin adds its zeros where the faults go,
+        // so its output is bit for bit that of a flight without them.
+        let m = c0 + (1.0 + c1) * a + c2 * a * a + x.bias_mps2 + x.white_mps2 + fault_noise + e.spike[i];
+        let quant_step = x.quant_step_mps2;
+        let out = if quant_step > 0.0 {
+            let y = m + self.quant_carry[i];
+            let q = (y / quant_step).round() * quant_step;
+            self.quant_carry[i] = y - q;
+            q
+        } else {
+            m
+        };
+        let out = if e.dead[i] {
+            0.0
+        } else if e.stuck[i] {
+            *self.stuck_at[i].get_or_insert(self.last_out[i])
+        } else {
+            self.stuck_at[i] = None;
+            out
+        };
+        self.last_out[i] = out;
+        out
+    }
 }
 
 impl Imu {
@@ -91,92 +197,65 @@ impl Imu {
             h: hexad_h(),
             g: gyro_triad(),
             ground: ground.clone(),
-            faults: scenario.faults.clone(),
-            spiked: vec![false; scenario.faults.len()],
             white_sigma: s.accel_white_sigma_mps2(scenario.rate_hz),
             bias_phi,
             bias_drive: bias_sigma * (1.0 - bias_phi * bias_phi).sqrt(),
             bias,
             quant_step: s.accel_quantization_ug * UG_MPS2,
-            quant_carry: [0.0; ACCELS],
-            last_out: [0.0; ACCELS],
-            stuck_at: [None; ACCELS],
             gyro_sigma: s.gyro_noise_deg_rth.to_radians() / 60.0 * dt.sqrt(),
             gyro_bias_radps,
             rng_white: (0..ACCELS as u64).map(|i| stream(seed, STREAM_WHITE + i)).collect(),
             rng_bias,
-            rng_fault: (0..ACCELS as u64).map(|i| stream(seed, STREAM_FAULT + i)).collect(),
             rng_gyro: (0..GYROS as u64).map(|i| stream(seed, STREAM_GYRO + i)).collect(),
             rate_hz: rate,
+            flown: Outputs::new(&scenario.faults, seed),
+            twin: None,
         }
     }
 
-    fn active(f: &SensorFault, t1: f64) -> bool {
-        t1 > f.start_s && f.end_s.is_none_or(|e| t1 <= e)
+    /// An IMU that also gives, from the very same noise, what its sensors would output
+    /// without the scenario's faults: the fault-free twin of a campaign's run, bit for bit
+    /// what an IMU of the scenario without faults gives, for the cost of its outputs alone
+    /// (the noise draws are the most of a sample's cost).
+    pub fn with_twin(scenario: &Scenario, ground: &GroundCalibration) -> Imu {
+        let imu = Imu::new(scenario, ground);
+        Imu { twin: Some(Outputs::new(&[], scenario.seed)), ..imu }
     }
 
     /// Measures one sample interval ending at `t1` with mean body specific force `f_body`
     /// and body rotation `dtheta_body`.
     pub fn measure(&mut self, t1: f64, dt: f64, f_body: &Vector3<f64>, dtheta_body: &Vector3<f64>) -> ImuSample {
-        let mut err = [CoeffError::default(); ACCELS];
-        let mut extra_noise_sigma = [0.0f64; ACCELS];
-        let mut spike = [0.0; ACCELS];
-        let mut stuck = [false; ACCELS];
-        let mut dead = [false; ACCELS];
-        for (k, f) in self.faults.iter().enumerate() {
-            if !Imu::active(f, t1) {
-                continue;
-            }
-            let i = f.index();
-            let m = f.magnitude_si();
-            match f.kind {
-                FaultKind::Bias => err[i].dc0_mps2 += m,
-                FaultKind::Drift => {
-                    let until = f.end_s.map_or(t1, |e| t1.min(e));
-                    err[i].dc0_mps2 += m * (until - f.start_s);
-                }
-                FaultKind::Scale => err[i].dc1 += m,
-                FaultKind::SecondOrder => err[i].dc2_per_mps2 += m,
-                FaultKind::Noise => extra_noise_sigma[i] = extra_noise_sigma[i].hypot(m * self.rate_hz.sqrt()),
-                FaultKind::Stuck => stuck[i] = true,
-                FaultKind::Dead => dead[i] = true,
-                FaultKind::Spike => {
-                    if !std::mem::replace(&mut self.spiked[k], true) {
-                        spike[i] += m;
-                    }
-                }
-            }
-        }
+        self.measure_with_twin(t1, dt, f_body, dtheta_body).0
+    }
 
+    /// [`Imu::measure`], and the twin's sample where the IMU has one ([`Imu::with_twin`]).
+    pub fn measure_with_twin(
+        &mut self,
+        t1: f64,
+        dt: f64,
+        f_body: &Vector3<f64>,
+        dtheta_body: &Vector3<f64>,
+    ) -> (ImuSample, Option<ImuSample>) {
+        let flown_faults = self.flown.in_effect(t1, self.rate_hz);
+        let twin_faults = self.twin.as_mut().map(|t| t.in_effect(t1, self.rate_hz));
         let a = self.h * f_body;
         let mut accel = [0.0; ACCELS];
+        let mut twin_accel = [0.0; ACCELS];
         for i in 0..ACCELS {
-            let g = self.ground.sensor(i);
-            let (c0, c1, c2) = (g.c0_mps2 + err[i].dc0_mps2, g.c1 + err[i].dc1, g.c2_per_mps2 + err[i].dc2_per_mps2);
             let white: f64 = self.rng_white[i].sample(StandardNormal);
             let drive: f64 = self.rng_bias[i].sample(StandardNormal);
             self.bias[i] = self.bias_phi * self.bias[i] + self.bias_drive * drive;
-            let fault_noise =
-                if extra_noise_sigma[i] > 0.0 { extra_noise_sigma[i] * self.rng_fault[i].sample::<f64, _>(StandardNormal) } else { 0.0 };
-            let m = c0 + (1.0 + c1) * a[i] + c2 * a[i] * a[i] + self.bias[i] + self.white_sigma * white + fault_noise + spike[i];
-            let out = if self.quant_step > 0.0 {
-                let y = m + self.quant_carry[i];
-                let q = (y / self.quant_step).round() * self.quant_step;
-                self.quant_carry[i] = y - q;
-                q
-            } else {
-                m
+            let shared = Shared {
+                ground: *self.ground.sensor(i),
+                a_mps2: a[i],
+                bias_mps2: self.bias[i],
+                white_mps2: self.white_sigma * white,
+                quant_step_mps2: self.quant_step,
             };
-            let out = if dead[i] {
-                0.0
-            } else if stuck[i] {
-                *self.stuck_at[i].get_or_insert(self.last_out[i])
-            } else {
-                self.stuck_at[i] = None;
-                out
-            };
-            self.last_out[i] = out;
-            accel[i] = out;
+            accel[i] = self.flown.output(i, &flown_faults, &shared);
+            if let (Some(twin), Some(e)) = (self.twin.as_mut(), twin_faults.as_ref()) {
+                twin_accel[i] = twin.output(i, e, &shared);
+            }
         }
 
         let w = self.g * dtheta_body;
@@ -184,7 +263,9 @@ impl Imu {
             let n: f64 = self.rng_gyro[j].sample(StandardNormal);
             w[j] + self.gyro_bias_radps[j] * dt + self.gyro_sigma * n
         });
-        ImuSample { accel_mps2: accel, gyro_rad: gyro, coeff_error: err }
+        let flown = ImuSample { accel_mps2: accel, gyro_rad: gyro, coeff_error: flown_faults.err };
+        let twin = twin_faults.map(|e| ImuSample { accel_mps2: twin_accel, gyro_rad: gyro, coeff_error: e.err });
+        (flown, twin)
     }
 }
 

@@ -115,6 +115,14 @@ impl Emulator {
         Emulator { samples, seq: 0, frames: scenario.frame_count(), dt_ns: scenario.dt_ns() }
     }
 
+    /// An emulator that also gives, with every sample, the fault-free twin's: the samples
+    /// an emulator of `scenario` without its faults would give, bit for bit, from the same
+    /// noise drawn once ([`Emulator::step_with_twin`]).
+    pub fn with_twin(scenario: &Scenario, ground: &GroundCalibration, truth: Box<dyn Trajectory>) -> Emulator {
+        let samples = Samples::Model { truth, imu: Imu::with_twin(scenario, ground) };
+        Emulator { samples, seq: 0, frames: scenario.frame_count(), dt_ns: scenario.dt_ns() }
+    }
+
     /// The samples of `scenario`'s source: the emulator's, or the log the flight plan
     /// found (`run.source`), read again here.
     pub fn for_run(run: &icd::run::RunConfig) -> Result<Emulator, icd::input::InputError> {
@@ -184,43 +192,54 @@ impl Emulator {
     /// The next sample, or `None` once the flight is over. `t_emit_ns` is left 0: the
     /// binary stamps it when it really emits.
     pub fn step(&mut self) -> Option<(RawFrame, TruthFrame)> {
+        self.step_with_twin().map(|(flown, _)| flown)
+    }
+
+    /// [`Emulator::step`], and the sample of the fault-free twin where the emulator has one
+    /// ([`Emulator::with_twin`]).
+    pub fn step_with_twin(&mut self) -> Option<((RawFrame, TruthFrame), Option<(RawFrame, TruthFrame)>)> {
         if self.seq >= self.frames {
             return None;
         }
         let seq = self.seq;
+        self.seq += 1;
         let (truth, imu) = match &mut self.samples {
             Samples::Model { truth, imu } => (truth, imu),
             Samples::Log { log, truth, .. } => {
-                self.seq += 1;
                 let raw = log.raws[seq as usize];
                 let t = if *truth { log.truths[seq as usize] } else { TruthFrame { seq, t_ns: raw.t_ns, ..TruthFrame::default() } };
-                return Some((raw, t));
+                return Some(((raw, t), None));
             }
         };
-        let t_ns = (seq + 1) * self.dt_ns;
         let (t0, t1) = interval_s(seq, self.dt_ns);
         let m = truth.advance(t0, t1);
-        let s = imu.measure(t1, t1 - t0, &m.f_body_mean_mps2, &m.dtheta_body_rad);
-        self.seq += 1;
-        let raw = RawFrame { seq, t_ns, t_emit_ns: 0, dt_ns: self.dt_ns, accel_mps2: s.accel_mps2, gyro_rad: s.gyro_rad };
-        let q = m.q_body_to_eci;
-        let truth = TruthFrame {
-            seq,
-            t_ns,
-            t_emit_ns: 0,
-            r_eci_m: m.r_eci_m.into(),
-            v_eci_mps: m.v_eci_mps.into(),
-            q_body_to_eci: [q.w, q.i, q.j, q.k],
-            f_body_mps2: m.f_body_mean_mps2.into(),
-            mass_kg: m.mass_kg,
-            c0_err_mps2: s.coeff_error.map(|e| e.dc0_mps2),
-            c1_err: s.coeff_error.map(|e| e.dc1),
-            c2_err_per_mps2: s.coeff_error.map(|e| e.dc2_per_mps2),
-            powered: m.powered as u32,
-            _pad: 0,
-        };
-        Some((raw, truth))
+        let (s, twin) = imu.measure_with_twin(t1, t1 - t0, &m.f_body_mean_mps2, &m.dtheta_body_rad);
+        Some((frames_of(seq, self.dt_ns, &m, &s), twin.map(|s| frames_of(seq, self.dt_ns, &m, &s))))
     }
+}
+
+/// Sample `seq`'s frames: the raw one of the IMU's sample `s`, and the truth of the motion
+/// `m` and of the sensors' coefficients.
+fn frames_of(seq: u64, dt_ns: u64, m: &Motion, s: &imu::ImuSample) -> (RawFrame, TruthFrame) {
+    let t_ns = (seq + 1) * dt_ns;
+    let raw = RawFrame { seq, t_ns, t_emit_ns: 0, dt_ns, accel_mps2: s.accel_mps2, gyro_rad: s.gyro_rad };
+    let q = m.q_body_to_eci;
+    let truth = TruthFrame {
+        seq,
+        t_ns,
+        t_emit_ns: 0,
+        r_eci_m: m.r_eci_m.into(),
+        v_eci_mps: m.v_eci_mps.into(),
+        q_body_to_eci: [q.w, q.i, q.j, q.k],
+        f_body_mps2: m.f_body_mean_mps2.into(),
+        mass_kg: m.mass_kg,
+        c0_err_mps2: s.coeff_error.map(|e| e.dc0_mps2),
+        c1_err: s.coeff_error.map(|e| e.dc1),
+        c2_err_per_mps2: s.coeff_error.map(|e| e.dc2_per_mps2),
+        powered: m.powered as u32,
+        _pad: 0,
+    };
+    (raw, truth)
 }
 
 /// Where the navigation of a flight from another source than the emulator starts:
@@ -332,6 +351,45 @@ mod tests {
             half.advance(0.0, 0.0);
         }
         assert_eq!(half.replay().advance(0.0, 0.0), first);
+    }
+
+    /// An emulator with a twin flies the scenario's samples bit for bit, and its twin those
+    /// of the same scenario without faults, every fault kind on, through the quantizer (each
+    /// output keeps its own carry: one carry shared would move the twin's last bits).
+    #[test]
+    fn a_twin_is_bit_for_bit_the_flight_without_the_faults() {
+        let (mut s, _) = Scenario::load("gto-nominal").unwrap();
+        s.duration_s = Some(10.0);
+        s.seed = 7;
+        assert!(s.sensors.accel_quantization_ug > 0.0, "the quantizer's carry is part of what is proven");
+        use icd::scenario::{FaultKind, SensorFault};
+        let kinds = [(FaultKind::Bias, 1.0), (FaultKind::Scale, 3000.0), (FaultKind::Drift, 0.2), (FaultKind::Noise, 80.0)];
+        let kinds = kinds.into_iter().chain([(FaultKind::Stuck, 0.0), (FaultKind::Spike, 5.0)]);
+        s.faults = kinds
+            .enumerate()
+            .map(|(k, (kind, m))| SensorFault { sensor: k as u32 % 5 + 2, kind, start_s: 1.0 + k as f64, magnitude: Some(m), end_s: None })
+            .collect();
+        let mut fault_free = s.clone();
+        fault_free.faults.clear();
+        let g = GroundCalibration::builtin();
+        let recorded = Recorded::of(&s);
+        let mut flown = Emulator::with_trajectory(&s, &g, Box::new(recorded.replay()));
+        let mut alone = Emulator::with_trajectory(&fault_free, &g, Box::new(recorded.replay()));
+        let mut both = Emulator::with_twin(&s, &g, Box::new(recorded.replay()));
+        let mut differ = [0; icd::ACCELS];
+        while let Some((f, twin)) = both.step_with_twin() {
+            let twin = twin.expect("an emulator with a twin gives its twin's every sample");
+            assert_eq!(Some(f), flown.step(), "the flight, sample {}", f.0.seq);
+            assert_eq!(Some(twin), alone.step(), "the twin, sample {}", f.0.seq);
+            for i in 0..icd::ACCELS {
+                differ[i] += (f.0.accel_mps2[i] != twin.0.accel_mps2[i]) as u32;
+            }
+        }
+        assert_eq!(alone.step(), None);
+        // Every faulty sensor's output and none other differs: the faults were flown.
+        assert_eq!(differ[0], 0);
+        assert!(differ[1..].iter().all(|&n| n > 0), "{differ:?}");
+        assert!(Emulator::new(&s, &g).step_with_twin().is_some_and(|(_, twin)| twin.is_none()));
     }
 
     #[test]
