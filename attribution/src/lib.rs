@@ -30,11 +30,13 @@ impl ResidualWindow {
         ResidualWindow { frames: VecDeque::with_capacity(capacity), sum: [0.0; ACCELS], capacity }
     }
 
+    #[inline]
     pub fn push(&mut self, r: &[f64; ACCELS]) {
         let _ = self.push_evicting(r);
     }
 
     /// Pushes a frame; returns the one it pushed out of a full window.
+    #[inline]
     pub fn push_evicting(&mut self, r: &[f64; ACCELS]) -> Option<[f64; ACCELS]> {
         let old = (self.frames.len() == self.capacity).then(|| self.frames.pop_front().expect("full window"));
         if let Some(old) = &old {
@@ -49,6 +51,7 @@ impl ResidualWindow {
         old
     }
 
+    #[inline]
     pub fn is_full(&self) -> bool {
         self.frames.len() == self.capacity
     }
@@ -71,6 +74,7 @@ impl ResidualWindow {
         self.frames.is_empty()
     }
 
+    #[inline]
     pub fn mean(&self) -> [f64; ACCELS] {
         let n = self.frames.len().max(1) as f64;
         self.sum.map(|s| s / n)

@@ -107,6 +107,7 @@ impl Corrections {
     }
 }
 
+#[derive(Clone)]
 struct SensorTrack {
     lms: Nlms,
     fit: WindowFit,
@@ -115,6 +116,7 @@ struct SensorTrack {
     last_input: f64,
 }
 
+#[derive(Clone)]
 pub struct Calibrator {
     cfg: CalibratorConfig,
     h: SMatrix<f64, ACCELS, 3>,

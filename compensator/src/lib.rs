@@ -89,6 +89,7 @@ impl CoeffSet {
     }
 }
 
+#[derive(Clone)]
 pub struct Compensator {
     ground: GroundCalibration,
     current: CoeffSet,

@@ -70,6 +70,7 @@ impl WeigherConfig {
     }
 }
 
+#[derive(Clone)]
 pub struct Weigher {
     cfg: WeigherConfig,
     h: SMatrix<f64, ACCELS, 3>,

@@ -69,6 +69,7 @@ pub struct Weighing {
     pub out: SensorMask,
 }
 
+#[derive(Clone)]
 pub struct Weigh {
     cfg: WeighingConfig,
     selection: [f64; 3],

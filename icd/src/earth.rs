@@ -14,6 +14,7 @@ pub const J2: f64 = 1.082_626_68e-3;
 pub const OMEGA_E_RADPS: f64 = 7.292_115e-5;
 
 /// Gravitational acceleration with the J2 term, in ECI (z along Earth's axis).
+#[inline]
 pub fn gravity_j2(r: &Vector3<f64>) -> Vector3<f64> {
     let r2 = r.norm_squared();
     let rn = r2.sqrt();

@@ -128,6 +128,7 @@ impl SeqGuard {
     /// Checks a frame and raises what the graph's promise broken means: `frame_gap` (the
     /// frame is still used) or `bad_frame` for a repeat or a seq outside any flight.
     /// Returns whether to use the frame.
+    #[inline]
     pub fn admit(&mut self, seq: u64, t_ns: u64, stage: Stage, events: &mut Vec<EventFrame>) -> bool {
         match self.check(seq) {
             SeqVerdict::Repeat => {
@@ -146,6 +147,7 @@ impl SeqGuard {
         }
     }
 
+    #[inline]
     pub fn check(&mut self, seq: u64) -> SeqVerdict {
         if seq >= MAX_FLIGHT_FRAMES {
             return SeqVerdict::OutsideAnyFlight;
@@ -191,6 +193,7 @@ impl FrameGuard {
         self
     }
 
+    #[inline]
     fn interval_ok(&self, dt_ns: u64) -> bool {
         match self.nominal_dt_ns {
             Some(n) => dt_ns.abs_diff(n) <= n / 2,
@@ -200,6 +203,7 @@ impl FrameGuard {
 
     /// Admits a frame: `None` when it is not to be used at all (a repeat, a seq outside
     /// any flight), else the interval and gyro increments to use.
+    #[inline]
     pub fn admit(
         &mut self,
         seq: u64,
@@ -242,6 +246,7 @@ impl FrameGuard {
 }
 
 /// Whether an accelerometer output or a specific-force component is one a sensor can give.
+#[inline]
 pub fn plausible_accel_mps2(x: f64) -> bool {
     x.is_finite() && x.abs() <= ACCEL_RANGE_MPS2
 }
@@ -249,9 +254,32 @@ pub fn plausible_accel_mps2(x: f64) -> bool {
 /// Outputs beyond this are outside any accelerometer's range (50 g): not a measurement.
 pub const ACCEL_RANGE_MPS2: f64 = 50.0 * crate::G0_MPS2;
 
+/// Whether every number of `x` is finite. Folded without stopping at the first bad one, on
+/// an array of known length, it compiles to a few vector instructions: a chain of iterators
+/// stopping early cost a twentieth of a campaign's time on the truth frames alone. Combine
+/// with `&`, not `&&`, to keep the whole without branches.
+#[inline]
+pub fn all_finite<const N: usize>(x: &[f64; N]) -> bool {
+    x.iter().fold(true, |ok, x| ok & x.is_finite())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// One NaN or infinity anywhere makes the whole not finite.
+    #[test]
+    fn a_single_non_finite_number_anywhere_is_found() {
+        let b = [4.0, -1e308, 0.0, -0.0, f64::MIN_POSITIVE, 5.0, f64::MAX];
+        assert!(all_finite(&b) && all_finite(&[]));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            for k in 0..b.len() {
+                let mut b = b;
+                b[k] = bad;
+                assert!(!all_finite(&b), "{bad} at {k}");
+            }
+        }
+    }
 
     /// An output is plausible up to the 50-g range, either sign, and finite (IC-6).
     #[test]

@@ -57,7 +57,9 @@ pub struct Counts {
     pub navigator: StageCounts,
 }
 
-/// The four stages after the emulator, fed one raw frame at a time.
+/// The four stages after the emulator, fed one raw frame at a time. A clone goes on from
+/// where its original is, as a second flight fed the same frames so far would.
+#[derive(Clone)]
 pub struct Pipeline {
     compensator: Compensator,
     weigher: Weigher,

@@ -22,6 +22,7 @@ use icd::run::Alignment;
 use icd::stage::Stage;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
+#[derive(Clone)]
 pub struct Navigator {
     r: Vector3<f64>,
     v: Vector3<f64>,

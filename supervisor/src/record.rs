@@ -6,6 +6,7 @@
 use crate::report::*;
 use icd::earth::orbit_elements;
 use icd::frames::{ALL_ACCELS, CoeffUpdate, EventFrame, EventKind, NavFrame, TruthFrame, monotonic_ns};
+use icd::guard::all_finite;
 use icd::run::{Pace, RunConfig};
 use icd::stage::Stage;
 use icd::{ACCELS, MG_MPS2};
@@ -19,7 +20,7 @@ use numbering::EventNumbering;
 
 /// Serializable whole (DESIGN §12): a supervisor keeps it in its state folder, and the
 /// one started again takes the flight up from it.
-#[derive(serde::Serialize, serde::Deserialize)]
+#[derive(Clone, serde::Serialize, serde::Deserialize)]
 pub struct FlightRecorder {
     #[serde(with = "crate::snapshot::as_json")]
     run: RunConfig,
@@ -70,7 +71,7 @@ pub struct FlightRecorder {
 }
 
 /// What the navigation outputs of one outage were like (realtime pace).
-#[derive(Debug, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 struct Outage {
     late: u64,
     latest_ns: u64,
@@ -155,6 +156,13 @@ impl FlightRecorder {
         }
     }
 
+    /// The recorder of a flight under `run` that has taken the very frames this one has so
+    /// far (a campaign's fault-free twin before the faults first show): this one's record,
+    /// reported as `run`'s.
+    pub fn continued_as(&self, run: &RunConfig) -> FlightRecorder {
+        FlightRecorder { run: run.clone(), ..self.clone() }
+    }
+
     /// No digest of the navigation outputs (`nav_digest` stays the digest of nothing): for
     /// flights whose reports only feed figures and are never written, such as a campaign's
     /// bulk flights (the digest is a tenth of a lockstep flight's time).
@@ -195,8 +203,9 @@ impl FlightRecorder {
 
     pub fn on_truth(&mut self, t: &TruthFrame) {
         self.truth_count += 1;
-        let numbers = t.r_eci_m.iter().chain(&t.v_eci_mps).chain(&t.q_body_to_eci).chain(&t.f_body_mps2);
-        if !numbers.chain(&t.c0_err_mps2).chain(&t.c1_err).chain(&t.c2_err_per_mps2).chain([&t.mass_kg]).all(|x| x.is_finite()) {
+        let motion = all_finite(&t.r_eci_m) & all_finite(&t.v_eci_mps) & all_finite(&t.q_body_to_eci) & all_finite(&t.f_body_mps2);
+        let sensors = all_finite(&t.c0_err_mps2) & all_finite(&t.c1_err) & all_finite(&t.c2_err_per_mps2);
+        if !(motion & sensors & t.mass_kg.is_finite()) {
             self.refuse_not_finite(Stage::SensorEmulator, "truth frame", t.seq, t.t_ns);
             return;
         }
@@ -245,7 +254,7 @@ impl FlightRecorder {
                 self.digest = fnv(self.digest, *x);
             }
         }
-        let finite = n.r_eci_m.iter().chain(&n.v_eci_mps).chain(&n.q_body_to_eci).chain(&n.weights).all(|x| x.is_finite());
+        let finite = all_finite(&n.r_eci_m) & all_finite(&n.v_eci_mps) & all_finite(&n.q_body_to_eci) & all_finite(&n.weights);
         if !finite {
             // The navigator never sends one (it refuses what would make its state so).
             self.refuse_not_finite(Stage::Navigator, "navigation output", n.seq, n.t_ns);

@@ -2,7 +2,7 @@
 //! ("without"), the proposed scheme ("with") and the proposed scheme's fault-free twin —
 //! in lockstep on one thread. The classical and proposed flights take the very same
 //! samples (the scheme is not the emulator's business), the twin the same noise without the
-//! faults (a fault's own noise has its own random stream); all three replay the truth the
+//! faults (a fault's own noise has its own random stream; one emulator gives both); all three replay the truth the
 //! campaign integrated once. Each flight is the one `supervisor compare` flies from the
 //! run's scenario, bit for bit (tested).
 
@@ -12,6 +12,7 @@ use crate::record::FlightRecorder;
 use crate::report::Report;
 use icd::calibration::GroundCalibration;
 use icd::frames::{CoeffUpdate, EstFrame, EventFrame, FdiMode, NavFrame, TruthFrame};
+use icd::log_schema::LogFrame;
 use icd::run::{Alignment, Pace, RunConfig};
 use icd::scenario::{FaultKind, Scenario, Scheme};
 use lockstep::{FlightSink, Pipeline};
@@ -152,6 +153,15 @@ impl FlightSink for Watch {
     }
 }
 
+/// The twin, as the proposed flight (the second) has flown so far, goes on under its own
+/// `run`: a third pipeline and watch.
+fn fork_the_twin(pipelines: &mut Vec<Pipeline>, watches: &mut Vec<Watch>, run: &RunConfig) {
+    pipelines.push(pipelines[1].clone());
+    let w = &watches[1];
+    let recorder = w.recorder.continued_as(run);
+    watches.push(Watch { recorder, ..*w });
+}
+
 /// The three flights of a run.
 pub struct Flown {
     pub without: Report,
@@ -177,16 +187,27 @@ pub fn fly(base: &Base, d: &Draw, family: &str, rerun: String, digest: bool) -> 
     // The first frame whose interval ends after the onset.
     let onset_seq = if onset_s.is_finite() { (onset_s / dt_s).floor() as u64 } else { u64::MAX };
     let runs: Vec<RunConfig> = scenarios.into_iter().map(|s| base.run_config(s)).collect();
-    let mut watches: Vec<Watch> = runs.iter().map(|r| Watch::new(r, base.injection_s, onset_seq, digest)).collect();
-    let mut pipelines: Vec<Pipeline> = runs.iter().map(Pipeline::new).collect();
-    let mut faulty = Emulator::with_trajectory(&runs[1].scenario, &base.ground, Box::new(base.truth.replay()));
-    let mut twin = Emulator::with_trajectory(&runs[2].scenario, &base.ground, Box::new(base.truth.replay()));
-    while let Some((raw, truth)) = faulty.step() {
-        let (raw_ff, truth_ff) = twin.step().expect("the twin flies as many samples");
-        for (k, (raw, truth)) in [(&raw, &truth), (&raw, &truth), (&raw_ff, &truth_ff)].into_iter().enumerate() {
+    let mut watches: Vec<Watch> = runs[..2].iter().map(|r| Watch::new(r, base.injection_s, onset_seq, digest)).collect();
+    let mut pipelines: Vec<Pipeline> = runs[..2].iter().map(Pipeline::new).collect();
+    // One emulator gives the faulty samples and the twin's: the noise, most of a sample's
+    // cost, is drawn once for both.
+    let mut emulator = Emulator::with_twin(&runs[1].scenario, &base.ground, Box::new(base.truth.replay()));
+    while let Some(((raw, truth), twin)) = emulator.step_with_twin() {
+        let (raw_ff, truth_ff) = twin.expect("an emulator with a twin gives the twin's every sample");
+        // Until the faults first show, the twin is the proposed flight itself (the same
+        // scheme fed the same bits); from the first sample that differs, it flies on from
+        // the proposed flight's state as its own.
+        if pipelines.len() == 2 && (raw.bytes() != raw_ff.bytes() || truth.bytes() != truth_ff.bytes()) {
+            fork_the_twin(&mut pipelines, &mut watches, &runs[2]);
+        }
+        for (k, (raw, truth)) in [(&raw, &truth), (&raw, &truth), (&raw_ff, &truth_ff)].into_iter().enumerate().take(pipelines.len()) {
             watches[k].on_truth(truth);
             pipelines[k].step(raw, &mut watches[k]);
         }
+    }
+    if pipelines.len() == 2 {
+        // No fault ever showed: the twin flew as the proposed flight throughout.
+        fork_the_twin(&mut pipelines, &mut watches, &runs[2]);
     }
     for (p, w) in pipelines.iter_mut().zip(watches.iter_mut()) {
         p.finish(w);
@@ -257,3 +278,7 @@ pub fn fly(base: &Base, d: &Draw, family: &str, rerun: String, digest: bool) -> 
     };
     Flown { without, with, fault_free, record }
 }
+
+#[cfg(test)]
+#[path = "fly_tests.rs"]
+mod tests;

@@ -34,7 +34,7 @@ pub struct Admitted {
     pub raised_before: bool,
 }
 
-#[derive(Debug, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct EventNumbering {
     /// Per stage code, the number expected next.
     next: BTreeMap<u32, u32>,
