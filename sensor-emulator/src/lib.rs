@@ -111,16 +111,14 @@ impl Emulator {
     /// An emulator whose truth is `truth` (a [`Recorded`] replay of the same profile and
     /// rate gives the very samples [`Emulator::new`] would).
     pub fn with_trajectory(scenario: &Scenario, ground: &GroundCalibration, truth: Box<dyn Trajectory>) -> Emulator {
-        let samples = Samples::Model { truth, imu: Imu::new(scenario, ground) };
-        Emulator { samples, seq: 0, frames: scenario.frame_count(), dt_ns: scenario.dt_ns() }
+        Emulator::of_samples(scenario, Samples::Model { truth, imu: Imu::new(scenario, ground) })
     }
 
     /// An emulator that also gives, with every sample, the fault-free twin's: the samples
     /// an emulator of `scenario` without its faults would give, bit for bit, from the same
     /// noise drawn once ([`Emulator::step_with_twin`]).
     pub fn with_twin(scenario: &Scenario, ground: &GroundCalibration, truth: Box<dyn Trajectory>) -> Emulator {
-        let samples = Samples::Model { truth, imu: Imu::with_twin(scenario, ground) };
-        Emulator { samples, seq: 0, frames: scenario.frame_count(), dt_ns: scenario.dt_ns() }
+        Emulator::of_samples(scenario, Samples::Model { truth, imu: Imu::with_twin(scenario, ground) })
     }
 
     /// The samples of `scenario`'s source: the emulator's, or the log the flight plan
@@ -141,7 +139,11 @@ impl Emulator {
         let alignment = given_or_pad(scenario, pad.as_ref());
         // Without truth there is no injection orbit to judge against.
         let injection_s = pad.injection_s().filter(|_| truth);
-        let samples = Samples::Log { log, alignment, injection_s, truth };
+        Emulator::of_samples(scenario, Samples::Log { log, alignment, injection_s, truth })
+    }
+
+    /// An emulator of `scenario`'s flight, from its first sample, taking them from `samples`.
+    fn of_samples(scenario: &Scenario, samples: Samples) -> Emulator {
         Emulator { samples, seq: 0, frames: scenario.frame_count(), dt_ns: scenario.dt_ns() }
     }
 

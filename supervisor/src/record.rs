@@ -82,7 +82,7 @@ struct Outage {
 /// Navigation outputs between two readings of the flow's clock.
 const NAV_CLOCK_EVERY: u64 = 64;
 
-const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+pub(crate) const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
 const FNV_PRIME: u64 = 0x0000_0100_0000_01b3;
 
 fn fnv(mut h: u64, x: f64) -> u64 {

@@ -4,10 +4,11 @@ use super::*;
 use crate::campaign::{Campaign, draw};
 
 /// A flight of `scenario` alone, in lockstep, from the campaign's truth: its report and
-/// the parity tests and alarms its watch counted.
-fn fly_alone(base: &Base, scenario: Scenario, onset_seq: u64) -> (Report, u64, u64) {
+/// the parity tests and alarms its watch counted over the whole flight (no onset: what is
+/// counted from one is the faulty flights' figure, not the twin's).
+fn fly_alone(base: &Base, scenario: Scenario) -> (Report, u64, u64) {
     let run = base.run_config(scenario);
-    let mut watch = Watch::new(&run, base.injection_s, onset_seq, true);
+    let mut watch = Watch::new(&run, base.injection_s, u64::MAX, true);
     let mut pipeline = Pipeline::new(&run);
     let mut emulator = Emulator::with_trajectory(&run.scenario, &base.ground, Box::new(base.truth.replay()));
     while let Some((raw, truth)) = emulator.step() {
@@ -49,12 +50,9 @@ fn a_forked_twin_is_the_fault_free_flight_flown_alone() {
         seen.push(d.family);
         let flown = campaign.fly(r, true);
         let fault_free = campaign.base.scenario_of(&d, Scheme::PROPOSED, false);
-        let onset_s = d.faults.iter().map(|f| f.start_s).fold(f64::INFINITY, f64::min);
-        let dt_s = fault_free.dt_ns() as f64 * 1e-9;
-        let onset_seq = if onset_s.is_finite() { (onset_s / dt_s).floor() as u64 } else { u64::MAX };
-        let (alone, tests, alarms) = fly_alone(&campaign.base, fault_free, onset_seq);
+        let (alone, tests, alarms) = fly_alone(&campaign.base, fault_free);
         assert_eq!(flown_part(&flown.fault_free), flown_part(&alone), "run {r}'s twin");
-        assert_ne!(alone.nav_digest, format!("{:016x}", 0xcbf2_9ce4_8422_2325u64), "the digests were compared, not two of nothing");
+        assert_ne!(alone.nav_digest, format!("{:016x}", crate::record::FNV_OFFSET), "the digests were compared, not two of nothing");
         assert_eq!((flown.record.tests, flown.record.false_alarms), (tests, alarms), "run {r}'s tests and alarms");
         assert_eq!(flown.record.fault_free_apogee_km.to_bits(), apogee_km(&alone).to_bits());
     }
