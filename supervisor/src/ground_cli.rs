@@ -7,28 +7,57 @@ use supervisor::compare::{self, Comparison};
 /// Flies a scenario under both schemes. A flight that ends early is reported in
 /// `<out>/report-<scenario>-<side>.json` before the command gives up (exit 1).
 pub(crate) fn compare(s: &Scenario, dir: Option<&std::path::Path>, c: &Common, out: &std::path::Path) -> Result<Comparison, ExitCode> {
-    if s.source.kind == icd::source::SourceKind::Udp {
-        eprintln!("error: {}: source.kind = \"udp\": compare flies the scenario twice, and live packets come once", s.name);
-        return Err(ExitCode::from(2));
-    }
-    let (without, with) = compare::pair(s);
-    let mut reports = Vec::new();
-    for (side, scn) in [("without", without), ("with", with)] {
-        let plan = FlightPlan::new(scn, dir, c.pace()).map_err(|e| bad_input(&e))?;
-        let (report, error) = fly(&plan, c.transport, out.join("logs").join(format!("{}-{side}", s.name)), c.quiet, None, None);
-        if let Some(e) = error {
-            eprintln!("error: {e}");
-            let path = out.join(format!("report-{}-{side}.json", s.name));
-            if write_json(&path, &serde_json::to_value(&report).unwrap_or_default()).is_ok() {
-                eprintln!("  what flew: {}", path.display());
-            }
-            return Err(ExitCode::from(1));
+    let mut pairs = compare_each(&[(s.clone(), dir.map(|d| d.to_path_buf()))], c, out)?;
+    Ok(pairs.pop().expect("one pair"))
+}
+
+/// Flies each scenario under both schemes, the comparisons in the scenarios' order. In
+/// lockstep a flight is one thread that shares nothing, so the flights go a core each at a
+/// time (`supervisor paper`'s twelve in half the wall time); through the graph or the
+/// in-process pipeline a flight spreads over every core itself, so they go one after the
+/// other, and the first that ends early ends the command.
+pub(crate) fn compare_each(
+    scenarios: &[(Scenario, Option<PathBuf>)],
+    c: &Common,
+    out: &std::path::Path,
+) -> Result<Vec<Comparison>, ExitCode> {
+    let mut flights: Vec<(String, &'static str, FlightPlan)> = Vec::new();
+    for (s, dir) in scenarios {
+        if s.source.kind == icd::source::SourceKind::Udp {
+            eprintln!("error: {}: source.kind = \"udp\": compare flies the scenario twice, and live packets come once", s.name);
+            return Err(ExitCode::from(2));
         }
-        reports.push(report);
+        let (without, with) = compare::pair(s);
+        for (side, scn) in [("without", without), ("with", with)] {
+            flights.push((s.name.clone(), side, FlightPlan::new(scn, dir.as_deref(), c.pace()).map_err(|e| bad_input(&e))?));
+        }
     }
-    let with = reports.pop().expect("two flights");
-    let without = reports.pop().expect("two flights");
-    Ok(Comparison { without, with })
+    let fly_one = |(name, side, plan): &(String, &'static str, FlightPlan)| {
+        let (report, error) = fly(plan, c.transport, out.join("logs").join(format!("{name}-{side}")), c.quiet, None, None);
+        match error {
+            None => Ok(report),
+            Some(e) => {
+                eprintln!("error: {e}");
+                let path = out.join(format!("report-{name}-{side}.json"));
+                if write_json(&path, &serde_json::to_value(&report).unwrap_or_default()).is_ok() {
+                    eprintln!("  what flew: {}", path.display());
+                }
+                Err(ExitCode::from(1))
+            }
+        }
+    };
+    let reports: Vec<Report> = if matches!(c.transport, TransportArg::Lockstep) {
+        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+        supervisor::parallel::map_on_threads(&flights, cores, || false, fly_one).into_iter().collect::<Result<_, _>>()?
+    } else {
+        flights.iter().map(fly_one).collect::<Result<_, _>>()?
+    };
+    let mut reports = reports.into_iter();
+    let mut pairs = Vec::new();
+    while let (Some(without), Some(with)) = (reports.next(), reports.next()) {
+        pairs.push(Comparison { without, with });
+    }
+    Ok(pairs)
 }
 
 /// Coefficient plots of a calibrated flight: a line per file written, or why none was.

@@ -436,15 +436,18 @@ fn main() -> ExitCode {
             let mut md = String::from(
                 "# hexad against the paper\n\nEach case flown twice, without in-flight calibration (classical scheme) and with it (proposed scheme), same seed. Our trajectories are not the paper's: compare the shape — how much in-flight calibration reduces the error.\n\n",
             );
+            let mut scenarios = Vec::new();
             for case in CASES {
-                let (s, dir) = match load(case.scenario, common.seed) {
-                    Ok(x) => x,
+                match load(case.scenario, common.seed) {
+                    Ok(x) => scenarios.push(x),
                     Err(e) => return bad_input(&e),
-                };
-                let cmp = match compare(&s, dir.as_deref(), &common, &out) {
-                    Ok(c) => c,
-                    Err(code) => return code,
-                };
+                }
+            }
+            let comparisons = match compare_each(&scenarios, &common, &out) {
+                Ok(c) => c,
+                Err(code) => return code,
+            };
+            for (case, cmp) in CASES.iter().zip(comparisons) {
                 let table = cmp.table(case.paper.as_ref());
                 println!("{} — {} ({})", case.id, case.what, case.scenario);
                 print!("{table}");

@@ -27,11 +27,14 @@ fn python_with_mcap() -> PathBuf {
     python
 }
 
-/// 50 s of the GTO ascent at 400 Hz with a 3-mg bias on sensor 2 from 20 s: a detection,
-/// an ambiguity, an isolation, four coefficient updates and a reinstatement on their
-/// streams, 20 000 frames on each sample stream.
-const FAULTED: &str = "name = \"logged\"\nprofile = \"gto\"\nduration_s = 50.0\n\
-    [[fault]]\nsensor = 2\nkind = \"bias\"\nstart_s = 20.0\nmagnitude = 3.0\n";
+/// 24 s of the GTO ascent at 400 Hz with a 3-mg bias on sensor 2 from 8 s: a detection,
+/// an isolation, nine coefficient updates and a reinstatement on their streams, [`FRAMES`]
+/// on each sample stream. (Short: the independent reader decodes every message in Python,
+/// about 40 µs each here.)
+const FAULTED: &str = "name = \"logged\"\nprofile = \"gto\"\nduration_s = 24.0\n\
+    [[fault]]\nsensor = 2\nkind = \"bias\"\nstart_s = 8.0\nmagnitude = 3.0\n";
+/// Frames on each sample stream of [`FAULTED`]: 24 s at 400 Hz.
+const FRAMES: u64 = 9_600;
 
 #[test]
 fn an_independent_reader_decodes_every_channel_of_a_recorded_flight_as_it_flew() {
@@ -49,7 +52,7 @@ fn an_independent_reader_decodes_every_channel_of_a_recorded_flight_as_it_flew()
     assert!(read.status.success(), "{}", String::from_utf8_lossy(&read.stderr));
     let seen: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
     let topics = &seen["topics"];
-    let frames = 20_000u64;
+    let frames = FRAMES;
     // Every stream has its channel, schema and encoding; every message re-encodes from its
     // decoded fields to the very bytes written (the ros2msg text describes the frame).
     for stream in icd::log_schema::STREAMS {
@@ -66,7 +69,7 @@ fn an_independent_reader_decodes_every_channel_of_a_recorded_flight_as_it_flew()
         assert_eq!(t["count"], frames, "/hexad/{stream}");
         assert_eq!(t["in_order"], true, "/hexad/{stream}");
         assert_eq!((t["first_seq"].as_u64(), t["last_seq"].as_u64()), (Some(0), Some(frames - 1)), "/hexad/{stream}");
-        assert_eq!((t["first_ns"].as_u64(), t["last_ns"].as_u64()), (Some(2_500_000), Some(50_000_000_000)), "/hexad/{stream}");
+        assert_eq!((t["first_ns"].as_u64(), t["last_ns"].as_u64()), (Some(2_500_000), Some(24_000_000_000)), "/hexad/{stream}");
     }
     // The values: the navigation outputs the supervisor digested live, digested again
     // from the decoded messages.
@@ -107,7 +110,7 @@ fn an_independent_reader_decodes_every_channel_of_a_recorded_flight_as_it_flew()
     assert_eq!(info.status.code(), Some(0));
     let text = String::from_utf8_lossy(&info.stdout);
     assert!(text.contains("complete") && !text.contains("NOT finished"), "{text}");
-    assert!(text.lines().any(|l| l.contains("/hexad/nav") && l.contains(" 20000 ") && l.contains("0 (0 samples missing)")), "{text}");
+    assert!(text.lines().any(|l| l.contains("/hexad/nav") && l.contains(" 9600 ") && l.contains("0 (0 samples missing)")), "{text}");
 }
 
 #[test]
@@ -165,7 +168,7 @@ fn a_replay_from_each_stream_gives_the_recorded_flight_bit_for_bit() {
         assert_eq!(code, Some(0), "{args:?}: {err}");
         assert_eq!(report["first_difference"], serde_json::Value::Null, "{args:?}");
         assert_eq!(report["nav_digest"], flown["nav_digest"], "{args:?}");
-        assert_eq!(report["frames"]["navigated"], 20_000, "{args:?}");
+        assert_eq!(report["frames"]["navigated"], FRAMES, "{args:?}");
         assert_eq!(report["replay_of"], log.to_str().unwrap());
         // The same flight in the report's terms: the detections, the corrections decided.
         assert_eq!(report["coefficient_updates"], flown["coefficient_updates"], "{args:?}");
@@ -173,13 +176,13 @@ fn a_replay_from_each_stream_gives_the_recorded_flight_bit_for_bit() {
     // The replay's own log: the recorded streams and the replayed ones, to overlay.
     let info = flight_log::FlightLog::open(&tmp.path().join("replay0/replay.mcap")).unwrap().info();
     for topic in ["/hexad/nav", "/replay/nav", "/replay/comp", "/replay/est"] {
-        assert_eq!(info.channels.iter().find(|c| c.topic == topic).map(|c| c.messages), Some(20_000), "{topic}");
+        assert_eq!(info.channels.iter().find(|c| c.topic == topic).map(|c| c.messages), Some(FRAMES), "{topic}");
     }
 }
 
 #[test]
 fn a_replay_names_the_first_stream_and_seq_that_differ() {
-    // The log rewritten with one raw sample changed (sensor 1 at seq 15 000, by 1 mg): the
+    // The log rewritten with one raw sample changed (sensor 1 at seq 6 000, 15 s into the flight, by 1 mg): the
     // compensated frame of that seq is the first output the replay cannot repeat.
     let tmp = TempDir::new("replaydiff");
     let log = record_faulted(&tmp);
@@ -192,7 +195,7 @@ fn a_replay_names_the_first_stream_and_seq_that_differ() {
         w.attach(name, "application/json", &read.attachment(name).unwrap()).unwrap();
     }
     for mut raw in s.raw.iter().copied() {
-        if raw.seq == 15_000 {
+        if raw.seq == 6_000 {
             raw.accel_mps2[0] += icd::MG_MPS2;
         }
         w.write(&raw).unwrap();
@@ -207,10 +210,10 @@ fn a_replay_names_the_first_stream_and_seq_that_differ() {
     assert_eq!(code, Some(1), "{err}");
     assert_eq!(
         (report["first_difference"]["stream"].as_str(), report["first_difference"]["seq"].as_u64()),
-        (Some("comp"), Some(15_000)),
+        (Some("comp"), Some(6_000)),
         "{report}"
     );
-    assert!(err.contains("/hexad/comp at seq 15000"), "{err}");
+    assert!(err.contains("/hexad/comp at seq 6000"), "{err}");
     // From the weigher on, the recorded comp frames are the flight's: identical again.
     let (code, report, err) = replay(&tmp, &planted, &["--from", "comp"], "replay2");
     assert_eq!(code, Some(0), "{err}");

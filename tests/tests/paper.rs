@@ -1,5 +1,8 @@
 //! `supervisor paper` (SU-7): every case of DESIGN §5 flown under both schemes, beside the
-//! paper's numbers, as a user runs it.
+//! paper's numbers, as a user runs it — in lockstep, its twelve flights a core each at a
+//! time (9 s here against 19 s through the graph, 2026-12-25). The figures are the
+//! graph's: lockstep, the in-process pipeline and the graph fly bit for bit alike
+//! (`graph.rs`), and `supervisor run` and `compare` fly the graph in `cli.rs`.
 
 mod common;
 
@@ -21,7 +24,10 @@ use tests::Contract;
 fn paper_flies_every_case_beside_the_papers_numbers() {
     let tmp = TempDir::new("paper");
     let out_dir = tmp.path().join("out");
-    let out = supervisor_cmd(tmp.path()).args(["paper", "--quiet", "--out", out_dir.to_str().unwrap()]).output().unwrap();
+    let out = supervisor_cmd(tmp.path())
+        .args(["paper", "--quiet", "--transport", "lockstep", "--out", out_dir.to_str().unwrap()])
+        .output()
+        .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
     let md = std::fs::read_to_string(out_dir.join("paper.md")).expect("paper.md");

@@ -42,21 +42,30 @@ def schema_fields(text):
     return out
 
 
-def reencode(fields, msg):
-    """The message's fields packed as XCDR1 little-endian (alignment from the data's start)."""
-    buf = bytearray()
-    for name, ty, n in fields:
-        fmt = PACK[ty]
-        size = struct.calcsize(fmt)
-        buf += b"\0" * (-len(buf) % size)
+def packer(fields):
+    """One struct for a schema's fields packed as XCDR1 little-endian (alignment from the
+    data's start, the padding zero), and which fields are arrays."""
+    fmt, offset = "<", 0
+    for _, ty, n in fields:
+        size = struct.calcsize(PACK[ty])
+        pad = -offset % size
+        fmt += "%dx" % pad if pad else ""
+        fmt += PACK[ty] if n is None else "%d%s" % (n, PACK[ty])
+        offset += pad + size * (1 if n is None else n)
+    return struct.Struct(fmt), [(name, n is not None) for name, _, n in fields]
+
+
+def reencode(packing, msg):
+    """The decoded message's fields packed again by its schema's struct."""
+    st, names = packing
+    values = []
+    for name, is_array in names:
         value = getattr(msg, name)
-        if n is None:
-            buf += struct.pack("<" + fmt, value)
+        if is_array:
+            values.extend(value)
         else:
-            if isinstance(value, (bytes, bytearray)):
-                value = list(value)
-            buf += struct.pack("<%d%s" % (n, fmt), *value)
-    return bytes(buf)
+            values.append(value)
+    return st.pack(*values)
 
 
 def fnv(h, data):
@@ -81,7 +90,7 @@ def main():
                  "first_ns": None, "last_ns": None, "schema": schema.name, "encoding": channel.message_encoding},
             )
             if schema.id not in fields_of:
-                fields_of[schema.id] = schema_fields(schema.data.decode())
+                fields_of[schema.id] = packer(schema_fields(schema.data.decode()))
             if t["last_seq"] is not None and message.sequence <= t["last_seq"]:
                 t["in_order"] = False
             t["count"] += 1
