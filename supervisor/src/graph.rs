@@ -278,8 +278,9 @@ struct Flight<'a> {
     process_faults: Vec<icd::scenario::ProcessFault>,
     /// Stages in a slow episode (realtime pace), reported once each.
     slow: BTreeSet<Stage>,
-    /// No slow-stage verdicts before (a restart's catch-up).
-    slow_quiet_until: Instant,
+    /// After a restart or a take-over: no slow-stage verdict until the emitter is on time
+    /// again over a whole window (`Health::emitter_on_time`), nor past this instant.
+    catch_up_until: Option<Instant>,
     /// At Go: the time, each child's CPU seconds (by pid) and the supervisor thread's.
     cpu_at_go: (Instant, BTreeMap<u32, f64>, f64),
     started: Instant,

@@ -47,6 +47,12 @@ pub const SLOW_WINDOW: Duration = Duration::from_millis(200);
 pub const SLOW_OLD_SHARE: f64 = 0.3;
 /// Share of its samples the emitter may emit late before it is slow (realtime pace).
 pub const SLOW_MISS_SHARE: f64 = 0.25;
+/// The longest a catch-up after a restart or a take-over is waited out before slow-stage
+/// verdicts resume (see [`Health::emitter_on_time`]): a stage slow from the restart on is
+/// named at most this and a window late. Seen here: the emulator held up 0.55 s by a dead
+/// supervisor at 400 Hz was late for some 0.3 s after the take-over (a 200-ms quiet was
+/// too short for it once in a lone clone's suite).
+pub const CATCH_UP_MAX: Duration = Duration::from_secs(2);
 
 /// A stage's figures over one window of [`SLOW_WINDOW`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,6 +61,8 @@ pub struct Window {
     pub old_input_share: Option<f64>,
     /// Share of the frames it finished that missed their deadline.
     pub miss_share: f64,
+    /// Frames it finished.
+    pub frames_done: u64,
 }
 
 /// Why a stage is taken for slow.
@@ -104,6 +112,7 @@ impl Health {
                 let window = Window {
                     old_input_share: (aged > 0).then(|| hb.input_frames_old.saturating_sub(from.input_frames_old) as f64 / aged as f64),
                     miss_share: if done == 0 { 0.0 } else { hb.deadline_misses.saturating_sub(from.deadline_misses) as f64 / done as f64 },
+                    frames_done: done,
                 };
                 self.windows.insert(*stage, window);
             }
@@ -120,6 +129,15 @@ impl Health {
     pub fn restart_windows(&mut self) {
         self.window_from.clear();
         self.windows.clear();
+    }
+
+    /// Whether the emitter sent samples over its last whole window, no more of them late
+    /// than a stage that is not slow may: after a restart or a take-over, the samples held
+    /// up meanwhile are out (until then every stage is late because it was held, not
+    /// because it is slow). False with no whole window yet, and for an emitter that sent
+    /// nothing (still held).
+    pub fn emitter_on_time(&self) -> bool {
+        self.window(Stage::SensorEmulator).is_some_and(|w| w.frames_done > 0 && w.miss_share <= SLOW_MISS_SHARE)
     }
 
     /// Realtime pace: the stages of `among` that were slow over their last window, and

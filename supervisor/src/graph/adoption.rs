@@ -308,10 +308,10 @@ impl<'a> Flight<'a> {
         );
         // The emulator was held up while no supervisor drained it: its overdue samples go
         // out now, late. As after a stage's restart, that catch-up is not slowness, so the
-        // slow-stage windows open a window after the adoption — not after the assembly,
-        // whose quiet the adoption itself may use up (it did, at 180 ms of a 200-ms quiet,
-        // and the emulator was named slow).
-        self.slow_quiet_until = Instant::now() + crate::health::SLOW_WINDOW;
+        // slow-stage verdicts wait from the adoption — not from the assembly, whose quiet
+        // the adoption itself may use up (it did, at 180 ms of a 200-ms quiet) — until the
+        // emulator is on time again (a fixed 200 ms was once too short: late for 0.3 s).
+        self.start_catch_up();
         self.write_flight_file();
         self.save_state(true);
         let status = self.status_line("flying (adopted)");

@@ -81,7 +81,7 @@ impl<'a> Flight<'a> {
             process_faults,
             slow: BTreeSet::new(),
             // A take-over's catch-up is quieted once the stages are adopted (`adoption`).
-            slow_quiet_until: Instant::now(),
+            catch_up_until: None,
             cpu_at_go: (Instant::now(), BTreeMap::new(), 0.0),
             started,
             service: crate::service::ServiceManager::from_env(),

@@ -83,9 +83,14 @@ impl Flight<'_> {
         if self.plan.run.pace != Pace::Realtime {
             return;
         }
-        if Instant::now() < self.slow_quiet_until {
-            // Catching up after a restart (replayed, old frames) is not slowness.
-            self.health.restart_windows();
+        if let Some(until) = self.catch_up_until {
+            // Catching up after a restart or a take-over (replayed, old, late frames) is not
+            // slowness: the windows run, but judge nothing until the emitter is on time.
+            if self.health.close_windows() && (self.health.emitter_on_time() || Instant::now() >= until) {
+                self.catch_up_until = None;
+                // The first verdict from a whole window after the catch-up.
+                self.health.restart_windows();
+            }
             return;
         }
         // The verdicts change only when the windows do (every 200 ms, not every frame).
@@ -120,6 +125,13 @@ impl Flight<'_> {
             });
             self.recorder.on_slow_stage(SlowReport { process: stage.name().into(), sign: sign.to_string(), detection_ms, seq });
         }
+    }
+
+    /// The stages were held up (a restart, a take-over): what they send next is late until
+    /// the backlog is out, and no stage is slow for it (see [`Self::note_slowness`]).
+    pub(super) fn start_catch_up(&mut self) {
+        self.catch_up_until = Some(Instant::now() + crate::health::CATCH_UP_MAX);
+        self.health.restart_windows();
     }
 
     /// A stage silent past the hang timeout is killed (SIGKILL works on a stopped process
@@ -218,7 +230,7 @@ impl Flight<'_> {
         }
         let last_done = self.health.heartbeat(stage).map_or(0, |h| h.frames_done);
         if mode == Some(Degraded::CalibrationOff) {
-            self.slow_quiet_until = Instant::now() + crate::health::SLOW_WINDOW;
+            self.start_catch_up();
             self.live.retain(|s| *s != Stage::Calibrator);
             self.control.send(&[ControlFrame::command(ControlKind::CalibrationOff, Some(Stage::Compensator), 0)])?;
             for &p in &held {
@@ -288,7 +300,7 @@ impl Flight<'_> {
             self.send_operator_commands()?;
         }
         let took = noticed.elapsed();
-        self.slow_quiet_until = Instant::now() + crate::health::SLOW_WINDOW;
+        self.start_catch_up();
         let detail = format!(
             "{cause}; last heartbeat {silent_ms:.0} ms before it was noticed; restarted in {:.0} ms (back-off {:.0} ms){}, resumed at frame {from_seq}; replayed: {}",
             took.as_secs_f64() * 1e3,

@@ -244,14 +244,14 @@ fn windows_close_after_the_slow_window_and_only_on_a_new_beat() {
     h.on(&beat_at(c, 200, 80, 12, 0), t0);
     h.on(&beat_at(w, 200, 0, 0, 0), t0);
     assert!(h.close_windows());
-    assert_eq!(h.window(c), Some(Window { old_input_share: Some(12.0 / 80.0), miss_share: 0.0 }));
-    assert_eq!(h.window(w), Some(Window { old_input_share: None, miss_share: 0.0 }), "no input: no share");
+    assert_eq!(h.window(c), Some(Window { old_input_share: Some(12.0 / 80.0), miss_share: 0.0, frames_done: 80 }));
+    assert_eq!(h.window(w), Some(Window { old_input_share: None, miss_share: 0.0, frames_done: 80 }), "no input: no share");
     // Only the compensator beats again: the weigher's window stays the one it had.
     h.on(&beat_at(w, 200, 40, 40, 0), t0);
     h.on(&beat_at(c, 400, 160, 12, 0), t0);
     assert!(h.close_windows());
-    assert_eq!(h.window(c), Some(Window { old_input_share: Some(0.0), miss_share: 0.0 }));
-    assert_eq!(h.window(w), Some(Window { old_input_share: None, miss_share: 0.0 }), "no new beat: the window it had");
+    assert_eq!(h.window(c), Some(Window { old_input_share: Some(0.0), miss_share: 0.0, frames_done: 80 }));
+    assert_eq!(h.window(w), Some(Window { old_input_share: None, miss_share: 0.0, frames_done: 80 }), "no new beat: the window it had");
 }
 
 /// SLOW_MISS_SHARE and SLOW_OLD_SHARE are what a stage may do, not yet slowness: the
@@ -328,4 +328,32 @@ fn a_stage_is_judged_by_the_old_share_it_adds_to_its_producers() {
 fn a_slow_sign_says_its_share_and_what_it_means() {
     assert_eq!(SlowSign::OldInputs { share: 0.75 }.to_string(), "75 % more of its inputs than its producers' were old when taken in");
     assert_eq!(SlowSign::LateEmission { share: 29.0 / 80.0 }.to_string(), "36 % of its samples went out late");
+}
+
+/// After a restart or a take-over the verdicts wait for the emitter to be on time again:
+/// not before a whole window, not while it sends nothing (still held up), not while more of
+/// its samples go out late than a stage that is not slow may; then yes.
+#[test]
+fn the_emitter_is_on_time_again_once_a_whole_window_of_its_samples_left_on_time() {
+    let mut h = Health::default();
+    let t0 = Instant::now();
+    let at = |t_ms: u64, frames: u64, misses: u64| Heartbeat {
+        t_mono_ns: t_ms * 1_000_000,
+        deadline_misses: misses,
+        ..beat(Stage::SensorEmulator, StageState::Running, frames)
+    };
+    let mut close = |t_ms, frames, misses| {
+        h.on(&at(t_ms, frames, misses), t0);
+        h.close_windows();
+        h.emitter_on_time()
+    };
+    assert!(!close(0, 1000, 10), "no whole window yet");
+    assert!(!close(200, 1000, 10), "held up: nothing sent");
+    assert!(!close(400, 1100, 60), "the backlog going out: 50 of 100 late");
+    // The threshold itself is on time; one more late sample is not.
+    assert!(close(600, 1180, 80), "20 of 80 late");
+    assert!(!close(800, 1260, 101), "21 of 80 late");
+    assert!(close(1000, 1340, 101), "all 80 on time");
+    h.restart_windows();
+    assert!(!h.emitter_on_time(), "windows started over: no whole window");
 }
