@@ -47,8 +47,7 @@ pub(crate) fn compare_each(
         }
     };
     let reports: Vec<Report> = if matches!(c.transport, TransportArg::Lockstep) {
-        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
-        supervisor::parallel::map_on_threads(&flights, cores, || false, fly_one).into_iter().collect::<Result<_, _>>()?
+        supervisor::parallel::map_on_every_core(&flights, fly_one).into_iter().collect::<Result<_, _>>()?
     } else {
         flights.iter().map(fly_one).collect::<Result<_, _>>()?
     };

@@ -50,8 +50,7 @@ fn fly(text: &str) -> Report {
 /// of many flights keeps both cores busy to its end instead of leaving one idle while the
 /// harness has no other test to give it.
 fn fly_each(texts: &[String]) -> Vec<Report> {
-    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
-    supervisor::parallel::map_on_threads(texts, cores, || false, |text| fly(text))
+    supervisor::parallel::map_on_every_core(texts, |text| fly(text))
 }
 
 /// Fault-free GTO ascent with accelerometer white noise only: the strapdown navigation

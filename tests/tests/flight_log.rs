@@ -52,7 +52,6 @@ fn an_independent_reader_decodes_every_channel_of_a_recorded_flight_as_it_flew()
     assert!(read.status.success(), "{}", String::from_utf8_lossy(&read.stderr));
     let seen: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
     let topics = &seen["topics"];
-    let frames = FRAMES;
     // Every stream has its channel, schema and encoding; every message re-encodes from its
     // decoded fields to the very bytes written (the ros2msg text describes the frame).
     for stream in icd::log_schema::STREAMS {
@@ -66,9 +65,9 @@ fn an_independent_reader_decodes_every_channel_of_a_recorded_flight_as_it_flew()
     // time = the frame's flight time (the last sample ends at the flight's duration).
     for stream in icd::log_schema::SAMPLE_STREAMS {
         let t = &topics[format!("/hexad/{stream}")];
-        assert_eq!(t["count"], frames, "/hexad/{stream}");
+        assert_eq!(t["count"], FRAMES, "/hexad/{stream}");
         assert_eq!(t["in_order"], true, "/hexad/{stream}");
-        assert_eq!((t["first_seq"].as_u64(), t["last_seq"].as_u64()), (Some(0), Some(frames - 1)), "/hexad/{stream}");
+        assert_eq!((t["first_seq"].as_u64(), t["last_seq"].as_u64()), (Some(0), Some(FRAMES - 1)), "/hexad/{stream}");
         assert_eq!((t["first_ns"].as_u64(), t["last_ns"].as_u64()), (Some(2_500_000), Some(24_000_000_000)), "/hexad/{stream}");
     }
     // The values: the navigation outputs the supervisor digested live, digested again
@@ -110,7 +109,10 @@ fn an_independent_reader_decodes_every_channel_of_a_recorded_flight_as_it_flew()
     assert_eq!(info.status.code(), Some(0));
     let text = String::from_utf8_lossy(&info.stdout);
     assert!(text.contains("complete") && !text.contains("NOT finished"), "{text}");
-    assert!(text.lines().any(|l| l.contains("/hexad/nav") && l.contains(" 9600 ") && l.contains("0 (0 samples missing)")), "{text}");
+    assert!(
+        text.lines().any(|l| l.contains("/hexad/nav") && l.contains(&format!(" {FRAMES} ")) && l.contains("0 (0 samples missing)")),
+        "{text}"
+    );
 }
 
 #[test]
@@ -182,8 +184,9 @@ fn a_replay_from_each_stream_gives_the_recorded_flight_bit_for_bit() {
 
 #[test]
 fn a_replay_names_the_first_stream_and_seq_that_differ() {
-    // The log rewritten with one raw sample changed (sensor 1 at seq 6 000, 15 s into the flight, by 1 mg): the
-    // compensated frame of that seq is the first output the replay cannot repeat.
+    // The log rewritten with one raw sample changed (sensor 1 at seq 6 000, 15 s into the
+    // flight, by 1 mg): the compensated frame of that seq is the first output the replay
+    // cannot repeat.
     let tmp = TempDir::new("replaydiff");
     let log = record_faulted(&tmp);
     let read = flight_log::FlightLog::open(&log).unwrap();

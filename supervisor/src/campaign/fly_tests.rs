@@ -42,29 +42,22 @@ fn a_forked_twin_is_the_fault_free_flight_flown_alone() {
     let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/mc-smoke.toml");
     let campaign = Campaign::load(&file).expect("mc-smoke loads");
     // The first run of each family, flown (four flights each) a core each at a time.
-    let mut seen = Vec::new();
-    let mut firsts = Vec::new();
+    let mut firsts: Vec<(u32, draw::Draw)> = Vec::new();
     for r in 0..campaign.info.file.runs {
         let d = draw::draw(&campaign.info.file, r);
-        if !seen.contains(&d.family) {
-            seen.push(d.family);
+        if !firsts.iter().any(|(_, first)| first.family == d.family) {
             firsts.push((r, d));
         }
     }
-    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
-    crate::parallel::map_on_threads(
-        &firsts,
-        cores,
-        || false,
-        |(r, d)| {
-            let flown = campaign.fly(*r, true);
-            let fault_free = campaign.base.scenario_of(d, Scheme::PROPOSED, false);
-            let (alone, tests, alarms) = fly_alone(&campaign.base, fault_free);
-            assert_eq!(flown_part(&flown.fault_free), flown_part(&alone), "run {r}'s twin");
-            assert_ne!(alone.nav_digest, format!("{:016x}", crate::record::FNV_OFFSET), "the digests were compared, not two of nothing");
-            assert_eq!((flown.record.tests, flown.record.false_alarms), (tests, alarms), "run {r}'s tests and alarms");
-            assert_eq!(flown.record.fault_free_apogee_km.to_bits(), apogee_km(&alone).to_bits());
-        },
-    );
-    assert_eq!(seen.len(), campaign.info.file.families.len(), "every family flown: {seen:?}");
+    crate::parallel::map_on_every_core(&firsts, |(r, d)| {
+        let flown = campaign.fly(*r, true);
+        let fault_free = campaign.base.scenario_of(d, Scheme::PROPOSED, false);
+        let (alone, tests, alarms) = fly_alone(&campaign.base, fault_free);
+        assert_eq!(flown_part(&flown.fault_free), flown_part(&alone), "run {r}'s twin");
+        assert_ne!(alone.nav_digest, format!("{:016x}", crate::record::FNV_OFFSET), "the digests were compared, not two of nothing");
+        assert_eq!((flown.record.tests, flown.record.false_alarms), (tests, alarms), "run {r}'s tests and alarms");
+        assert_eq!(flown.record.fault_free_apogee_km.to_bits(), apogee_km(&alone).to_bits());
+    });
+    let families: Vec<usize> = firsts.iter().map(|(_, d)| d.family).collect();
+    assert_eq!(families.len(), campaign.info.file.families.len(), "every family flown: {families:?}");
 }
