@@ -30,11 +30,15 @@ pub fn map_on_threads<T: Sync, R: Send>(items: &[T], jobs: usize, stop: impl Fn(
     done.into_iter().map(|(_, r)| r).collect()
 }
 
-/// `f` of every item on a thread per core this process may run on (two, this project's
-/// machine, when the system cannot say); the results in the items' order.
+/// The cores this process may run on (two, this project's machine, when the system
+/// cannot say).
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(2, |n| n.get())
+}
+
+/// `f` of every item on a thread per core ([`cores`]); the results in the items' order.
 pub fn map_on_every_core<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
-    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
-    map_on_threads(items, cores, || false, f)
+    map_on_threads(items, cores(), || false, f)
 }
 
 #[cfg(test)]

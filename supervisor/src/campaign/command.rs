@@ -90,7 +90,7 @@ pub fn run(o: &Options) -> Result<String, Failure> {
         None => Shard::from_env(|k| std::env::var(k).ok()),
     }
     .map_err(|e| Failure::BadInput(vec![e]))?;
-    let jobs = o.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+    let jobs = o.jobs.unwrap_or_else(crate::parallel::cores).max(1);
     let total = (0..runs).filter(|r| shard.holds(*r)).count() as u64;
     tracing::info!(runs = total, jobs, shard = %format!("{}/{}", shard.index, shard.count), "campaign");
     let (started, cpu0) = (Instant::now(), super::process_cpu_s());
