@@ -111,6 +111,12 @@ pub fn run_config(run_id: &str, run_dir: &std::path::Path) -> Result<Config, Bus
 /// Expired connections a subscriber keeps reading from (at least its borrowed samples).
 pub const EXPIRED_CONNECTIONS: usize = 4;
 
+/// How long a send held up by a full consumer sleeps between retries when its thread runs
+/// under a real-time policy: a twentieth of a 1-kHz period, so the consumer — below it on
+/// its core — has the core in turns of that length and the send notices the room it makes
+/// well within the period (a frame of a stage's work is tens of µs here).
+pub const BLOCKED_RETRY_SLEEP: Duration = Duration::from_micros(50);
+
 /// The prefix of every iceoryx2 file (in /dev/shm too) of a run.
 pub fn iox_prefix(run_id: &str) -> String {
     format!("hexad_{run_id}_")
@@ -230,6 +236,18 @@ impl Bus {
                     // Still alive while waiting: the supervisor must not take a stage held
                     // up by a slow consumer for a hung one.
                     crate::stage_loop::beat_while_blocked();
+                    if crate::rt::on_realtime_policy() {
+                        // Leave the core to the consumer (BU-11). Between retries iceoryx2
+                        // yields, 10 000 times before it sleeps; under SCHED_FIFO a yield
+                        // gives the core only to threads of the same priority, and the
+                        // consumer waited for may be below it on this core — the
+                        // calibrator, whose frames the compensator holds back for, runs
+                        // just below the latency path. It would get the core only in the
+                        // wait's later sleeps: seen, a 15-s flight at 1 kHz under
+                        // `--rt strict` taking 30 s more, three stages spinning on core 1
+                        // and the calibrator runnable.
+                        std::thread::sleep(BLOCKED_RETRY_SLEEP);
+                    }
                     BackpressureAction::Retry
                 }
             })

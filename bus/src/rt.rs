@@ -72,6 +72,13 @@ pub fn set_cpus(cpus: &[usize]) -> Result<(), String> {
     Ok(())
 }
 
+/// Whether the calling thread runs under a real-time policy (SCHED_FIFO or SCHED_RR).
+pub fn on_realtime_policy() -> bool {
+    // SAFETY: no argument but the calling thread (0); the policy or -1 comes back.
+    let policy = unsafe { libc::sched_getscheduler(0) };
+    policy == libc::SCHED_FIFO || policy == libc::SCHED_RR
+}
+
 /// SCHED_FIFO at `priority` for the calling thread.
 pub fn set_fifo(priority: i32) -> Result<(), String> {
     let param = libc::sched_param { sched_priority: priority };

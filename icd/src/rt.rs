@@ -10,7 +10,10 @@
 //! ahead of a frame on its way to the navigator. The supervisor stays SCHED_OTHER, on its
 //! own core (core 0), the stages on the others; with one core, everything on it. The
 //! kernel's real-time throttling (`sched_rt_runtime_us`, 950 000 here) keeps a spinning
-//! SCHED_FIFO stage from taking the whole machine.
+//! SCHED_FIFO stage from taking the whole machine. In the closed loop the latency path can
+//! wait on the calibrator (the compensator holds frames for its watermark, and a full inbox
+//! of the calibrator's holds up its senders): such a wait sleeps between retries, never
+//! yields only, or the calibrator below it would not get the core (the bus's BU-11).
 
 use crate::stage::Stage;
 use serde::{Deserialize, Serialize};
