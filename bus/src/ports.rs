@@ -208,6 +208,10 @@ impl Bus {
         let service = Arc::new(self.pubsub::<T>(spec)?);
         let (factory, admission) = (service.clone(), self.admission.clone());
         let topic = spec.topic;
+        // Read once, here, not on every retry of a blocked send (in fast pace the emitter is
+        // held up all the time): a stage takes its policy before any port exists (bus::rt),
+        // and a port is sent on by the thread that made it.
+        let leave_core_while_blocked = crate::rt::on_realtime_policy();
         let publisher = service
             .publisher_builder()
             .initial_max_slice_len(max_frames.max(1))
@@ -236,7 +240,7 @@ impl Bus {
                     // Still alive while waiting: the supervisor must not take a stage held
                     // up by a slow consumer for a hung one.
                     crate::stage_loop::beat_while_blocked();
-                    if crate::rt::on_realtime_policy() {
+                    if leave_core_while_blocked {
                         // Leave the core to the consumer (BU-11). Between retries iceoryx2
                         // yields, 10 000 times before it sleeps; under SCHED_FIFO a yield
                         // gives the core only to threads of the same priority, and the
